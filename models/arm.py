@@ -1,0 +1,255 @@
+"""The arm on Pinocchio: kinematics, dynamics and coal distances, from the shipped URDF.
+
+The URDF's cylinders are the physical link shapes (DART collides those). The collision model here
+replaces each cylinder by the capsule that encloses it (same radius, hemispherical caps on both ends),
+so a distance margin kept on these capsules is a margin on the physical shapes too, and distance
+gradients stay smooth where a cylinder's flat end would have had a kink.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+import xml.etree.ElementTree as ET
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from bpm_control.models.scene import TABLE
+
+EE_FRAME = "ee_link"
+TABLE_GEOMETRY = "table"
+
+
+@dataclass(frozen=True)
+class CollisionPair:
+    """One checked pair: geometry names, the URDF links that carry them, and the kind of pair."""
+
+    geometry_a: str
+    geometry_b: str
+    link_a: str
+    link_b: str
+    kind: Literal["self", "table"]
+
+
+@dataclass
+class DistanceRows:
+    """Pairs closer than a detection distance: their distances and d(distance)/dq rows (k × nv)."""
+
+    distance: np.ndarray
+    jacobian: np.ndarray
+    pair_index: np.ndarray
+
+
+class Arm:
+    """The 8-DOF arm (joint1..joint7, gripper_joint) with its scene's table as a collision object."""
+
+    def __init__(self, urdf_path: str | Path, ee_frame: str = EE_FRAME) -> None:
+        path = Path(urdf_path)
+        if not path.is_file():
+            raise ValueError(f"URDF file not found: {str(path)!r}")
+        try:
+            ET.parse(path)
+            self.model = pin.buildModelFromUrdf(str(path))
+            self.geometry = pin.buildGeomFromUrdf(self.model, str(path), pin.GeometryType.COLLISION)
+        except (ET.ParseError, RuntimeError, ValueError) as exc:
+            raise ValueError(f"malformed URDF {str(path)!r}: {exc}") from exc
+        if self.model.nq != 8 or not self.model.existFrame(ee_frame):
+            raise ValueError(
+                f"URDF {str(path)!r} is not the 8-DOF arm with frame {ee_frame!r} (nq={self.model.nq})"
+            )
+        self.urdf_path = path.resolve()
+        self.ee_frame = ee_frame
+        self.data = self.model.createData()
+        self._ee_id = self.model.getFrameId(ee_frame)
+        self._capsules_for_cylinders()
+        self._add_table()
+        self.collision_pairs = self._add_collision_pairs()
+        self.geometry_data = pin.GeometryData(self.geometry)
+        for request in self.geometry_data.distanceRequests:
+            request.gjk_tolerance = 1e-9  # the default 1e-6 leaves ~1e-6 of noise on distances
+        self._support_mask = self._joint_support_masks()
+
+    @classmethod
+    def default(cls) -> "Arm":
+        """The shipped arm (package data models/arm.urdf)."""
+        return cls(Path(str(resources.files("bpm_control.models") / "arm.urdf")))
+
+    # --- description -------------------------------------------------------------------------
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self.model.names[1:])
+
+    @property
+    def lower(self) -> np.ndarray:
+        return self.model.lowerPositionLimit.copy()
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self.model.upperPositionLimit.copy()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        return self.model.velocityLimit.copy()
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        return self.model.effortLimit.copy()
+
+    @property
+    def link_names(self) -> list[str]:
+        """URDF links that carry collision geometry, in geometry order (the table excluded)."""
+        names: list[str] = []
+        for obj in self.geometry.geometryObjects:
+            link = self._link_of(obj)
+            if link != TABLE_GEOMETRY and link not in names:
+                names.append(link)
+        return names
+
+    @property
+    def excluded_link_pairs(self) -> set[frozenset[str]]:
+        """Link pairs never checked: welded together (same joint) or adjacent in the joint tree."""
+        links = {self._link_of(o): o.parentJoint for o in self.geometry.geometryObjects if o.name != TABLE_GEOMETRY}
+        out: set[frozenset[str]] = set()
+        names = list(links)
+        for i, a in enumerate(names):
+            for b in names[i + 1 :]:
+                if not self._pair_checked(links[a], links[b]):
+                    out.add(frozenset((a, b)))
+        return out
+
+    # --- kinematics and dynamics -----------------------------------------------------------------
+    def check_q(self, q: np.ndarray, name: str = "q") -> np.ndarray:
+        """q as a float array of shape (nq,), or ValueError naming the bad value."""
+        arr = np.asarray(q, dtype=float)
+        if arr.shape != (self.nq,):
+            raise ValueError(f"{name} must have shape ({self.nq},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} contains NaN or inf: {arr.tolist()}")
+        return arr
+
+    def frame_placement(self, q: np.ndarray, frame: str | None = None) -> pin.SE3:
+        q = self.check_q(q)
+        fid = self._ee_id if frame is None else self.model.getFrameId(frame)
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, fid).copy()
+
+    def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position (3,) and orientation quaternion (x, y, z, w) in the world frame."""
+        oMf = self.frame_placement(q)
+        return oMf.translation.copy(), pin.Quaternion(oMf.rotation).coeffs().copy()
+
+    def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """6 × nv Jacobian (linear; angular) of a frame in LOCAL_WORLD_ALIGNED (the end effector by default)."""
+        q = self.check_q(q)
+        fid = self._ee_id if frame is None else self.model.getFrameId(frame)
+        return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) by CRBA, symmetrised."""
+        M = pin.crba(self.model, self.data, self.check_q(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """h(q, dq) = C(q, dq) dq + g(q) (RNEA with zero acceleration)."""
+        return pin.nonLinearEffects(self.model, self.data, self.check_q(q), self.check_q(dq, "dq")).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        return pin.computeGeneralizedGravity(self.model, self.data, self.check_q(q)).copy()
+
+    # --- collision distances ---------------------------------------------------------------------
+    def collision_distances(self, q: np.ndarray) -> np.ndarray:
+        """Signed distances (m) of every pair in `collision_pairs` (negative = penetration)."""
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self.check_q(q))
+        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+
+    def distance_rows(self, q: np.ndarray, detection_distance: float) -> DistanceRows:
+        """Distances below `detection_distance` and their gradients: d_dot = row · dq.
+
+        The row is nᵀ(J_p2 − J_p1) with n the unit normal from the first witness point to the second
+        and J_pi the linear Jacobian of the witness point fixed on its body.
+        """
+        q = self.check_q(q)
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+        results = self.geometry_data.distanceResults
+        near = [k for k, r in enumerate(results) if r.min_distance < detection_distance]
+        rows = np.zeros((len(near), self.model.nv))
+        if near:
+            pin.computeJointJacobians(self.model, self.data, q)
+            J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
+            for i, k in enumerate(near):
+                r = results[k]
+                pair = self.geometry.collisionPairs[k]
+                n = np.asarray(r.normal)
+                rows[i] = n @ self._point_jacobian(J, pair.second, r.getNearestPoint2()) - n @ self._point_jacobian(
+                    J, pair.first, r.getNearestPoint1()
+                )
+        dist = np.array([results[k].min_distance for k in near])
+        return DistanceRows(distance=dist, jacobian=rows, pair_index=np.array(near, dtype=int))
+
+    # --- construction helpers --------------------------------------------------------------------
+    def _point_jacobian(self, J: np.ndarray, geometry_id: int, point: np.ndarray) -> np.ndarray:
+        joint = self.geometry.geometryObjects[geometry_id].parentJoint
+        if joint == 0:
+            return np.zeros((3, self.model.nv))
+        Jm = J * self._support_mask[joint]
+        p = np.asarray(point)
+        # v_p = v_O + ω × p  =  Jv − [p]× Jω
+        return Jm[:3] + np.cross(Jm[3:].T, p).T
+
+    def _joint_support_masks(self) -> list[np.ndarray]:
+        masks = [np.zeros(self.model.nv)]
+        for j in range(1, self.model.njoints):
+            m = np.zeros(self.model.nv)
+            k = j
+            while k > 0:
+                m[self.model.joints[k].idx_v] = 1.0
+                k = self.model.parents[k]
+            masks.append(m)
+        return masks
+
+    def _link_of(self, obj: pin.GeometryObject) -> str:
+        if obj.name == TABLE_GEOMETRY:
+            return TABLE_GEOMETRY
+        return self.model.frames[obj.parentFrame].name
+
+    def _capsules_for_cylinders(self) -> None:
+        for obj in self.geometry.geometryObjects:
+            if isinstance(obj.geometry, coal.Cylinder):
+                cyl = obj.geometry
+                obj.geometry = coal.Capsule(cyl.radius, 2 * cyl.halfLength)
+
+    def _add_table(self) -> None:
+        table = pin.GeometryObject(
+            TABLE_GEOMETRY, 0, pin.SE3(np.eye(3), np.array(TABLE.center)), coal.Box(*TABLE.size)
+        )
+        self.geometry.addGeometryObject(table)
+
+    def _pair_checked(self, joint_a: int, joint_b: int) -> bool:
+        if joint_a == joint_b:
+            return False
+        return self.model.parents[joint_a] != joint_b and self.model.parents[joint_b] != joint_a
+
+    def _add_collision_pairs(self) -> list[CollisionPair]:
+        objs = self.geometry.geometryObjects
+        pairs: list[CollisionPair] = []
+        for a in range(len(objs)):
+            for b in range(a + 1, len(objs)):
+                oa, ob = objs[a], objs[b]
+                is_table = TABLE_GEOMETRY in (oa.name, ob.name)
+                if is_table:
+                    if oa.parentJoint == 0 and ob.parentJoint == 0:
+                        continue  # static against static
+                elif not self._pair_checked(oa.parentJoint, ob.parentJoint):
+                    continue
+                self.geometry.addCollisionPair(pin.CollisionPair(a, b))
+                pairs.append(
+                    CollisionPair(oa.name, ob.name, self._link_of(oa), self._link_of(ob), "table" if is_table else "self")
+                )
+        return pairs

@@ -1,0 +1,218 @@
+"""The DART plant: the arm driven by joint torques, with faults acting on its physics."""
+from __future__ import annotations
+
+import math
+
+import dartpy as dart
+import numpy as np
+import pinocchio as pin
+
+from bpm_control.models.arm import Arm
+from bpm_control.models.scene import OBJECT
+from bpm_control.sim.faults import Fault, FaultSet
+from bpm_control.sim.types import Command, Measurement
+from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
+
+DEFAULT_DT = 0.002  # control period (500 Hz)
+DEFAULT_SIM_DT = 0.001  # DART time step
+DEFAULT_COMMAND_PERIOD = 0.05  # policy period (20 Hz): imprecise joints redraw their error this often
+# Home: hand above the table centre, approach axis straight down.
+HOME = np.array([0.0, 0.55, 1.35, 0.0, 0.75, 0.0, 0.48, 0.02])
+
+
+class DartPlant:
+    """The arm, table and object in DART; `step()` advances one control period of `dt` seconds.
+
+    Faults act on the physics: a frozen joint is LOCKED in DART; offset and imprecise joints have a
+    hidden angle between link and servo, so the encoder reports link − δ (or link − ε) while the
+    physical link, driven by the same torques, sits where the servo believes is δ further on.
+    """
+
+    def __init__(
+        self,
+        arm: Arm | None = None,
+        dt: float = DEFAULT_DT,
+        seed: int = 0,
+        sim_dt: float = DEFAULT_SIM_DT,
+        with_object: bool = True,
+        command_period: float = DEFAULT_COMMAND_PERIOD,
+        encoder_resolution: np.ndarray | None = None,
+        encoder_noise: float = 0.0,
+    ) -> None:
+        substeps = dt / sim_dt
+        if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
+            raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
+        if not command_period > 0:
+            raise ValueError(f"command_period must be > 0, got {command_period}")
+        self.arm = arm if arm is not None else Arm.default()
+        self.dt = float(dt)
+        self.substeps = int(round(substeps))
+        self.command_period = float(command_period)
+        self.encoder_resolution = None if encoder_resolution is None else np.asarray(encoder_resolution, float)
+        self.encoder_noise = float(encoder_noise)
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+
+        self.world = dart.simulation.World()
+        self.world.setTimeStep(sim_dt)
+        self.world.setGravity(np.array([0.0, 0.0, -9.81]))
+        self.skeleton = load_arm_skeleton(self.arm)
+        self.table = make_table()
+        self.object = make_object() if with_object else None
+        for skel in (self.skeleton, self.table, self.object):
+            if skel is not None:
+                self.world.addSkeleton(skel)
+        exclude_pairs(self.world, self.skeleton, self.arm)
+        self._ee_body = self.skeleton.getBodyNode(self.arm.ee_frame)
+        self._arm_bodies = {self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())}
+        self._effort = self.arm.effort_limit
+        self._faults = FaultSet()
+        self.reset()
+
+    # --- Plant protocol ----------------------------------------------------------------------
+    def reset(self, q0: np.ndarray | None = None) -> Measurement:
+        """Healthy arm at rest at q0 (HOME by default), time 0, object back on the table."""
+        q = HOME.copy() if q0 is None else self.arm.check_q(q0, "q0")
+        lo, hi = self.arm.lower, self.arm.upper
+        if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
+            bad = int(np.argmax((q < lo - 1e-9) | (q > hi + 1e-9)))
+            raise ValueError(f"q0[{bad}]={q[bad]:.4f} is outside the joint limits [{lo[bad]:.4f}, {hi[bad]:.4f}]")
+        self.world.reset()
+        self._clear_faults()
+        self.skeleton.setPositions(q)
+        self.skeleton.setVelocities(np.zeros(self.arm.nq))
+        if self.object is not None:
+            self.object.setPositions(np.r_[np.zeros(3), np.array(OBJECT.center)])
+            self.object.setVelocities(np.zeros(6))
+        self._command = Command(tau=self.skeleton.getGravityForces())  # hold until told otherwise
+        return self._measure(0, 0, 0)
+
+    def apply(self, command: Command) -> None:
+        if not isinstance(command, Command):
+            raise ValueError(f"apply() takes a Command, got {type(command).__name__}")
+        self._command = command
+
+    def step(self) -> Measurement:
+        counts = np.zeros(3, dtype=int)
+        for _ in range(self.substeps):
+            self._update_faults()
+            tau = np.clip(self._command.tau, -self._effort, self._effort)
+            tau[self._frozen] = 0.0  # a LOCKED joint ignores commands (and DART warns on non-zero)
+            self.skeleton.setForces(tau)
+            self.world.step()
+            counts += self._count_contacts()
+        return self._measure(*counts)
+
+    def inject(self, faults: FaultSet) -> None:
+        """Add faults; each takes effect `onset` seconds of simulated time from now (0: at once)."""
+        if not isinstance(faults, FaultSet):
+            raise ValueError(f"inject() takes a FaultSet, got {type(faults).__name__}")
+        merged = FaultSet([*self._faults, *faults])  # refuses a joint that is already faulty
+        for f in faults:
+            if f.mode == "frozen" and f.magnitude is not None:
+                lo, hi = self.arm.lower[f.index], self.arm.upper[f.index]
+                if not lo <= f.magnitude <= hi:
+                    raise ValueError(
+                        f"frozen angle {math.degrees(f.magnitude):.1f}° of joint {f.joint} outside its limits "
+                        f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"
+                    )
+        self._faults = merged
+        now = self.world.getTime()
+        self._pending.extend((now + f.onset, f) for f in faults)
+        self._update_faults()
+
+    def close(self) -> None:
+        pass
+
+    # --- state --------------------------------------------------------------------------------
+    @property
+    def faults(self) -> FaultSet:
+        return self._faults
+
+    @property
+    def link_positions(self) -> np.ndarray:
+        """The true joint angles in DART (what the encoders would read on a healthy arm)."""
+        return self.skeleton.getPositions().copy()
+
+    @property
+    def hidden_offset(self) -> np.ndarray:
+        """Link angle minus encoder angle per joint (δ or ε of active faults, else 0)."""
+        return self._hidden.copy()
+
+    # --- internals ----------------------------------------------------------------------------
+    def _clear_faults(self) -> None:
+        for i in range(self.arm.nq):
+            self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.FORCE)
+        self._faults = FaultSet()
+        self._pending: list[tuple[float, Fault]] = []
+        self._active: list[Fault] = []
+        self._frozen = np.zeros(self.arm.nq, dtype=bool)
+        self._hidden = np.zeros(self.arm.nq)
+        self._draw_index = -1
+
+    def _update_faults(self) -> None:
+        t = self.world.getTime()
+        due = [item for item in self._pending if item[0] <= t + 1e-12]
+        for item in due:
+            self._pending.remove(item)
+            self._activate(item[1])
+        imprecise = [f for f in self._active if f.mode == "imprecise"]
+        if imprecise:
+            k = math.floor(t / self.command_period + 1e-9)
+            if k != self._draw_index or due:
+                self._draw_index = k
+                for f in imprecise:
+                    self._hidden[f.index] = self._rng.uniform(-f.magnitude, f.magnitude)
+
+    def _activate(self, fault: Fault) -> None:
+        i = fault.index
+        if fault.mode == "frozen":
+            if fault.magnitude is not None:
+                q = self.skeleton.getPositions()
+                q[i] = fault.magnitude
+                self.skeleton.setPositions(q)
+            v = self.skeleton.getVelocities()
+            v[i] = 0.0
+            self.skeleton.setVelocities(v)
+            self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.LOCKED)
+            self._frozen[i] = True
+        elif fault.mode == "offset":
+            self._hidden[i] = fault.magnitude
+        self._active.append(fault)
+        if fault.mode == "imprecise":
+            self._draw_index = -1  # draw at once
+
+    def _count_contacts(self) -> np.ndarray:
+        counts = np.zeros(3, dtype=int)
+        result = self.world.getLastCollisionResult()
+        n = result.getNumContacts()
+        for k in range(n):
+            contact = result.getContact(k)
+            a = contact.collisionObject1.getShapeFrame().getName().rsplit("_ShapeNode_", 1)[0]
+            b = contact.collisionObject2.getShapeFrame().getName().rsplit("_ShapeNode_", 1)[0]
+            arm_a, arm_b = a in self._arm_bodies, b in self._arm_bodies
+            if arm_a and arm_b:
+                counts[0] += 1
+            elif arm_a or arm_b:
+                other = b if arm_a else a
+                counts[1 if other == "table" else 2] += 1
+        return counts
+
+    def _measure(self, self_contacts: int, table_contacts: int, object_contacts: int) -> Measurement:
+        q = self.skeleton.getPositions() - self._hidden
+        dq = self.skeleton.getVelocities().copy()
+        if self.encoder_noise > 0:
+            q = q + self._rng.normal(0.0, self.encoder_noise, q.shape)
+        if self.encoder_resolution is not None:
+            q = np.round(q / self.encoder_resolution) * self.encoder_resolution
+        T = self._ee_body.getWorldTransform().matrix()
+        quat = pin.Quaternion(T[:3, :3]).coeffs().copy()
+        return Measurement(
+            t=self.world.getTime(),
+            q=q,
+            dq=dq,
+            ee_pose=(T[:3, 3].copy(), quat),
+            self_contacts=int(self_contacts),
+            table_contacts=int(table_contacts),
+            object_contacts=int(object_contacts),
+        )

@@ -1,0 +1,53 @@
+"""What flows between a controller and a plant: Command down, Measurement up."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+NQ = 8
+
+
+def _vector(value: object, name: str, owner: str) -> np.ndarray:
+    arr = np.array(value, dtype=float).reshape(-1) if value is not None else np.zeros(NQ)
+    if arr.shape != (NQ,):
+        raise ValueError(f"{owner}.{name} must have {NQ} entries, got shape {np.shape(value)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{name} contains NaN or inf: {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Command:
+    """One control period's command; a plant uses the fields its actuators take.
+
+    q_des, dq_des: joint position / velocity set-points (position servos); tau: joint torques
+    (N·m; N for the gripper) for torque-driven plants. All default to zeros; NaN/inf is refused.
+    """
+
+    q_des: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
+    dq_des: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
+
+    def __post_init__(self) -> None:
+        for name in ("q_des", "dq_des", "tau"):
+            object.__setattr__(self, name, _vector(getattr(self, name), name, "Command"))
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the plant reports after a period.
+
+    q, dq: encoder readings (rad, rad/s; m, m/s for the gripper). ee_pose: the observed end-effector
+    pose (position, quaternion xyzw) or None without a pose source. The contact counts are summed over
+    every physics step of the period: arm-arm, arm-table and arm-object contacts.
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    ee_pose: tuple[np.ndarray, np.ndarray] | None = None
+    self_contacts: int = 0
+    table_contacts: int = 0
+    object_contacts: int = 0
