@@ -43,6 +43,14 @@ class DistanceRows:
     pair_index: np.ndarray
 
 
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (k, 3) arrays (np.cross costs ~20 µs a call at this size)."""
+    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+
+
 class Arm:
     """The 8-DOF arm (joint1..joint7, gripper_joint) with its scene's table as a collision object."""
 
@@ -71,6 +79,11 @@ class Arm:
         for request in self.geometry_data.distanceRequests:
             request.gjk_tolerance = 1e-9  # the default 1e-6 leaves ~1e-6 of noise on distances
         self._support_mask = self._joint_support_masks()
+        self._results = list(self.geometry_data.distanceResults)  # references, updated in place
+        objs = self.geometry.geometryObjects
+        self._pair_joints = np.array(
+            [[objs[p.first].parentJoint, objs[p.second].parentJoint] for p in self.geometry.collisionPairs], dtype=int
+        )
 
     @classmethod
     def default(cls) -> "Arm":
@@ -167,43 +180,34 @@ class Arm:
     def collision_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed distances (m) of every pair in `collision_pairs` (negative = penetration)."""
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self.check_q(q))
-        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+        return np.fromiter((r.min_distance for r in self._results), float, len(self._results))
 
     def distance_rows(self, q: np.ndarray, detection_distance: float) -> DistanceRows:
         """Distances below `detection_distance` and their gradients: d_dot = row · dq.
 
         The row is nᵀ(J_p2 − J_p1) with n the unit normal from the first witness point to the second
-        and J_pi the linear Jacobian of the witness point fixed on its body.
+        and J_pi the linear Jacobian of the witness point fixed on its body; nᵀ(ω × p) = (p × n)ᵀω.
         """
         q = self.check_q(q)
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
-        results = self.geometry_data.distanceResults
-        near = [k for k, r in enumerate(results) if r.min_distance < detection_distance]
+        dist = np.fromiter((r.min_distance for r in self._results), float, len(self._results))
+        near = np.flatnonzero(dist < detection_distance)
         rows = np.zeros((len(near), self.model.nv))
-        if near:
+        if len(near):
             pin.computeJointJacobians(self.model, self.data, q)
             J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
-            for i, k in enumerate(near):
-                r = results[k]
-                pair = self.geometry.collisionPairs[k]
-                n = np.asarray(r.normal)
-                rows[i] = n @ self._point_jacobian(J, pair.second, r.getNearestPoint2()) - n @ self._point_jacobian(
-                    J, pair.first, r.getNearestPoint1()
-                )
-        dist = np.array([results[k].min_distance for k in near])
-        return DistanceRows(distance=dist, jacobian=rows, pair_index=np.array(near, dtype=int))
+            res = self._results
+            p = np.array([[res[k].getNearestPoint2() for k in near], [res[k].getNearestPoint1() for k in near]])
+            n = np.array([res[k].normal for k in near])
+            # weights on (v_O; ω) of each witness body: ±(n, p × n); the first body's enter negatively
+            w = np.concatenate([np.concatenate([n, _cross(p[0], n)], 1), -np.concatenate([n, _cross(p[1], n)], 1)])
+            joints = np.concatenate([self._pair_joints[near, 1], self._pair_joints[near, 0]])
+            both = (w @ J) * self._support_mask[joints]
+            rows = both[: len(near)] + both[len(near) :]
+        return DistanceRows(distance=dist[near], jacobian=rows, pair_index=near)
 
     # --- construction helpers --------------------------------------------------------------------
-    def _point_jacobian(self, J: np.ndarray, geometry_id: int, point: np.ndarray) -> np.ndarray:
-        joint = self.geometry.geometryObjects[geometry_id].parentJoint
-        if joint == 0:
-            return np.zeros((3, self.model.nv))
-        Jm = J * self._support_mask[joint]
-        p = np.asarray(point)
-        # v_p = v_O + ω × p  =  Jv − [p]× Jω
-        return Jm[:3] + np.cross(Jm[3:].T, p).T
-
-    def _joint_support_masks(self) -> list[np.ndarray]:
+    def _joint_support_masks(self) -> np.ndarray:
         masks = [np.zeros(self.model.nv)]
         for j in range(1, self.model.njoints):
             m = np.zeros(self.model.nv)
@@ -212,7 +216,7 @@ class Arm:
                 m[self.model.joints[k].idx_v] = 1.0
                 k = self.model.parents[k]
             masks.append(m)
-        return masks
+        return np.array(masks)
 
     def _link_of(self, obj: pin.GeometryObject) -> str:
         if obj.name == TABLE_GEOMETRY:

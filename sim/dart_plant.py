@@ -13,7 +13,7 @@ from bpm_control.sim.faults import Fault, FaultSet
 from bpm_control.sim.types import Command, Measurement
 from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
 
-DEFAULT_DT = 0.002  # control period (500 Hz)
+DEFAULT_DT = 0.005  # control period (200 Hz): 10 QP steps per 50 ms policy step
 DEFAULT_SIM_DT = 0.001  # DART time step
 DEFAULT_COMMAND_PERIOD = 0.05  # policy period (20 Hz): imprecise joints redraw their error this often
 # Home: hand above the table centre, approach axis straight down.

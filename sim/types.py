@@ -9,12 +9,12 @@ NQ = 8
 
 
 def _vector(value: object, name: str, owner: str) -> np.ndarray:
-    arr = np.array(value, dtype=float).reshape(-1) if value is not None else np.zeros(NQ)
+    arr = np.array(value, dtype=float)
     if arr.shape != (NQ,):
-        raise ValueError(f"{owner}.{name} must have {NQ} entries, got shape {np.shape(value)}")
-    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{name} must have {NQ} entries, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
         raise ValueError(f"{owner}.{name} contains NaN or inf: {arr.tolist()}")
-    arr.setflags(write=False)
+    arr.flags.writeable = False
     return arr
 
 

@@ -1,0 +1,26 @@
+"""Joint position and velocity limits as bounds on the next-step velocity v⁺ = q̇ + q̈·dt.
+
+Discrete-time position bound: q + v⁺·dt ≤ q_max. Braking distance: v⁺ ≤ sqrt(2·a_brake·(q_max − q)),
+so the joint can always stop before the limit with deceleration a_brake. A joint already past a limit
+(an offset fault can put the measured angle there) gets "do not go further out": v⁺ ≤ 0 at the upper
+side, v⁺ ≥ 0 at the lower, which keeps the problem feasible and lets it move back in.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def next_velocity_bounds(
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    velocity_limit: np.ndarray,
+    a_brake: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(v_lo, v_up) with v_lo ≤ 0 ≤ v_up for the next-step joint velocity."""
+    room_up = np.maximum(upper - q, 0.0)
+    room_lo = np.maximum(q - lower, 0.0)
+    v_up = np.minimum.reduce([velocity_limit, np.sqrt(2.0 * a_brake * room_up), room_up / dt])
+    v_lo = -np.minimum.reduce([velocity_limit, np.sqrt(2.0 * a_brake * room_lo), room_lo / dt])
+    return v_lo, v_up

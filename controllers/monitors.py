@@ -1,0 +1,80 @@
+"""Fault evidence the controller can see: stalled joints and a model / observation mismatch."""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import pinocchio as pin
+
+from bpm_control.models.arm import Arm
+
+
+class StallDetector:
+    """Declares a joint frozen when, over a window, it was commanded to move but its encoder did not.
+
+    Each period pairs the motion commanded for it (|v⁺|·dt) with the motion the encoder then showed.
+    A declaration expires after `release_time` so that a joint only blocked for a while (a hard stop,
+    a transient) is probed again; a truly frozen joint is declared again one window later.
+    """
+
+    def __init__(self, nq: int, dt: float, window: float = 0.1, min_commanded: float = 0.02,
+                 follow_ratio: float = 0.1, release_time: float = 1.0) -> None:
+        self.nq, self.dt = nq, dt
+        self.size = max(2, int(round(window / dt)))
+        self.min_commanded = min_commanded
+        self.follow_ratio = follow_ratio
+        self.release_steps = max(1, int(round(release_time / dt)))
+        self.reset()
+
+    def reset(self) -> None:
+        self._pairs: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.size)
+        self._commanded_sum = np.zeros(self.nq)
+        self._moved_sum = np.zeros(self.nq)
+        self._last_q: np.ndarray | None = None
+        self._pending: np.ndarray | None = None
+        self._declared_for = np.zeros(self.nq, dtype=int)  # periods left; 0 = not declared
+
+    @property
+    def stalled(self) -> np.ndarray:
+        return self._declared_for > 0
+
+    def observe(self, q: np.ndarray) -> np.ndarray:
+        """Feed the measured q at the start of a period; returns which joints are declared stalled."""
+        self._declared_for = np.maximum(self._declared_for - 1, 0)
+        if self._last_q is not None and self._pending is not None:
+            if len(self._pairs) == self.size:
+                old_cmd, old_moved = self._pairs[0]
+                self._commanded_sum -= old_cmd
+                self._moved_sum -= old_moved
+            moved = np.abs(q - self._last_q)
+            self._pairs.append((self._pending, moved))
+            self._commanded_sum += self._pending
+            self._moved_sum += moved
+            if len(self._pairs) == self.size:
+                stall = (self._commanded_sum > self.min_commanded) & (
+                    self._moved_sum < self.follow_ratio * self._commanded_sum
+                )
+                self._declared_for[stall & (self._declared_for == 0)] = self.release_steps
+        self._last_q = q.copy()
+        return self.stalled
+
+    def commanded(self, next_velocity: np.ndarray) -> None:
+        """The velocity commanded for the period that follows the last `observe`."""
+        self._pending = np.abs(next_velocity) * self.dt
+
+
+class MismatchMonitor:
+    """Residual between FK(measured q) and the observed end-effector position.
+
+    A residual above `threshold` (m) means the model no longer describes the arm: a hidden fault.
+    """
+
+    def __init__(self, arm: Arm, threshold: float = 0.01) -> None:
+        self.arm = arm
+        self.threshold = threshold
+        self._frame = arm.model.getFrameId(arm.ee_frame)
+
+    def residual(self, observed_position: np.ndarray) -> float:
+        """Call after a forward-kinematics pass of `arm.data` at the measured q."""
+        model_position = pin.updateFramePlacement(self.arm.model, self.arm.data, self._frame).translation
+        return float(np.linalg.norm(model_position - observed_position))

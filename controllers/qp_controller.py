@@ -1,0 +1,217 @@
+"""The QP joint-space tracking controller: the safety layer between the policy and the plant.
+
+Each inner step solves, in joint accelerations q̈ (nv = 8),
+
+    min ½‖q̈ − q̈_ref‖² + ½·reg·‖q̈‖²,    q̈_ref = Kp (q* − q) − Kd q̇
+    s.t. v_lo ≤ q̇ + q̈·dt ≤ v_up                 (position limits with braking, velocity limits)
+         −τ_max ≤ M(q) q̈ + h(q, q̇) ≤ τ_max       (torque limits; frozen joints' rows dropped)
+         J_d (q̇ + q̈·dt) ≥ −(d − d_s)/τ_d          (self-collision and table margins, near pairs)
+         q̈_i = 0 for frozen joints                (declared, or found by the stall detector)
+
+and returns τ = M q̈ + h for torque-driven plants, with q_des / dq_des (one step ahead) for
+position-servo plants. A failed solve gives a brake command, flagged, never an exception.
+"""
+from __future__ import annotations
+
+import time
+from typing import Iterable
+
+import numpy as np
+import pinocchio as pin
+from qpsolvers import available_solvers, solve_qp
+from scipy import sparse
+
+from bpm_control.controllers.limits import next_velocity_bounds
+from bpm_control.controllers.margins import damper_rows
+from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
+from bpm_control.controllers.result import ControlResult
+from bpm_control.models.arm import Arm
+from bpm_control.sim.dart_plant import DEFAULT_DT
+from bpm_control.sim.types import Command, Measurement
+
+DEFAULT_SOLVER = "daqp"  # chosen by measurement (bench): see README and notes
+SOLVER_OPTIONS = {
+    "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, polishing=False, max_iter=4000),
+    "proxqp": dict(eps_abs=1e-8),
+}
+WARM_STARTED = {"osqp", "proxqp"}
+SPARSE_ONLY = {"osqp", "clarabel", "scs", "ecos", "highs", "piqp"}
+
+
+class QPController:
+    """Joint-space tracking on Pinocchio dynamics under limits, torque bounds and distance margins."""
+
+    def __init__(
+        self,
+        arm: Arm,
+        dt: float = DEFAULT_DT,
+        solver: str = DEFAULT_SOLVER,
+        kp: float | np.ndarray = 100.0,
+        kd: float | np.ndarray | None = None,
+        regularization: float = 1e-4,
+        margin: float = 0.01,
+        detection_distance: float = 0.06,
+        damper_time: float = 0.05,
+        a_brake: float | np.ndarray = 10.0,
+        speed_scale: float = 1.0,
+        torque_scale: float = 0.95,
+        frozen_joints: Iterable[int] = (),
+        stall_detection: bool = True,
+        mismatch_monitor: bool = True,
+        mismatch_threshold: float = 0.01,
+        hidden_fault_margin: float = 0.04,
+        hidden_fault_speed_scale: float = 0.5,
+    ) -> None:
+        if solver not in available_solvers:
+            raise ValueError(f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}")
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        if damper_time <= dt:
+            raise ValueError(f"damper_time={damper_time} must exceed dt={dt} for the margin to hold")
+        self.arm, self.dt, self.solver = arm, float(dt), solver
+        nv = arm.model.nv
+        self.kp = np.broadcast_to(np.asarray(kp, float), (nv,)).copy()
+        self.kd = 2.0 * np.sqrt(self.kp) if kd is None else np.broadcast_to(np.asarray(kd, float), (nv,)).copy()
+        self.margin, self.detection_distance, self.damper_time = margin, detection_distance, damper_time
+        self.a_brake = np.broadcast_to(np.asarray(a_brake, float), (nv,)).copy()
+        self.speed_scale, self.torque_scale = speed_scale, torque_scale
+        self.mismatch_threshold = mismatch_threshold
+        self.hidden_fault_margin = hidden_fault_margin
+        self.hidden_fault_speed_scale = hidden_fault_speed_scale
+        self.use_mismatch_monitor = mismatch_monitor
+        self.use_stall_detection = stall_detection
+        self.declared_frozen = np.zeros(nv, dtype=bool)
+        self.declare_frozen(frozen_joints)
+        self.stall = StallDetector(nv, self.dt)
+        self.monitor = MismatchMonitor(arm, mismatch_threshold)
+        self._P = np.eye(nv) * (1.0 + regularization)
+        self._tau_max = arm.effort_limit * torque_scale
+        self._lower, self._upper, self._vmax = arm.lower, arm.upper, arm.velocity_limit
+        self._damping = arm.model.damping.copy()
+        self._x_prev: np.ndarray | None = None
+        self.last_result: ControlResult | None = None
+
+    # --- public --------------------------------------------------------------------------------
+    def declare_frozen(self, joints: Iterable[int]) -> None:
+        """Tell the controller that these joints (numbered 1..7) are locked."""
+        for j in joints:
+            if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 1 <= j <= 7:
+                raise ValueError(f"frozen joint must be 1..7, got {j!r}")
+            self.declared_frozen[j - 1] = True
+
+    def reset(self) -> None:
+        """Forget the stall history and the warm start (a new episode); declared joints stay."""
+        self.stall.reset()
+        self._x_prev = None
+        self.last_result = None
+
+    def command(self, measurement: Measurement, q_target: np.ndarray) -> Command:
+        """The safe command for this inner step (see `solve` for the full result)."""
+        return self.solve(measurement, q_target).command
+
+    def solve(self, measurement: Measurement, q_target: np.ndarray) -> ControlResult:
+        t0 = time.perf_counter()
+        arm, model, data, dt = self.arm, self.arm.model, self.arm.data, self.dt
+        q_star = arm.check_q(q_target, "q_target")
+        q, dq = measurement.q, measurement.dq
+        frozen = self.declared_frozen.copy()
+        if self.use_stall_detection:
+            frozen |= self.stall.observe(q)
+
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.nonLinearEffects(model, data, q, dq) + self._damping * dq  # URDF joint damping
+        rows = arm.distance_rows(q, self.detection_distance)  # also FK at q for the monitor
+        residual = 0.0
+        if measurement.ee_pose is not None and self.use_mismatch_monitor:
+            residual = self.monitor.residual(measurement.ee_pose[0])
+        hidden = residual > self.mismatch_threshold
+        margin = self.margin + (min(residual, self.hidden_fault_margin) if hidden else 0.0)
+        speed = self.speed_scale * (self.hidden_fault_speed_scale if hidden else 1.0)
+
+        v_lo, v_up = next_velocity_bounds(q, self._lower, self._upper, self._vmax * speed, self.a_brake, dt)
+        lb = (v_lo - dq) / dt
+        ub = (v_up - dq) / dt
+        lb[frozen] = 0.0
+        ub[frozen] = 0.0
+        q_ref = self.kp * (q_star - q) - self.kd * dq
+        q_ref[frozen] = 0.0
+        free = ~frozen
+        Mf, hf, tmax = M[free], h[free], self._tau_max[free]
+        G = [Mf, -Mf]
+        hv = [tmax - hf, tmax + hf]
+        if len(rows.distance):
+            Gd, hd = damper_rows(rows, dq, margin, self.damper_time, dt)
+            G.append(Gd)
+            hv.append(hd)
+        G_all, h_all = np.vstack(G), np.concatenate(hv)
+        t1 = time.perf_counter()
+
+        x = None
+        try:
+            kwargs = dict(SOLVER_OPTIONS.get(self.solver, {}))
+            if self.solver in WARM_STARTED and self._x_prev is not None:
+                kwargs["initvals"] = self._x_prev
+            P, G_qp = self._P, G_all
+            if self.solver in SPARSE_ONLY:
+                P, G_qp = sparse.csc_matrix(P), sparse.csc_matrix(G_all)
+            x = solve_qp(P, -q_ref, G_qp, h_all, lb=lb, ub=ub, solver=self.solver, **kwargs)
+        except Exception:  # noqa: BLE001 — any solver failure becomes the brake below
+            x = None
+        t2 = time.perf_counter()
+        fallback = x is None or not np.all(np.isfinite(x))
+        if fallback:
+            x = self._brake_acceleration(M, h, dq, frozen)
+            status = "brake"
+        else:
+            status = "ok"
+        tau = M @ x + h
+        tau[frozen] = 0.0
+        tau = np.clip(tau, -arm.effort_limit, arm.effort_limit)
+        v_next = dq + x * dt
+        if fallback:
+            command = Command(q_des=q, dq_des=np.zeros_like(q), tau=tau)
+        else:
+            command = Command(q_des=q + v_next * dt, dq_des=v_next, tau=tau)
+        self._x_prev = None if fallback else x
+        if self.use_stall_detection:
+            self.stall.commanded(v_next)
+
+        tol = 1e-6
+        active_pairs = np.zeros(0, dtype=int)
+        if len(rows.distance) and not fallback:
+            slack = h_all[-len(rows.distance):] - G_all[-len(rows.distance):] @ x
+            active_pairs = rows.pair_index[slack < 1e-6 * (1 + np.abs(h_all[-len(rows.distance):]))]
+        active_torque = np.zeros_like(frozen)
+        active_torque[free] = np.abs(tau[free]) >= tmax - 1e-6
+        result = ControlResult(
+            command=command,
+            qdd=x,
+            fallback=fallback,
+            status=status,
+            active_position=(~frozen) & ((x <= lb + tol) & (v_lo > -self._vmax * speed + tol) | (x >= ub - tol) & (v_up < self._vmax * speed - tol)),
+            active_velocity=(~frozen) & ((x <= lb + tol) & (v_lo <= -self._vmax * speed + tol) | (x >= ub - tol) & (v_up >= self._vmax * speed - tol)),
+            active_torque=active_torque,
+            active_pairs=active_pairs,
+            frozen=frozen,
+            min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),
+            residual=residual,
+            hidden_fault=hidden,
+            build_time_s=t1 - t0,
+            solve_time_s=t2 - t1,
+        )
+        self.last_result = result
+        return result
+
+    # --- fallback ------------------------------------------------------------------------------
+    def _brake_acceleration(self, M: np.ndarray, h: np.ndarray, dq: np.ndarray, frozen: np.ndarray) -> np.ndarray:
+        """Decelerate to rest over a few periods, within the torque limits (then hold)."""
+        x = -dq / (5.0 * self.dt)
+        x[frozen] = 0.0
+        tau = np.clip(M @ x + h, -self._tau_max, self._tau_max)
+        free = ~frozen
+        # the acceleration the clipped torques actually give, for the locked chain
+        xf = np.zeros_like(x)
+        if free.any():
+            xf[free] = np.linalg.solve(M[np.ix_(free, free)], (tau - h)[free])
+        return xf

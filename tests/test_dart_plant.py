@@ -1,0 +1,191 @@
+"""The DART plant: holding, faults acting on the physics, determinism, bad input."""
+import math
+
+import numpy as np
+import pytest
+
+from bpm_control.sim import HOME, Command, DartPlant, FaultSet, Plant
+from helpers import computed_torque
+
+TWO_SECONDS = 2.0
+
+
+def hold(plant, arm, seconds, q_target=HOME, record=None):
+    m = plant.step()
+    for _ in range(int(round(seconds / plant.dt))):
+        plant.apply(computed_torque(arm, m, q_target))
+        m = plant.step()
+        if record is not None:
+            record(m)
+    return m
+
+
+def test_is_a_plant(arm):
+    assert isinstance(DartPlant(arm, with_object=False), Plant)
+
+
+def test_holds_pose_under_gravity_compensation(arm):
+    plant = DartPlant(arm)
+    plant.reset()
+    worst = 0.0
+
+    def record(m):
+        nonlocal worst
+        worst = max(worst, np.abs(m.q - HOME).max())
+
+    hold(plant, arm, TWO_SECONDS, record=record)
+    assert worst <= 1e-3
+
+
+def test_frozen_joint_does_not_move_under_full_torque(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("frozen:2"))
+    q_start = plant.link_positions[1]
+    tau = arm.gravity(HOME)
+    tau[1] = arm.effort_limit[1]
+    worst = 0.0
+    for _ in range(int(TWO_SECONDS / plant.dt)):
+        plant.apply(Command(tau=tau))
+        m = plant.step()
+        worst = max(worst, abs(plant.link_positions[1] - q_start))
+        assert m.q[1] == pytest.approx(plant.link_positions[1], abs=1e-12)  # encoder = true angle
+    assert worst <= 1e-6
+
+
+def test_frozen_at_angle(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("frozen:3@45"))
+    m = hold(plant, arm, 0.5)
+    assert m.q[2] == pytest.approx(math.radians(45), abs=1e-9)
+
+
+def test_offset_shifts_the_link_against_the_reading(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("offset:5@-45"))
+    delta = math.radians(-45)
+    for _ in range(100):  # the reset's gravity-hold command, repeated
+        m = plant.step()
+        link = plant.link_positions
+        assert link[4] - m.q[4] == pytest.approx(delta, abs=1e-6)
+        np.testing.assert_allclose(np.delete(link - m.q, 4), 0.0, atol=1e-12)
+        q_link = m.q.copy()
+        q_link[4] += delta
+        np.testing.assert_allclose(m.ee_pose[0], arm.ee_pose(q_link)[0], atol=1e-9)
+    assert np.linalg.norm(arm.ee_pose(m.q)[0] - m.ee_pose[0]) > 0.02  # the model at the reading is wrong
+
+
+def test_offset_link_follows_the_servo_plus_delta(arm):
+    """Driven to a servo angle, the link ends δ further on (the tracker sees only the encoder)."""
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("offset:2@30"))
+    m = hold(plant, arm, 1.5)
+    assert plant.link_positions[1] - m.q[1] == pytest.approx(math.radians(30), abs=1e-6)
+    assert plant.link_positions[1] - HOME[1] > math.radians(25)
+
+
+def test_offset_is_clamped_by_the_hard_stop(arm):
+    plant = DartPlant(arm, with_object=False)
+    q0 = HOME.copy()
+    q0[3] = arm.upper[3] - math.radians(20)
+    plant.reset(q0)
+    plant.inject(FaultSet.parse("offset:4@45"))
+    m = hold(plant, arm, 1.0, q_target=q0)
+    assert plant.link_positions[3] <= arm.upper[3] + 1e-3  # the link stops at the hard stop
+    assert plant.link_positions[3] - m.q[3] == pytest.approx(math.radians(45), abs=1e-6)
+
+
+def test_imprecise_error_is_bounded_redrawn_and_uniform(arm):
+    plant = DartPlant(arm, with_object=False, seed=3)
+    plant.reset()
+    plant.inject(FaultSet.parse("imprecise:4@10"))
+    bound = math.radians(10)
+    draws, per_period = [], {}
+    m = plant.step()
+    for k in range(int(40.0 / plant.dt)):
+        plant.apply(computed_torque(arm, m, HOME))
+        m = plant.step()
+        eps = plant.link_positions[3] - m.q[3]
+        assert abs(eps) <= bound + 1e-12
+        per_period.setdefault(math.floor(m.t / plant.command_period - 1e-9), set()).add(round(eps, 12))
+    values = [next(iter(v)) for v in per_period.values() if len(v) == 1]
+    assert len(values) >= 0.95 * len(per_period)  # one draw per command period
+    eps = np.array(values)
+    assert len(np.unique(np.round(eps, 9))) > 0.95 * len(eps)  # a new draw each period
+    counts, _ = np.histogram(eps, bins=10, range=(-bound, bound))
+    expected = len(eps) / 10
+    chi2 = ((counts - expected) ** 2 / expected).sum()
+    assert chi2 < 27.9  # χ²(9) at p = 0.001
+
+
+def test_fault_onset_mid_episode(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("offset:2@30:t=0.5"))
+    m = hold(plant, arm, 0.25)
+    assert plant.hidden_offset[1] == 0.0
+    m = hold(plant, arm, 0.5)
+    assert plant.hidden_offset[1] == pytest.approx(math.radians(30))
+    assert m.t > 0.5
+
+
+def test_same_seed_same_trajectory(arm):
+    def trajectory(seed):
+        plant = DartPlant(arm, seed=seed)
+        plant.reset()
+        plant.inject(FaultSet.parse("imprecise:2,6@10+frozen:4"))
+        out = []
+        hold(plant, arm, 1.0, record=lambda m: out.append(np.r_[m.q, m.dq, m.ee_pose[0]]))
+        return np.array(out)
+
+    a, b, c = trajectory(5), trajectory(5), trajectory(6)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_reset_heals(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("frozen:2+offset:3"))
+    m = plant.reset()
+    assert not plant.faults and np.all(plant.hidden_offset == 0)
+    np.testing.assert_allclose(m.q, HOME)
+
+
+def test_bad_input_leaves_state_unchanged(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    plant.inject(FaultSet.parse("frozen:2"))
+    before = (plant.faults, plant.link_positions.copy(), plant.hidden_offset.copy())
+    with pytest.raises(ValueError, match="duplicate faulty joint 2"):
+        plant.inject(FaultSet.parse("offset:2"))
+    with pytest.raises(ValueError, match="frozen angle 170.0° of joint 5 outside"):
+        plant.inject(FaultSet.parse("frozen:5@170"))
+    with pytest.raises(ValueError, match="takes a FaultSet"):
+        plant.inject("frozen:3")
+    with pytest.raises(ValueError, match="tau contains NaN"):
+        plant.apply(Command(tau=np.full(8, np.nan)))
+    with pytest.raises(ValueError, match="q_des contains NaN or inf"):
+        Command(q_des=[0, 0, 0, np.inf, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match="8 entries"):
+        Command(tau=np.zeros(7))
+    with pytest.raises(ValueError, match="outside the joint limits"):
+        plant.reset(np.full(8, 4.0))
+    assert plant.faults == before[0]
+    np.testing.assert_array_equal(plant.link_positions, before[1])
+    np.testing.assert_array_equal(plant.hidden_offset, before[2])
+
+
+def test_contacts_are_counted_by_dart(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    m = None
+    for _ in range(200):  # no torque: the arm falls onto the table and itself
+        plant.apply(Command())
+        m = plant.step()
+        if m.table_contacts or m.self_contacts:
+            break
+    assert m.table_contacts + m.self_contacts > 0
