@@ -1,12 +1,14 @@
 """Self-collision and arm–table margins as velocity dampers on the next-step velocity.
 
-For each pair closer than the detection distance d_i, with distance d and gradient row J_d
-(ḋ = J_d·q̇, from coal witness points and normals), require
+For each pair closer than the detection distance, with distance d, margin d_s, Δ = d − d_s and
+gradient row J_d (ḋ = J_d·q̇, from coal witness points and normals), require
 
-    J_d·(q̇ + q̈·dt) ≥ −(d − d_s) / τ_d
+    J_d·(q̇ + q̈·dt) ≥ −min(sqrt(2·a_d·Δ), Δ/τ_d)        (Δ ≥ 0;  Δ/τ_d when Δ < 0: move apart)
 
-so that in discrete time d⁺ − d_s ≥ (d − d_s)(1 − dt/τ_d): the margin d_s is approached at most
-exponentially and never crossed (to first order). Rows are returned as G·q̈ ≤ h.
+Far from the margin the approach speed is capped by what a deceleration a_d can still stop before
+it (braking distance); near it the classic damper Δ/τ_d makes d⁺ − d_s ≥ (d − d_s)(1 − dt/τ_d), so
+the margin is approached at most exponentially and not crossed (to first order).
+Rows are returned as G·q̈ ≤ h.
 """
 from __future__ import annotations
 
@@ -16,11 +18,11 @@ from bpm_control.models.arm import DistanceRows
 
 
 def damper_rows(
-    rows: DistanceRows, dq: np.ndarray, margin: float, damper_time: float, dt: float
+    rows: DistanceRows, dq: np.ndarray, margin: float, damper_time: float, a_brake: float, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G, h) for G·q̈ ≤ h, one row per near pair."""
     J = rows.jacobian
-    allowed_approach = (rows.distance - margin) / damper_time  # may be negative: then move apart
-    G = -J * dt
-    h = J @ dq + allowed_approach
-    return G, h
+    gap = rows.distance - margin
+    allowed_approach = np.where(gap > 0, np.minimum(np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0)), gap / damper_time),
+                                gap / damper_time)
+    return -J * dt, J @ dq + allowed_approach

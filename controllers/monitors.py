@@ -17,8 +17,8 @@ class StallDetector:
     a transient) is probed again; a truly frozen joint is declared again one window later.
     """
 
-    def __init__(self, nq: int, dt: float, window: float = 0.1, min_commanded: float = 0.02,
-                 follow_ratio: float = 0.1, release_time: float = 1.0) -> None:
+    def __init__(self, nq: int, dt: float, window: float = 0.03, min_commanded: float = 0.005,
+                 follow_ratio: float = 0.1, release_time: float = 3.0) -> None:
         self.nq, self.dt = nq, dt
         self.size = max(2, int(round(window / dt)))
         self.min_commanded = min_commanded

@@ -5,10 +5,11 @@ Each inner step solves, in joint accelerations q̈ (nv = 8),
     min ½‖q̈ − q̈_ref‖² + ½·reg·‖q̈‖²,    q̈_ref = Kp (q* − q) − Kd q̇
     s.t. v_lo ≤ q̇ + q̈·dt ≤ v_up                 (position limits with braking, velocity limits)
          −τ_max ≤ M(q) q̈ + h(q, q̇) ≤ τ_max       (torque limits; frozen joints' rows dropped)
-         J_d (q̇ + q̈·dt) ≥ −(d − d_s)/τ_d          (self-collision and table margins, near pairs)
+         J_d (q̇ + q̈·dt) ≥ −min(√(2a_d(d − d_s)), (d − d_s)/τ_d)   (self / table margins, near pairs)
          q̈_i = 0 for frozen joints                (declared, or found by the stall detector)
 
-and returns τ = M q̈ + h for torque-driven plants, with q_des / dq_des (one step ahead) for
+If the torque limits cannot honour a margin in one step (after a model error, say), a recovery QP
+minimises the margin violation first and tracking second. It returns τ = M q̈ + h for torque-driven plants, with q_des / dq_des (one step ahead) for
 position-servo plants. A failed solve gives a brake command, flagged, never an exception.
 """
 from __future__ import annotations
@@ -50,10 +51,11 @@ class QPController:
         kd: float | np.ndarray | None = None,
         regularization: float = 1e-4,
         margin: float = 0.01,
-        detection_distance: float = 0.06,
+        detection_distance: float = 0.10,
         damper_time: float = 0.05,
+        approach_brake: float = 10.0,
         a_brake: float | np.ndarray = 10.0,
-        speed_scale: float = 1.0,
+        speed_scale: float = 0.6,
         torque_scale: float = 0.95,
         frozen_joints: Iterable[int] = (),
         stall_detection: bool = True,
@@ -61,6 +63,7 @@ class QPController:
         mismatch_threshold: float = 0.01,
         hidden_fault_margin: float = 0.04,
         hidden_fault_speed_scale: float = 0.5,
+        recovery_tracking_weight: float = 1e-6,
     ) -> None:
         if solver not in available_solvers:
             raise ValueError(f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}")
@@ -73,11 +76,13 @@ class QPController:
         self.kp = np.broadcast_to(np.asarray(kp, float), (nv,)).copy()
         self.kd = 2.0 * np.sqrt(self.kp) if kd is None else np.broadcast_to(np.asarray(kd, float), (nv,)).copy()
         self.margin, self.detection_distance, self.damper_time = margin, detection_distance, damper_time
+        self.approach_brake = approach_brake
         self.a_brake = np.broadcast_to(np.asarray(a_brake, float), (nv,)).copy()
         self.speed_scale, self.torque_scale = speed_scale, torque_scale
         self.mismatch_threshold = mismatch_threshold
         self.hidden_fault_margin = hidden_fault_margin
         self.hidden_fault_speed_scale = hidden_fault_speed_scale
+        self.recovery_tracking_weight = recovery_tracking_weight
         self.use_mismatch_monitor = mismatch_monitor
         self.use_stall_detection = stall_detection
         self.declared_frozen = np.zeros(nv, dtype=bool)
@@ -112,6 +117,7 @@ class QPController:
     def solve(self, measurement: Measurement, q_target: np.ndarray) -> ControlResult:
         t0 = time.perf_counter()
         arm, model, data, dt = self.arm, self.arm.model, self.arm.data, self.dt
+        nv = model.nv
         q_star = arm.check_q(q_target, "q_target")
         q, dq = measurement.q, measurement.dq
         frozen = self.declared_frozen.copy()
@@ -138,63 +144,66 @@ class QPController:
         q_ref[frozen] = 0.0
         free = ~frozen
         Mf, hf, tmax = M[free], h[free], self._tau_max[free]
-        G = [Mf, -Mf]
-        hv = [tmax - hf, tmax + hf]
-        if len(rows.distance):
-            Gd, hd = damper_rows(rows, dq, margin, self.damper_time, dt)
-            G.append(Gd)
-            hv.append(hd)
-        G_all, h_all = np.vstack(G), np.concatenate(hv)
+        G_tau = np.vstack([Mf, -Mf])
+        h_tau = np.concatenate([tmax - hf, tmax + hf])
+        Gd, hd = damper_rows(rows, dq, margin, self.damper_time, self.approach_brake, dt)
         t1 = time.perf_counter()
 
-        x = None
-        try:
-            kwargs = dict(SOLVER_OPTIONS.get(self.solver, {}))
-            if self.solver in WARM_STARTED and self._x_prev is not None:
-                kwargs["initvals"] = self._x_prev
-            P, G_qp = self._P, G_all
-            if self.solver in SPARSE_ONLY:
-                P, G_qp = sparse.csc_matrix(P), sparse.csc_matrix(G_all)
-            x = solve_qp(P, -q_ref, G_qp, h_all, lb=lb, ub=ub, solver=self.solver, **kwargs)
-        except Exception:  # noqa: BLE001 — any solver failure becomes the brake below
-            x = None
+        # 1) the hard QP; 2) if infeasible, margins become soft (least violation, then tracking);
+        # 3) if that fails too, the brake.
+        status = "ok"
+        z = self._solve(self._P, -q_ref, np.vstack([G_tau, Gd]), np.concatenate([h_tau, hd]), lb, ub)
+        slack = np.zeros(len(hd))
+        if z is None and len(hd):
+            k = len(hd)
+            P = np.zeros((nv + k, nv + k))
+            P[:nv, :nv] = self._P * self.recovery_tracking_weight
+            P[nv:, nv:] = np.eye(k)
+            c = np.concatenate([-q_ref * self.recovery_tracking_weight, np.zeros(k)])
+            G = np.block([[G_tau, np.zeros((len(G_tau), k))], [Gd, -np.eye(k)]])
+            z = self._solve(P, c, G, np.concatenate([h_tau, hd]), np.r_[lb, np.zeros(k)], np.r_[ub, np.full(k, np.inf)])
+            if z is not None:
+                status, slack = "recovery", z[nv:]
         t2 = time.perf_counter()
-        fallback = x is None or not np.all(np.isfinite(x))
+        fallback = z is None
         if fallback:
             x = self._brake_acceleration(M, h, dq, frozen)
             status = "brake"
         else:
-            status = "ok"
-        tau = M @ x + h
-        tau[frozen] = 0.0
-        tau = np.clip(tau, -arm.effort_limit, arm.effort_limit)
+            x = z[:nv]
+        # A frozen joint's row is the torque that holds it still: ignored by a really locked joint,
+        # and it keeps a wrongly suspected one from dropping under gravity.
+        tau = np.clip(M @ x + h, -self._tau_max, self._tau_max)
         v_next = dq + x * dt
         if fallback:
             command = Command(q_des=q, dq_des=np.zeros_like(q), tau=tau)
         else:
             command = Command(q_des=q + v_next * dt, dq_des=v_next, tau=tau)
-        self._x_prev = None if fallback else x
+        self._x_prev = None if status != "ok" else x
         if self.use_stall_detection:
             self.stall.commanded(v_next)
 
         tol = 1e-6
         active_pairs = np.zeros(0, dtype=int)
-        if len(rows.distance) and not fallback:
-            slack = h_all[-len(rows.distance):] - G_all[-len(rows.distance):] @ x
-            active_pairs = rows.pair_index[slack < 1e-6 * (1 + np.abs(h_all[-len(rows.distance):]))]
+        if len(hd) and not fallback:
+            active_pairs = rows.pair_index[(hd - Gd @ x < 1e-6 * (1 + np.abs(hd))) | (slack > 1e-9)]
         active_torque = np.zeros_like(frozen)
         active_torque[free] = np.abs(tau[free]) >= tmax - 1e-6
+        vcap = self._vmax * speed
+        at_lo, at_hi = (x <= lb + tol) & free, (x >= ub - tol) & free
+        by_velocity = (at_lo & (v_lo <= -vcap + tol)) | (at_hi & (v_up >= vcap - tol))
         result = ControlResult(
             command=command,
             qdd=x,
             fallback=fallback,
             status=status,
-            active_position=(~frozen) & ((x <= lb + tol) & (v_lo > -self._vmax * speed + tol) | (x >= ub - tol) & (v_up < self._vmax * speed - tol)),
-            active_velocity=(~frozen) & ((x <= lb + tol) & (v_lo <= -self._vmax * speed + tol) | (x >= ub - tol) & (v_up >= self._vmax * speed - tol)),
+            active_position=(at_lo | at_hi) & ~by_velocity,
+            active_velocity=by_velocity,
             active_torque=active_torque,
             active_pairs=active_pairs,
             frozen=frozen,
             min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),
+            max_slack=float(slack.max()) if len(slack) else 0.0,
             residual=residual,
             hidden_fault=hidden,
             build_time_s=t1 - t0,
@@ -202,6 +211,21 @@ class QPController:
         )
         self.last_result = result
         return result
+
+    def _solve(self, P: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, lb: np.ndarray,
+               ub: np.ndarray) -> np.ndarray | None:
+        kwargs = dict(SOLVER_OPTIONS.get(self.solver, {}))
+        if self.solver in WARM_STARTED and self._x_prev is not None and len(self._x_prev) == len(c):
+            kwargs["initvals"] = self._x_prev
+        if self.solver in SPARSE_ONLY:
+            P, G = sparse.csc_matrix(P), sparse.csc_matrix(G)
+        try:
+            z = solve_qp(P, c, G, h, lb=lb, ub=ub, solver=self.solver, **kwargs)
+        except Exception:  # noqa: BLE001 — a solver failure is handled like infeasibility
+            return None
+        if z is None or not np.all(np.isfinite(z)):
+            return None
+        return z
 
     # --- fallback ------------------------------------------------------------------------------
     def _brake_acceleration(self, M: np.ndarray, h: np.ndarray, dq: np.ndarray, frozen: np.ndarray) -> np.ndarray:

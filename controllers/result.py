@@ -26,6 +26,7 @@ class ControlResult:
     active_pairs: np.ndarray
     frozen: np.ndarray
     min_distance: float
+    max_slack: float
     residual: float
     hidden_fault: bool
     build_time_s: float
