@@ -3,7 +3,8 @@
 For each pair closer than the detection distance, with distance d, margin d_s, Δ = d − d_s and
 gradient row J_d (ḋ = J_d·q̇, from coal witness points and normals), require
 
-    J_d·(q̇ + q̈·dt) ≥ −min(sqrt(2·a_d·Δ), Δ/τ_d)        (Δ ≥ 0;  Δ/τ_d when Δ < 0: move apart)
+    J_d·(q̇ + q̈·dt) ≥ −min(sqrt(2·a_d·Δ), Δ/τ_d)            (Δ ≥ 0)
+    J_d·(q̇ + q̈·dt) ≥ min(−Δ/τ_d, v_sep)                    (Δ < 0: move apart)
 
 Far from the margin the approach speed is capped by what a deceleration a_d can still stop before
 it (braking distance); near it the classic damper Δ/τ_d makes d⁺ − d_s ≥ (d − d_s)(1 − dt/τ_d), so
@@ -18,11 +19,22 @@ from bpm_control.models.arm import DistanceRows
 
 
 def damper_rows(
-    rows: DistanceRows, dq: np.ndarray, margin: float, damper_time: float, a_brake: float, dt: float
+    rows: DistanceRows,
+    dq: np.ndarray,
+    margin: float,
+    damper_time: float,
+    a_brake: float,
+    dt: float,
+    max_separation_speed: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(G, h) for G·q̈ ≤ h, one row per near pair."""
+    """(G, h) for G·q̈ ≤ h, one row per near pair.
+
+    Inside the margin (not yet in contact) the pair is asked to separate, at most at
+    `max_separation_speed`, so that a margin that widens at once does not demand a violent move.
+    """
     J = rows.jacobian
     gap = rows.distance - margin
-    allowed_approach = np.where(gap > 0, np.minimum(np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0)), gap / damper_time),
-                                gap / damper_time)
+    braking = np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0))
+    allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time),
+                                np.maximum(gap / damper_time, -max_separation_speed))
     return -J * dt, J @ dq + allowed_approach

@@ -63,6 +63,8 @@ class QPController:
         mismatch_threshold: float = 0.01,
         hidden_fault_margin: float = 0.04,
         hidden_fault_speed_scale: float = 0.5,
+        hidden_fault_ramp: float = 0.2,
+        hidden_fault_hold: float = 2.0,
         recovery_tracking_weight: float = 1e-6,
     ) -> None:
         if solver not in available_solvers:
@@ -82,6 +84,8 @@ class QPController:
         self.mismatch_threshold = mismatch_threshold
         self.hidden_fault_margin = hidden_fault_margin
         self.hidden_fault_speed_scale = hidden_fault_speed_scale
+        self.hidden_fault_ramp, self.hidden_fault_hold = hidden_fault_ramp, hidden_fault_hold
+        self._hidden_level, self._residual_peak = 0.0, 0.0
         self.recovery_tracking_weight = recovery_tracking_weight
         self.use_mismatch_monitor = mismatch_monitor
         self.use_stall_detection = stall_detection
@@ -107,6 +111,7 @@ class QPController:
     def reset(self) -> None:
         """Forget the stall history and the warm start (a new episode); declared joints stay."""
         self.stall.reset()
+        self._hidden_level, self._residual_peak = 0.0, 0.0
         self._x_prev = None
         self.last_result = None
 
@@ -132,8 +137,7 @@ class QPController:
         if measurement.ee_pose is not None and self.use_mismatch_monitor:
             residual = self.monitor.residual(measurement.ee_pose[0])
         hidden = residual > self.mismatch_threshold
-        margin = self.margin + (min(residual, self.hidden_fault_margin) if hidden else 0.0)
-        speed = self.speed_scale * (self.hidden_fault_speed_scale if hidden else 1.0)
+        margin, speed = self._hidden_fault_response(hidden, residual)
 
         v_lo, v_up = next_velocity_bounds(q, self._lower, self._upper, self._vmax * speed, self.a_brake, dt)
         lb = (v_lo - dq) / dt
@@ -211,6 +215,17 @@ class QPController:
         )
         self.last_result = result
         return result
+
+    def _hidden_fault_response(self, hidden: bool, residual: float) -> tuple[float, float]:
+        """Margin and speed scale under the mismatch monitor, ramped over `hidden_fault_ramp` s
+        (a step change would ask the arm for a violent move) and held while the evidence lasts."""
+        step = self.dt / self.hidden_fault_ramp
+        self._hidden_level = min(1.0, self._hidden_level + step) if hidden else max(0.0, self._hidden_level - step)
+        decay = np.exp(-self.dt / self.hidden_fault_hold)
+        self._residual_peak = max(residual, self._residual_peak * decay)
+        widen = self._hidden_level * min(self._residual_peak, self.hidden_fault_margin)
+        slow = 1.0 - self._hidden_level * (1.0 - self.hidden_fault_speed_scale)
+        return self.margin + widen, self.speed_scale * slow
 
     def _solve(self, P: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, lb: np.ndarray,
                ub: np.ndarray) -> np.ndarray | None:

@@ -1,0 +1,174 @@
+"""The QP safety layer, checked against DART's own collision detector."""
+import math
+
+import numpy as np
+import pytest
+
+from adversarial import adversarial_targets
+from bpm_control.controllers import QPController
+from bpm_control.sim import HOME, DartPlant, FaultSet, Measurement
+
+STEPS = 10_000  # inner steps per adversarial run (50 s of simulated time at 200 Hz)
+HOLD = 100  # inner steps per adversarial target
+
+
+def run_closed_loop(arm, plant, controller, targets, steps, hold=HOLD):
+    stats = dict(self=0, table=0, over=0.0, tau_ratio=0.0, nan=False, brakes=0)
+    m = plant.step()
+    for k in range(steps):
+        r = controller.solve(m, targets[k // hold])
+        plant.apply(r.command)
+        m = plant.step()
+        stats["self"] += m.self_contacts
+        stats["table"] += m.table_contacts
+        stats["over"] = max(stats["over"], float(np.max(m.q - arm.upper)), float(np.max(arm.lower - m.q)))
+        stats["tau_ratio"] = max(stats["tau_ratio"], float(np.max(np.abs(r.command.tau) / arm.effort_limit)))
+        stats["nan"] |= not (np.isfinite(m.q).all() and np.isfinite(r.command.tau).all())
+        stats["brakes"] += r.fallback
+    return stats, m
+
+
+def adversarial_run(arm, faults, seed, monitor=True):
+    rng = np.random.default_rng(seed)
+    plant = DartPlant(arm, with_object=False, seed=seed)
+    plant.reset()
+    plant.inject(faults)
+    controller = QPController(arm, mismatch_monitor=monitor)
+    targets = adversarial_targets(arm, rng, STEPS // HOLD + 1)
+    stats, _ = run_closed_loop(arm, plant, controller, targets, STEPS)
+    return stats
+
+
+def test_tracks_a_reachable_target_within_a_second(arm):
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    controller = QPController(arm, dt=plant.dt)
+    target = HOME + np.array([0.4, -0.3, 0.3, 0.5, -0.4, 0.5, 0.3, 0.01])
+    _, m = run_closed_loop(arm, plant, controller, [target], int(1.0 / plant.dt), hold=10**9)
+    assert np.abs(m.q - target).max() <= 1e-2
+
+
+@pytest.mark.parametrize("case", ["healthy", "frozen"])
+def test_adversarial_targets_are_made_safe(arm, case):
+    faults = FaultSet() if case == "healthy" else FaultSet.sample("frozen", 2, np.random.default_rng(11))
+    stats = adversarial_run(arm, faults, seed=2)
+    assert stats["self"] == 0
+    assert stats["table"] == 0
+    assert stats["over"] <= 1e-3
+    assert stats["tau_ratio"] <= 1.0
+    assert not stats["nan"]
+
+
+@pytest.mark.parametrize("spec", ["offset:3@45", "imprecise:5@10"])
+def test_mismatch_monitor_does_not_add_contacts(arm, spec):
+    faults = FaultSet.parse(spec)
+    off = adversarial_run(arm, faults, seed=3, monitor=False)
+    on = adversarial_run(arm, faults, seed=3, monitor=True)
+    print(f"{spec}: contacts monitor off {off['self']}+{off['table']}, on {on['self']}+{on['table']}")
+    assert on["self"] + on["table"] <= off["self"] + off["table"]
+    assert not on["nan"] and on["tau_ratio"] <= 1.0
+
+
+def test_start_outside_a_limit_is_feasible_and_comes_back(arm):
+    plant = DartPlant(arm, with_object=False)
+    q0 = HOME.copy()
+    q0[3] = arm.lower[3] + math.radians(10)
+    plant.reset(q0)
+    plant.inject(FaultSet.parse("offset:4@45"))  # the encoder now reads 35° past the lower limit
+    m = plant.step()
+    assert m.q[3] < arm.lower[3] - math.radians(30)
+    controller = QPController(arm, stall_detection=False)
+    worst = m.q[3]
+    target = q0.copy()
+    target[3] = arm.lower[3] - 1.0  # even asked to go further out
+    for _ in range(200):
+        r = controller.solve(m, target)
+        assert r.status == "ok"
+        plant.apply(r.command)
+        m = plant.step()
+        assert m.q[3] >= worst - 1e-4  # never further out
+        worst = min(worst, m.q[3])
+    target[3] = arm.lower[3] + 0.2  # asked to come in: it does
+    for _ in range(300):
+        r = controller.solve(m, target)
+        plant.apply(r.command)
+        m = plant.step()
+    assert m.q[3] >= arm.lower[3]
+
+
+def test_forced_infeasible_problem_brakes(arm):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    # a speed no torque within limits can bring under the velocity limit in one period
+    dq = np.zeros(8)
+    dq[0] = 40.0
+    fast = Measurement(t=m.t, q=m.q, dq=dq, ee_pose=m.ee_pose)
+    controller = QPController(arm)
+    r = controller.solve(fast, HOME + 0.3)
+    assert r.fallback and r.status == "brake"
+    assert np.all(np.isfinite(r.command.tau)) and np.all(np.abs(r.command.tau) <= arm.effort_limit)
+    assert r.command.tau[0] < 0  # it decelerates the fast joint
+    np.testing.assert_array_equal(r.command.dq_des, 0.0)
+
+
+def test_stall_detector_finds_an_unannounced_frozen_joint(arm):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    plant.inject(FaultSet.parse("frozen:3"))
+    controller = QPController(arm)
+    target = HOME.copy()
+    target[2] += 0.5
+    found_at = None
+    for k in range(100):
+        r = controller.solve(m, target)
+        if r.frozen[2] and found_at is None:
+            found_at = k
+        plant.apply(r.command)
+        m = plant.step()
+    assert found_at is not None and found_at * plant.dt <= 0.1
+    assert not r.frozen[[0, 1, 3, 4, 5, 6]].any()
+    assert r.qdd[2] == 0.0
+
+
+def test_declared_frozen_joint_gets_zero_acceleration(arm):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm, frozen_joints=[2, 6])
+    r = controller.solve(m, HOME + 0.4)
+    assert r.qdd[1] == 0.0 and r.qdd[5] == 0.0 and np.abs(r.qdd).max() > 1.0
+
+
+def test_mismatch_monitor_flags_a_hidden_offset(arm):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm)
+    assert not controller.solve(m, HOME).hidden_fault
+    plant.inject(FaultSet.parse("offset:2@30"))
+    m = plant.step()
+    r = controller.solve(m, HOME)
+    assert r.hidden_fault and r.residual > 0.05
+
+
+@pytest.mark.parametrize("solver", ["osqp", "quadprog", "proxqp"])
+def test_backends_agree_with_daqp(arm, solver):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    target = arm.upper + 1.0  # drives joints onto their velocity and position bounds
+    reference = QPController(arm, solver="daqp", stall_detection=False)
+    other = QPController(arm, solver=solver, stall_detection=False)
+    for _ in range(30):
+        a, b = reference.solve(m, target), other.solve(m, target)
+        assert a.status == b.status == "ok"
+        np.testing.assert_allclose(b.qdd, a.qdd, atol=5e-3 * (1 + np.abs(a.qdd).max()))
+        plant.apply(a.command)
+        m = plant.step()
+    assert reference.last_result.active_constraints  # the comparison did involve bounds
+
+
+def test_bad_target(arm):
+    controller = QPController(arm)
+    m = DartPlant(arm, with_object=False).reset()
+    with pytest.raises(ValueError, match="q_target contains NaN"):
+        controller.solve(m, np.full(8, np.nan))
+    with pytest.raises(ValueError, match="not installed"):
+        QPController(arm, solver="gurobi")
