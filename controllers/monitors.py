@@ -1,8 +1,6 @@
 """Fault evidence the controller can see: stalled joints and a model / observation mismatch."""
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 import pinocchio as pin
 
@@ -18,7 +16,7 @@ class StallDetector:
     """
 
     def __init__(self, nq: int, dt: float, window: float = 0.03, min_commanded: float = 0.005,
-                 follow_ratio: float = 0.1, release_time: float = 3.0) -> None:
+                 follow_ratio: float = 0.1, release_time: float = 0.5) -> None:
         self.nq, self.dt = nq, dt
         self.size = max(2, int(round(window / dt)))
         self.min_commanded = min_commanded
@@ -27,9 +25,9 @@ class StallDetector:
         self.reset()
 
     def reset(self) -> None:
-        self._pairs: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.size)
-        self._commanded_sum = np.zeros(self.nq)
-        self._moved_sum = np.zeros(self.nq)
+        self._commanded = np.zeros((self.size, self.nq))  # ring buffers of per-period motion
+        self._moved = np.zeros((self.size, self.nq))
+        self._count = 0
         self._last_q: np.ndarray | None = None
         self._pending: np.ndarray | None = None
         self._declared_for = np.zeros(self.nq, dtype=int)  # periods left; 0 = not declared
@@ -40,20 +38,15 @@ class StallDetector:
 
     def observe(self, q: np.ndarray) -> np.ndarray:
         """Feed the measured q at the start of a period; returns which joints are declared stalled."""
-        self._declared_for = np.maximum(self._declared_for - 1, 0)
+        np.maximum(self._declared_for - 1, 0, out=self._declared_for)
         if self._last_q is not None and self._pending is not None:
-            if len(self._pairs) == self.size:
-                old_cmd, old_moved = self._pairs[0]
-                self._commanded_sum -= old_cmd
-                self._moved_sum -= old_moved
-            moved = np.abs(q - self._last_q)
-            self._pairs.append((self._pending, moved))
-            self._commanded_sum += self._pending
-            self._moved_sum += moved
-            if len(self._pairs) == self.size:
-                stall = (self._commanded_sum > self.min_commanded) & (
-                    self._moved_sum < self.follow_ratio * self._commanded_sum
-                )
+            slot = self._count % self.size
+            self._commanded[slot] = self._pending
+            np.abs(q - self._last_q, out=self._moved[slot])
+            self._count += 1
+            if self._count >= self.size:
+                commanded = self._commanded.sum(axis=0)
+                stall = (commanded > self.min_commanded) & (self._moved.sum(axis=0) < self.follow_ratio * commanded)
                 self._declared_for[stall & (self._declared_for == 0)] = self.release_steps
         self._last_q = q.copy()
         return self.stalled

@@ -97,6 +97,7 @@ class QPController:
         self._tau_max = arm.effort_limit * torque_scale
         self._lower, self._upper, self._vmax = arm.lower, arm.upper, arm.velocity_limit
         self._damping = arm.model.damping.copy()
+        self._lower_triangle = np.tril_indices(nv, -1)
         self._x_prev: np.ndarray | None = None
         self.last_result: ControlResult | None = None
 
@@ -129,10 +130,12 @@ class QPController:
         if self.use_stall_detection:
             frozen |= self.stall.observe(q)
 
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(model, data, q).copy()
+        M[self._lower_triangle] = M.T[self._lower_triangle]  # CRBA fills the upper triangle only
         h = pin.nonLinearEffects(model, data, q, dq) + self._damping * dq  # URDF joint damping
+        t_dyn = time.perf_counter()
         rows = arm.distance_rows(q, self.detection_distance)  # also FK at q for the monitor
+        t_dist = time.perf_counter()
         residual = 0.0
         if measurement.ee_pose is not None and self.use_mismatch_monitor:
             residual = self.monitor.residual(measurement.ee_pose[0])
@@ -212,6 +215,7 @@ class QPController:
             hidden_fault=hidden,
             build_time_s=t1 - t0,
             solve_time_s=t2 - t1,
+            timings={"dynamics": t_dyn - t0, "distances": t_dist - t_dyn, "build": t1 - t_dist, "solve": t2 - t1},
         )
         self.last_result = result
         return result

@@ -31,6 +31,7 @@ class ControlResult:
     hidden_fault: bool
     build_time_s: float
     solve_time_s: float
+    timings: dict[str, float]  # seconds: dynamics (CRBA, RNEA), distances (coal + rows), build, solve
 
     @property
     def active_constraints(self) -> list[str]:

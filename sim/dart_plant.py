@@ -14,7 +14,7 @@ from bpm_control.sim.types import Command, Measurement
 from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
 
 DEFAULT_DT = 0.005  # control period (200 Hz): 10 QP steps per 50 ms policy step
-DEFAULT_SIM_DT = 0.001  # DART time step
+DEFAULT_SIM_DT = 0.0025  # DART time step (2 per control period)
 DEFAULT_COMMAND_PERIOD = 0.05  # policy period (20 Hz): imprecise joints redraw their error this often
 # Home: hand above the table centre, approach axis straight down.
 HOME = np.array([0.0, 0.55, 1.35, 0.0, 0.75, 0.0, 0.48, 0.02])
@@ -95,12 +95,15 @@ class DartPlant:
     def step(self) -> Measurement:
         counts = np.zeros(3, dtype=int)
         for _ in range(self.substeps):
-            self._update_faults()
+            if self._pending or self._active:
+                self._update_faults()
+            # actuators saturate at their stall torque; a LOCKED joint ignores commands
             tau = np.clip(self._command.tau, -self._effort, self._effort)
-            tau[self._frozen] = 0.0  # a LOCKED joint ignores commands (and DART warns on non-zero)
-            self.skeleton.setForces(tau)
+            tau[self._frozen] = 0.0
+            self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
-            counts += self._count_contacts()
+            if self.world.getLastCollisionResult().getNumContacts():
+                counts += self._count_contacts()
         return self._measure(*counts)
 
     def inject(self, faults: FaultSet) -> None:

@@ -1,0 +1,157 @@
+"""Benchmarks (printed as JSON by `bpm-control bench`): DART, Pinocchio, the QP step, pink as peer."""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+from qpsolvers import available_solvers
+
+from bpm_control.controllers import QPController
+from bpm_control.models import Arm
+from bpm_control.sim import HOME, DartPlant
+
+POLICY_PERIOD = 0.05
+
+
+def _stats(samples_s: list[float]) -> dict[str, float]:
+    us = np.asarray(samples_s) * 1e6
+    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)), "n": int(len(us))}
+
+
+def _time_calls(fn: Callable[[], object], n: int) -> dict[str, float]:
+    for _ in range(min(50, n)):
+        fn()
+    samples = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t)
+    return _stats(samples)
+
+
+def _wandering_targets(arm: Arm, steps: int, seed: int = 0) -> list[np.ndarray]:
+    """A smooth sweep through the workspace, with folds toward the arm and the table."""
+    rng = np.random.default_rng(seed)
+    waypoints = [HOME + rng.uniform(-0.8, 0.8, arm.nq) * (arm.upper - arm.lower) / 6 for _ in range(steps // 100 + 2)]
+    return [waypoints[k // 100] for k in range(steps)]
+
+
+def bench_dart(arm: Arm, steps: int) -> dict:
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    stats = _time_calls(plant.step, steps)
+    stats["dt_s"] = plant.dt
+    stats["sim_substeps"] = plant.substeps
+    stats["real_time_factor"] = plant.dt / (stats["median_us"] * 1e-6)
+    return stats
+
+
+def bench_pinocchio(arm: Arm, n: int) -> dict:
+    model, data = arm.model, arm.data
+    q, v = HOME.copy(), np.full(arm.nq, 0.1)
+    fid = model.getFrameId(arm.ee_frame)
+    return {
+        "forward_kinematics": _time_calls(lambda: pin.framesForwardKinematics(model, data, q), n),
+        "frame_jacobian": _time_calls(lambda: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), n),
+        "rnea": _time_calls(lambda: pin.rnea(model, data, q, v, v), n),
+        "crba": _time_calls(lambda: pin.crba(model, data, q), n),
+        f"collision_distances_{len(arm.collision_pairs)}_pairs": _time_calls(lambda: arm.collision_distances(q), n),
+    }
+
+
+def bench_controller(arm: Arm, solver: str, steps: int) -> dict:
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm, dt=plant.dt, solver=solver)
+    parts: dict[str, list[float]] = {"dynamics": [], "distances": [], "build": [], "solve": []}
+    total, rows = [], []
+    for target in _wandering_targets(arm, steps):
+        t = time.perf_counter()
+        r = controller.solve(m, target)
+        total.append(time.perf_counter() - t)
+        for key, value in r.timings.items():
+            parts[key].append(value)
+        rows.append(len(r.active_pairs))
+        plant.apply(r.command)
+        m = plant.step()
+    out = {"step": _stats(total), **{k: _stats(v) for k, v in parts.items()}}
+    out["mean_active_margin_rows"] = float(np.mean(rows))
+    return out
+
+
+def bench_policy_step(arm: Arm, policy_steps: int) -> dict:
+    """Wall time of one 50 ms policy period: the inner QP + DART loop (what the env pays per step)."""
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm, dt=plant.dt)
+    inner = int(round(POLICY_PERIOD / plant.dt))
+    targets = _wandering_targets(arm, policy_steps * 10)
+    samples = []
+    for k in range(policy_steps):
+        t = time.perf_counter()
+        for _ in range(inner):
+            plant.apply(controller.command(m, targets[10 * k]))
+            m = plant.step()
+        samples.append(time.perf_counter() - t)
+    out = _stats(samples)
+    out["inner_steps"] = inner
+    out["real_time_factor"] = POLICY_PERIOD / (out["median_us"] * 1e-6)
+    return out
+
+
+def bench_pink(arm: Arm, steps: int, solver: str = "daqp") -> dict | None:
+    """pink's solve_ik on the same arm and collision pairs: configuration + velocity limits and
+    its self-collision barrier (the peer for one safety-layer step)."""
+    try:
+        import pink
+        from pink.barriers import SelfCollisionBarrier
+        from pink.limits import ConfigurationLimit, VelocityLimit
+        from pink.tasks import FrameTask, PostureTask
+    except ImportError:
+        return None
+    dt = DartPlant(arm, with_object=False).dt
+    cdata = pin.GeometryData(arm.geometry)
+    config = pink.Configuration(arm.model, arm.model.createData(), HOME.copy(), collision_model=arm.geometry,
+                                collision_data=cdata)
+    task = FrameTask(arm.ee_frame, position_cost=1.0, orientation_cost=0.5)
+    posture = PostureTask(cost=1e-3)
+    posture.set_target(HOME)
+    limits = [ConfigurationLimit(arm.model), VelocityLimit(arm.model)]
+    barrier = SelfCollisionBarrier(n_collision_pairs=len(arm.collision_pairs), d_min=0.01)
+    samples, failures = [], 0
+    for k, target in enumerate(_wandering_targets(arm, steps)):
+        p, _ = arm.ee_pose(target)
+        task.set_target(pin.SE3(arm.frame_placement(target).rotation, p))
+        t = time.perf_counter()
+        try:
+            v = pink.solve_ik(config, [task, posture], dt, solver=solver, limits=limits, barriers=[barrier])
+        except Exception:  # noqa: BLE001 — pink raises when a limit is already violated
+            failures += 1
+            v = np.zeros(arm.nq)
+        samples.append(time.perf_counter() - t)
+        config.integrate_inplace(v, dt)
+    out = _stats(samples)
+    out.update(version=pink.__version__, solver=solver, failures=failures)
+    return out
+
+
+def run_all(steps: int = 2000) -> dict:
+    arm = Arm.default()
+    report: dict = {
+        "machine_note": "medians on this machine vary by about ±30 % run to run",
+        "dart_step": bench_dart(arm, steps),
+        "pinocchio": bench_pinocchio(arm, steps),
+        "policy_step_50ms": bench_policy_step(arm, max(20, steps // 20)),
+        "controller": {},
+    }
+    for solver in ("daqp", "quadprog", "proxqp", "osqp"):
+        if solver in available_solvers:
+            report["controller"][solver] = bench_controller(arm, solver, steps)
+    pink_stats = bench_pink(arm, steps)
+    if pink_stats is not None:
+        report["pink_solve_ik"] = pink_stats
+        ours = report["controller"]["daqp"]["step"]["median_us"]
+        report["ours_over_pink_median"] = ours / pink_stats["median_us"]
+    return report

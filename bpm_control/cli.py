@@ -1,0 +1,73 @@
+"""The `bpm-control` command line."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from bpm_control.demo import tracking_demo
+
+    report = tracking_demo(fault=args.fault, seconds=args.seconds, seed=args.seed)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        for run in report["runs"]:
+            errs = " ".join(f"{e:+.4f}" for e in run["joint_error_rad"])
+            print(f"{run['faults']:>24}: joint error [rad] {errs} | EE error {run['ee_error_m'] * 100:.2f} cm"
+                  f" | contacts self {run['self_contacts']} table {run['table_contacts']}"
+                  f" | hidden fault flagged {run['hidden_fault_flagged']}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from bpm_control.bench import run_all
+
+    report = run_all(steps=args.steps)
+    text = json.dumps(report, indent=2)
+    print(text if args.json else _summary(report))
+    return 0
+
+
+def _summary(report: dict) -> str:
+    lines = [f"DART step {report['dart_step']['median_us']:.0f} µs (RTF {report['dart_step']['real_time_factor']:.0f}x)",
+             f"policy step (50 ms) {report['policy_step_50ms']['median_us'] / 1000:.2f} ms"]
+    for solver, r in report["controller"].items():
+        lines.append(f"controller[{solver}] median {r['step']['median_us']:.0f} µs, p99 {r['step']['p99_us']:.0f} µs")
+    if "pink_solve_ik" in report:
+        lines.append(f"pink solve_ik median {report['pink_solve_ik']['median_us']:.0f} µs")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bpm-control", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="move the arm to a reach pose, healthy and with a fault, through the QP layer")
+    demo.add_argument("--fault", default=None, help="fault spec, e.g. 'frozen:2' or 'offset:3@45' (default: one drawn at random)")
+    demo.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per run")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--json", action="store_true", help="print the result as JSON")
+    demo.set_defaults(func=_demo)
+
+    bench = sub.add_parser("bench", help="timings of DART, Pinocchio, the QP step per backend, and pink (peer)")
+    bench.add_argument("--steps", type=int, default=2000)
+    bench.add_argument("--json", action="store_true")
+    bench.set_defaults(func=_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"bpm-control: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
