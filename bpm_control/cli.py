@@ -42,6 +42,23 @@ def _summary(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _pretrain(args: argparse.Namespace) -> int:
+    import time
+
+    from bpm_control.learning.pretrain import pretrain
+
+    t = time.perf_counter()
+    agent = pretrain(args.out, args.steps, seed=args.seed, checkpoint_every=args.checkpoint_every)
+    recent = agent.state.episodes[-100:]
+    summary = {
+        "out": str(args.out), "steps": agent.state.steps, "episodes": len(agent.state.episodes),
+        "ensemble_members": len(agent.state.ensemble), "wall_s": time.perf_counter() - t,
+        "recent_success_rate": float(np.mean([e["success"] for e in recent])) if recent else 0.0,
+    }
+    print(json.dumps(summary) if args.json else "\n".join(f"{k}: {v}" for k, v in summary.items()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bpm-control", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -52,6 +69,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--json", action="store_true", help="print the result as JSON")
     demo.set_defaults(func=_demo)
+
+    pre = sub.add_parser("pretrain", help="train the healthy-arm reach policy π0 with DDPG (resumable)")
+    pre.add_argument("--steps", type=int, required=True, help="env steps in all")
+    pre.add_argument("--seed", type=int, default=0)
+    pre.add_argument("--out", required=True, help="policy file; the training checkpoint sits next to it")
+    pre.add_argument("--checkpoint-every", type=int, default=25, help="episodes between checkpoints")
+    pre.add_argument("--json", action="store_true")
+    pre.set_defaults(func=_pretrain)
 
     bench = sub.add_parser("bench", help="timings of DART, Pinocchio, the QP step per backend, and pink (peer)")
     bench.add_argument("--steps", type=int, default=2000)

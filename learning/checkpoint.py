@@ -1,0 +1,38 @@
+"""Atomic checkpoint files (temp file + rename) loaded with weights_only=True."""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+
+
+def save_atomic(obj: dict, path: str | Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_checkpoint(path: str | Path, kind: str) -> dict:
+    """Load a checkpoint written by save_atomic, checking it is of the expected `kind`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"checkpoint not found: {str(path)!r}")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 — any unpickling failure means the file is unusable
+        raise ValueError(f"corrupt or unreadable checkpoint {str(path)!r}: {exc}") from exc
+    if not isinstance(obj, dict) or obj.get("kind") != kind:
+        found = obj.get("kind") if isinstance(obj, dict) else type(obj).__name__
+        raise ValueError(f"checkpoint {str(path)!r} is not a {kind} checkpoint (found {found!r})")
+    return obj

@@ -1,0 +1,166 @@
+"""The reach task as a Gymnasium env: the policy sets joint targets at 20 Hz, the QP layer and DART
+run underneath at the inner rate (DESIGN §2, §7)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from bpm_control.controllers import QPController
+from bpm_control.models import Arm
+from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
+from bpm_control.sim import HOME, DartPlant, FaultSet, Measurement
+
+GRASP_HEIGHT = 0.05  # target height of the grasp frame: 1 cm below the top of the 6 cm object
+DOWN = np.array([0.0, 0.0, -1.0])
+
+
+@dataclass
+class ReachConfig:
+    """Task constants; every field is a constructor keyword of ReachEnv."""
+
+    max_steps: int = 50  # policy steps per episode (2.5 s at 20 Hz)
+    policy_dt: float = 0.05
+    delta_q_max: float = 0.1  # rad per policy step at |a| = 1 (joints 1..7)
+    delta_gripper_max: float = 0.005  # m per policy step for the gripper
+    success_position: float = 0.02  # m
+    success_angle_deg: float = 20.0  # approach axis from straight down
+    orientation_weight: float = 0.05  # w in r = -(position error + w · orientation error)
+    terminate_on_success: bool = True
+    workspace_x: tuple[float, float] = WORKSPACE_X
+    workspace_y: tuple[float, float] = WORKSPACE_Y
+    controller: dict[str, Any] = field(default_factory=lambda: {"hidden_fault_margin": 0.02})
+
+
+def orientation_error(quat_xyzw: np.ndarray) -> float:
+    """Angle (rad) between the gripper's approach axis (its z axis) and straight down."""
+    x, y, z, w = quat_xyzw
+    approach = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    return float(math.acos(np.clip(approach @ DOWN, -1.0, 1.0)))
+
+
+class ReachEnv(gym.Env):
+    """Reach a target on the table with the gripper pointing down.
+
+    Observation (21): encoder angles q (8), observed EE position (3) and quaternion xyzw (4), target
+    position (3), target − EE (3). Action (8) in [-1, 1]: joint-angle increments, q* = q + a·Δq_max.
+    Faults: ``reset(options={"faults": "frozen:2"})`` (a FaultSet or a spec string); they persist
+    over later resets until other faults are given (``"none"`` heals the arm).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, faults: FaultSet | str | None = None, seed: int | None = None, arm: Arm | None = None,
+                 **config: Any) -> None:
+        self.config = ReachConfig(**config)
+        self.arm = arm if arm is not None else Arm.default()
+        self.plant = DartPlant(self.arm, with_object=False, seed=0 if seed is None else seed,
+                               command_period=self.config.policy_dt)
+        inner = self.config.policy_dt / self.plant.dt
+        if abs(inner - round(inner)) > 1e-9:
+            raise ValueError(f"policy_dt={self.config.policy_dt} is not a multiple of the plant's dt={self.plant.dt}")
+        self.inner_steps = int(round(inner))
+        self.controller = QPController(self.arm, dt=self.plant.dt, **self.config.controller)
+        self.faults = _as_faults(faults)
+        n = self.arm.nq
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n + 13,), np.float32)
+        self._step_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
+        self._success_angle = math.radians(self.config.success_angle_deg)
+        self.target = np.zeros(3)
+        self._m: Measurement | None = None
+        self._t = 0
+        if seed is not None:
+            self.reset(seed=seed)
+
+    # --- gymnasium API -------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "faults" in options:
+            self.faults = _as_faults(options["faults"])
+        if seed is not None:
+            self.plant._rng = np.random.default_rng(seed)
+        self.target = options.get("target", self.sample_target())
+        self.target = np.asarray(self.target, float)
+        self._m = self.plant.reset(options.get("q0", HOME))
+        self.plant.inject(self.faults)
+        self.controller.reset()
+        self._m = self.plant.step()  # faults due at once take effect, the encoders show them
+        self._t = 0
+        return self._observation(), self._info(contacts=(0, 0), fallbacks=0, recoveries=0)
+
+    def step(self, action: np.ndarray):
+        a = np.asarray(action, dtype=float)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
+        if self._m is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.clip(a, -1.0, 1.0)
+        q_target = np.clip(self._m.q + a * self._step_scale, self.arm.lower, self.arm.upper)
+        self_contacts = table_contacts = fallbacks = recoveries = 0
+        for _ in range(self.inner_steps):
+            r = self.controller.solve(self._m, q_target)
+            self.plant.apply(r.command)
+            self._m = self.plant.step()
+            self_contacts += self._m.self_contacts
+            table_contacts += self._m.table_contacts
+            fallbacks += r.fallback
+            recoveries += r.status == "recovery"
+        self._t += 1
+        info = self._info((self_contacts, table_contacts), fallbacks, recoveries)
+        reward = -(info["position_error_m"] + self.config.orientation_weight * info["orientation_error_rad"])
+        terminated = bool(info["is_success"] and self.config.terminate_on_success)
+        truncated = self._t >= self.config.max_steps
+        return self._observation(), float(reward), terminated, truncated, info
+
+    # --- helpers -------------------------------------------------------------------------------
+    def sample_target(self) -> np.ndarray:
+        x = self.np_random.uniform(*self.config.workspace_x)
+        y = self.np_random.uniform(*self.config.workspace_y)
+        return np.array([x, y, GRASP_HEIGHT])
+
+    def _observation(self) -> np.ndarray:
+        p, quat = self._m.ee_pose
+        return np.concatenate([self._m.q, p, quat, self.target, self.target - p]).astype(np.float32)
+
+    def _info(self, contacts: tuple[int, int], fallbacks: int, recoveries: int) -> dict:
+        p, quat = self._m.ee_pose
+        pos_err = float(np.linalg.norm(p - self.target))
+        ang_err = orientation_error(quat)
+        r = self.controller.last_result
+        return {
+            "position_error_m": pos_err,
+            "orientation_error_rad": ang_err,
+            "is_success": pos_err <= self.config.success_position and ang_err <= self._success_angle,
+            "self_contacts": contacts[0],
+            "table_contacts": contacts[1],
+            "controller_fallbacks": fallbacks,
+            "controller_recoveries": recoveries,
+            "active_constraints": [] if r is None else r.active_constraints,
+            "hidden_fault": False if r is None else bool(r.hidden_fault),
+            "faults": str(self.faults),
+        }
+
+    def rng_state(self) -> dict:
+        """Everything random in the env, for exact resumption."""
+        return {"env": self.np_random.bit_generator.state, "plant": self.plant._rng.bit_generator.state}
+
+    def set_rng_state(self, state: dict) -> None:
+        self.np_random.bit_generator.state = state["env"]
+        self.plant._rng.bit_generator.state = state["plant"]
+
+
+def _as_faults(faults: FaultSet | str | None) -> FaultSet:
+    if faults is None:
+        return FaultSet()
+    if isinstance(faults, FaultSet):
+        return faults
+    if isinstance(faults, str):
+        return FaultSet.parse(faults)
+    raise ValueError(f"faults must be a FaultSet or a spec string, got {faults!r}")

@@ -1,0 +1,42 @@
+"""A fixed-size numpy replay buffer (transitions s, a, r, s', terminated)."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+class ReplayBuffer:
+    def __init__(self, obs_dim: int, act_dim: int, capacity: int) -> None:
+        self.capacity = int(capacity)
+        self.obs = np.zeros((self.capacity, obs_dim), np.float32)
+        self.next_obs = np.zeros((self.capacity, obs_dim), np.float32)
+        self.act = np.zeros((self.capacity, act_dim), np.float32)
+        self.rew = np.zeros((self.capacity, 1), np.float32)
+        self.done = np.zeros((self.capacity, 1), np.float32)
+        self.size = 0
+        self.pos = 0
+
+    def add(self, obs: np.ndarray, act: np.ndarray, rew: float, next_obs: np.ndarray, terminated: bool) -> None:
+        i = self.pos
+        self.obs[i], self.act[i], self.rew[i], self.next_obs[i], self.done[i] = obs, act, rew, next_obs, terminated
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
+        idx = rng.integers(0, self.size, batch_size)
+        return tuple(torch.from_numpy(x[idx]) for x in (self.obs, self.act, self.rew, self.next_obs, self.done))
+
+    def state_dict(self) -> dict:
+        n = self.size
+        return {
+            "capacity": self.capacity, "size": n, "pos": self.pos,
+            **{k: torch.from_numpy(getattr(self, k)[:n].copy()) for k in ("obs", "next_obs", "act", "rew", "done")},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if int(state["capacity"]) != self.capacity:
+            raise ValueError(f"replay capacity {state['capacity']} in checkpoint, {self.capacity} configured")
+        n = int(state["size"])
+        for k in ("obs", "next_obs", "act", "rew", "done"):
+            getattr(self, k)[:n] = state[k].numpy()
+        self.size, self.pos = n, int(state["pos"])
