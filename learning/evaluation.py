@@ -1,0 +1,49 @@
+"""Evaluating a reach policy on fresh targets: success rate, final errors, DART contact counts."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from bpm_control.learning.reach_env import ReachEnv
+from bpm_control.sim import FaultSet
+
+EVAL_SEED_OFFSET = 10_000_000  # evaluation targets never coincide with training episodes' seeds
+
+
+def evaluate(
+    policy: Callable[[np.ndarray], np.ndarray],
+    env: ReachEnv,
+    episodes: int,
+    seed: int = 0,
+    faults: FaultSet | str | None = None,
+    progress: bool = False,
+) -> dict:
+    """Run `episodes` greedy episodes on fresh targets (seeded) and summarise them."""
+    records = []
+    options = {} if faults is None else {"faults": faults}
+    for k in tqdm(range(episodes), disable=not progress, desc="evaluate", unit="ep"):
+        obs, info = env.reset(seed=EVAL_SEED_OFFSET + seed * 100_003 + k, options=options if k == 0 else {})
+        ret, done = 0.0, False
+        self_contacts = table_contacts = 0
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            ret += reward
+            self_contacts += info["self_contacts"]
+            table_contacts += info["table_contacts"]
+            done = terminated or truncated
+        records.append({"episode": k, "return": ret, "success": bool(info["is_success"]),
+                        "position_error_m": info["position_error_m"],
+                        "orientation_error_rad": info["orientation_error_rad"],
+                        "self_contacts": self_contacts, "table_contacts": table_contacts})
+    errors = np.array([r["position_error_m"] for r in records])
+    return {
+        "faults": str(env.faults),
+        "episodes": records,
+        "success_rate": float(np.mean([r["success"] for r in records])),
+        "median_position_error_m": float(np.median(errors)),
+        "median_orientation_error_rad": float(np.median([r["orientation_error_rad"] for r in records])),
+        "self_contacts": int(sum(r["self_contacts"] for r in records)),
+        "table_contacts": int(sum(r["table_contacts"] for r in records)),
+    }

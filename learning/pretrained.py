@@ -1,0 +1,18 @@
+"""The shipped π0 (pretrained on the healthy arm) with its behaviour ensemble."""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from bpm_control.learning.ddpg import DDPG
+
+PRETRAINED_FILE = "pi0.pt"
+
+
+def pretrained_path() -> Path:
+    return Path(str(resources.files("bpm_control.learning") / "data" / PRETRAINED_FILE))
+
+
+def load_pretrained(path: str | Path | None = None) -> DDPG:
+    """π0 ready to act (`.act(obs)`), its critic Q0, and `.state.ensemble` (K actor/critic snapshots)."""
+    return DDPG.load(pretrained_path() if path is None else path)

@@ -1,0 +1,130 @@
+"""The reach env and the DDPG learner."""
+import multiprocessing as mp
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+
+from bpm_control.learning import ReachEnv
+from bpm_control.learning.ddpg import DDPG, DDPGConfig
+from bpm_control.learning.pretrain import checkpoint_path, pretrain
+from point_mass import PointMassReach
+
+TINY = DDPGConfig(hidden=(32, 32), batch_size=32, learning_starts=20, buffer_size=5_000, ensemble_size=2)
+SHORT_EPISODES = {"max_steps": 5}
+
+
+def test_env_passes_the_gymnasium_checker():
+    env = gym.make("bpm_control/Reach-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_env_step_runs_the_qp_layer_on_dart(arm):
+    env = ReachEnv(arm=arm, seed=3)
+    obs, info = env.reset(seed=3, options={"faults": "frozen:2"})
+    q_frozen = env.plant.link_positions[1]
+    for _ in range(5):
+        obs, reward, terminated, truncated, info = env.step(np.ones(8))
+    assert env.plant.link_positions[1] == pytest.approx(q_frozen, abs=1e-9)  # the fault is physical
+    assert reward == pytest.approx(-(info["position_error_m"] + 0.05 * info["orientation_error_rad"]))
+    assert info["self_contacts"] == 0 and info["table_contacts"] == 0
+    assert np.allclose(obs[8:11], env.plant._measure(0, 0, 0).ee_pose[0], atol=1e-6)
+    assert info["faults"] == "frozen:2"
+    env.reset(options={"faults": "none"})
+    assert info["faults"] == "frozen:2" and str(env.faults) == "none"
+
+
+def test_env_seeding_gives_the_same_targets():
+    a, b = ReachEnv(), ReachEnv()
+    assert np.array_equal(a.reset(seed=7)[0], b.reset(seed=7)[0])
+    assert not np.array_equal(a.reset(seed=8)[0], b.reset(seed=7)[0])
+
+
+def test_bad_actions_are_refused():
+    env = ReachEnv(seed=0)
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full(8, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(7))
+    with pytest.raises(ValueError, match="unknown fault mode"):
+        env.reset(options={"faults": "broken:2"})
+
+
+def test_stable_baselines3_trains_on_the_env():
+    from stable_baselines3 import DDPG as SB3DDPG
+
+    env = ReachEnv(max_steps=10)
+    model = SB3DDPG("MlpPolicy", env, learning_starts=50, batch_size=32, seed=0, verbose=0)
+    model.learn(300)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert action.shape == (8,) and np.all(np.abs(action) <= 1)
+
+
+def test_ddpg_learns_the_point_mass_task():
+    torch.set_num_threads(1)
+    env = PointMassReach()
+    agent = DDPG(4, 2, DDPGConfig(hidden=(64, 64), learning_starts=500, noise_sigma=0.2, ensemble_size=0), seed=0)
+    agent.learn(env, 4000, progress=False)
+    returns = []
+    for episode in range(20):
+        obs, _ = env.reset(seed=10_000 + episode)
+        total, done = 0.0, False
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(agent.act(obs))
+            total += r
+            done = terminated or truncated
+        returns.append(total)
+    random_return = -20 * 0.75  # ≈ mean distance of two uniform points in the square, never closed
+    assert np.mean(returns) > 0.4 * random_return  # it closes most of the distance
+    assert np.mean(returns) > -6.0
+
+
+def test_save_load_round_trip_and_corrupt_files(tmp_path):
+    agent = DDPG(4, 2, TINY, seed=1)
+    agent.learn(PointMassReach(horizon=10), 60, progress=False)
+    path = tmp_path / "agent.pt"
+    agent.save(path)
+    assert not list(tmp_path.glob(".*tmp"))  # the temp file was renamed away
+    loaded = DDPG.load(path)
+    obs = np.array([0.1, -0.2, 0.3, 0.4], np.float32)
+    np.testing.assert_array_equal(agent.act(obs), loaded.act(obs))
+    assert loaded.state.steps == 60 and loaded.buffer.size == 60
+    (tmp_path / "corrupt.pt").write_bytes(path.read_bytes()[:100])
+    with pytest.raises(ValueError, match="corrupt or unreadable checkpoint"):
+        DDPG.load(tmp_path / "corrupt.pt")
+    torch.save({"kind": "something else"}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="is not a bpm_control.ddpg checkpoint"):
+        DDPG.load(tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="not found"):
+        DDPG.load(tmp_path / "missing.pt")
+    with pytest.raises(ValueError, match="observation must have shape"):
+        agent.act(np.zeros(3))
+
+
+def _pretrain_in_child(out: str, steps: int) -> None:
+    pretrain(out, steps, seed=0, checkpoint_every=2, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+
+
+def test_pretrain_resumes_after_a_kill_without_losing_episodes(tmp_path):
+    steps = 120  # 24 episodes of 5 steps
+    whole = pretrain(tmp_path / "whole.pt", steps, seed=0, checkpoint_every=2, config=TINY,
+                     env_kwargs=SHORT_EPISODES, progress=False)
+    out = tmp_path / "killed.pt"
+    child = mp.get_context("spawn").Process(target=_pretrain_in_child, args=(str(out), steps))
+    child.start()
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if checkpoint_path(out).exists() and DDPG.load(checkpoint_path(out)).state.steps >= 40:
+            break
+        time.sleep(0.05)
+    child.kill()
+    child.join()
+    assert not out.exists()  # it really was cut off before the end
+    resumed = pretrain(out, steps, seed=0, checkpoint_every=2, config=TINY, env_kwargs=SHORT_EPISODES,
+                       progress=False)
+    assert [e["episode"] for e in resumed.state.episodes] == list(range(len(whole.state.episodes)))
+    assert [e["return"] for e in resumed.state.episodes] == [e["return"] for e in whole.state.episodes]
+    assert len(resumed.state.ensemble) == 2
