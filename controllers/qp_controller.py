@@ -33,7 +33,7 @@ from bpm_control.sim.types import Command, Measurement
 DEFAULT_SOLVER = "daqp"  # chosen by measurement (bench): see README and notes
 SOLVER_OPTIONS = {
     "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, polishing=False, max_iter=4000),
-    "proxqp": dict(eps_abs=1e-8),
+    "proxqp": dict(eps_abs=1e-6, eps_rel=1e-9, max_iter=10_000),
 }
 WARM_STARTED = {"osqp", "proxqp"}
 SPARSE_ONLY = {"osqp", "clarabel", "scs", "ecos", "highs", "piqp"}
@@ -47,7 +47,7 @@ class QPController:
         arm: Arm,
         dt: float = DEFAULT_DT,
         solver: str = DEFAULT_SOLVER,
-        kp: float | np.ndarray = 100.0,
+        kp: float | np.ndarray = 2500.0,
         kd: float | np.ndarray | None = None,
         regularization: float = 1e-4,
         margin: float = 0.01,

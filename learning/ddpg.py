@@ -1,4 +1,8 @@
-"""DDPG (Lillicrap et al. 2016), readable top to bottom: actor, critic, targets, replay, noise."""
+"""DDPG (Lillicrap et al. 2016), readable top to bottom: actor, critic, targets, replay, noise.
+
+With an env that can relabel goals (ReachEnv.relabel), transitions are also stored with hindsight
+goals (HER, Andrychowicz et al. 2017, the 'future' strategy) — DDPG+HER as in that paper.
+"""
 from __future__ import annotations
 
 import copy
@@ -13,6 +17,7 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from bpm_control.learning.checkpoint import load_checkpoint, save_atomic
+from bpm_control.learning.memory import release_free_memory
 from bpm_control.learning.networks import Actor, Critic, Normalizer
 from bpm_control.learning.replay_buffer import ReplayBuffer
 
@@ -27,13 +32,15 @@ class DDPGConfig:
     gamma: float = 0.98
     tau: float = 0.005
     batch_size: int = 256
-    buffer_size: int = 200_000
+    buffer_size: int = 500_000
     learning_starts: int = 2_000
     noise: str = "gaussian"  # or "ou"
     noise_sigma: float = 0.2
     ou_theta: float = 0.15
     batch_norm: bool = False
     weight_decay: float = 0.0
+    action_l2: float = 0.0  # penalty on the squared actions (DDPG+HER uses 1 with rewards in [-1, 0])
+    her_k: int = 4  # hindsight goals per transition ("future" strategy) when the env can relabel
     ensemble_size: int = 5  # behaviour-ensemble snapshots kept from the last part of training
     ensemble_from: float = 0.6  # snapshots at evenly spaced fractions of the steps in [from, 1]
 
@@ -86,10 +93,18 @@ class DDPG:
         return c.noise_sigma * self.rng.standard_normal(self.act_dim)
 
     # --- learning ------------------------------------------------------------------------------
-    def update(self, batch: tuple[torch.Tensor, ...] | None = None) -> dict[str, float]:
-        """One gradient step of critic and actor on a replay batch, then Polyak-average the targets."""
+    def update(
+        self,
+        batch: tuple[torch.Tensor, ...] | None = None,
+        actor_extra: Callable[[torch.Tensor, torch.Tensor, tuple], torch.Tensor] | None = None,
+    ) -> dict[str, float]:
+        """One gradient step of critic and actor on a replay batch, then Polyak-average the targets.
+
+        `actor_extra(s_normalised, π(s), batch)` adds a term to the actor loss (BPM's bias).
+        """
         c = self.config
-        obs, act, rew, next_obs, done = batch or self.buffer.sample(c.batch_size, self.rng)
+        batch = batch or self.buffer.sample(c.batch_size, self.rng)
+        obs, act, rew, next_obs, done = batch[:5]
         s, s2 = self.normalizer(obs), self.normalizer(next_obs)
         self._train()
         with torch.no_grad():
@@ -98,7 +113,10 @@ class DDPG:
         self.critic_opt.zero_grad()
         critic_loss.backward()
         self.critic_opt.step()
-        actor_loss = -self.critic(s, self.actor(s)).mean()
+        pi = self.actor(s)
+        actor_loss = -self.critic(s, pi).mean() + c.action_l2 * (pi**2).mean()
+        if actor_extra is not None:
+            actor_loss = actor_loss + actor_extra(s, pi, batch)
         self.actor_opt.zero_grad()
         actor_loss.backward()
         self.actor_opt.step()
@@ -122,6 +140,7 @@ class DDPG:
         Episodes run whole; `callback(self)` runs after each one (checkpointing goes there).
         """
         c = self.config
+        relabel = getattr(env.unwrapped, "relabel", None) if c.her_k > 0 else None
         snapshot_steps = self._snapshot_steps(total_steps)
         bar = tqdm(total=total_steps, initial=self.state.steps, disable=not progress, desc="ddpg", unit="step")
         while self.state.steps < total_steps:
@@ -129,6 +148,7 @@ class DDPG:
             obs, info = env.reset(seed=self.seed * 1_000_003 + episode)
             self._ou[:] = 0.0
             ret, done, length = 0.0, False, 0
+            transitions = []
             while not done:
                 if self.state.steps < c.learning_starts:
                     action = self.rng.uniform(-1.0, 1.0, self.act_dim)
@@ -137,6 +157,7 @@ class DDPG:
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 self.normalizer.update(torch.from_numpy(next_obs))
                 self.buffer.add(obs, action, reward, next_obs, terminated)
+                transitions.append((obs, action, next_obs))
                 obs, ret, length = next_obs, ret + reward, length + 1
                 done = terminated or truncated
                 self.state.steps += 1
@@ -146,6 +167,8 @@ class DDPG:
                 if snapshot_steps and self.state.steps >= snapshot_steps[0] and len(self.state.ensemble) < c.ensemble_size:
                     self.state.ensemble.append(self._snapshot())
                     snapshot_steps.pop(0)
+            if relabel is not None:
+                self._add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
             self.state.episodes.append({
                 "episode": episode, "steps": length, "return": ret, "success": bool(info["is_success"]),
                 "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
@@ -153,10 +176,20 @@ class DDPG:
             recent = self.state.episodes[-50:]
             bar.set_postfix(success=f"{np.mean([e['success'] for e in recent]):.2f}",
                             err_cm=f"{100 * np.median([e['position_error_m'] for e in recent]):.1f}")
+            release_free_memory()
             if callback is not None:
                 callback(self)
         bar.close()
         return self.state
+
+    def _add_hindsight(self, transitions: list, relabel: Callable, achieved_goal: Callable) -> None:
+        """HER 'future' strategy: each transition again with goals the episode reached later."""
+        n = len(transitions)
+        for t, (obs, action, next_obs) in enumerate(transitions):
+            for future in self.rng.integers(t, n, self.config.her_k):
+                goal = achieved_goal(transitions[future][2])
+                o, o2, r, terminated = relabel(obs, next_obs, goal)
+                self.buffer.add(o, action, r, o2, terminated)
 
     def _snapshot_steps(self, total_steps: int) -> list[int]:
         c = self.config

@@ -147,6 +147,24 @@ class ReachEnv(gym.Env):
             "faults": str(self.faults),
         }
 
+    def relabel(self, obs: np.ndarray, next_obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
+        """The same transition with another target (hindsight relabelling): obs', next_obs', r, terminated."""
+        obs, next_obs = obs.copy(), next_obs.copy()
+        for o in (obs, next_obs):
+            o[15:18] = goal
+            o[18:21] = goal - o[8:11]
+        p, quat = next_obs[8:11].astype(float), next_obs[11:15].astype(float)
+        pos_err = float(np.linalg.norm(p - goal))
+        ang_err = orientation_error(quat)
+        reward = -(pos_err + self.config.orientation_weight * ang_err)
+        success = pos_err <= self.config.success_position and ang_err <= self._success_angle
+        return obs, next_obs, reward, bool(success and self.config.terminate_on_success)
+
+    @staticmethod
+    def achieved_goal(obs: np.ndarray) -> np.ndarray:
+        """The end-effector position in an observation."""
+        return obs[8:11].copy()
+
     def rng_state(self) -> dict:
         """Everything random in the env, for exact resumption."""
         return {"env": self.np_random.bit_generator.state, "plant": self.plant._rng.bit_generator.state}

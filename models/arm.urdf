@@ -20,8 +20,8 @@
   </link>
   <joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/><origin xyz="0.0000 0.0000 0.0550"/><axis xyz="0 1 0"/><limit lower="-3.054326" upper="3.054326" effort="8.4" velocity="4.712389"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link2">
-    <inertial><origin xyz="0.0000 0.0000 0.1300"/><mass value="0.2000"/><inertia ixx="3.3755e-04" ixy="0" ixz="0" iyy="3.3755e-04" iyz="0" izz="6.7600e-05"/></inertial>
-    <collision><origin xyz="0 0 0.1025"/><geometry><cylinder radius="0.0260" length="0.1350"/></geometry></collision>
+    <inertial><origin xyz="0.0000 0.0000 0.1300"/><mass value="0.2000"/><inertia ixx="2.3547e-04" ixy="0" ixz="0" iyy="2.3547e-04" iyz="0" izz="6.7600e-05"/></inertial>
+    <collision><origin xyz="0 0 0.1150"/><geometry><cylinder radius="0.0260" length="0.1100"/></geometry></collision>
   </link>
   <joint name="joint3" type="revolute"><parent link="link2"/><child link="link3"/><origin xyz="0.0000 0.0000 0.2000"/><axis xyz="0 1 0"/><limit lower="-3.054326" upper="3.054326" effort="8.4" velocity="4.712389"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link3">

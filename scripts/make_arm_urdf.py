@@ -19,7 +19,7 @@ AX12A = dict(effort=1.5, velocity=59 * 2 * math.pi / 60, lower=-math.radians(150
 #  child mass, child com z, child collision cylinder (radius, z0, z1) along the link's z)
 CHAIN = [
     ("joint1", "base_link", "link1", (0, 0, 0.040), (0, 0, 1), MX106, 0.190, 0.035, (0.030, 0.012, 0.045)),
-    ("joint2", "link1", "link2", (0, 0, 0.055), (0, 1, 0), MX106, 0.200, 0.130, (0.026, 0.035, 0.170)),
+    ("joint2", "link1", "link2", (0, 0, 0.055), (0, 1, 0), MX106, 0.200, 0.130, (0.026, 0.060, 0.170)),
     ("joint3", "link2", "link3", (0, 0, 0.200), (0, 1, 0), MX106, 0.090, 0.070, (0.022, 0.030, 0.075)),
     ("joint4", "link3", "link4", (0, 0, 0.100), (0, 0, 1), AX12A, 0.075, 0.050, (0.020, 0.020, 0.060)),
     ("joint5", "link4", "link5", (0, 0, 0.080), (0, 1, 0), AX12A, 0.070, 0.035, (0.018, 0.022, 0.040)),

@@ -17,7 +17,7 @@ DEFAULT_DT = 0.005  # control period (200 Hz): 10 QP steps per 50 ms policy step
 DEFAULT_SIM_DT = 0.0025  # DART time step (2 per control period)
 DEFAULT_COMMAND_PERIOD = 0.05  # policy period (20 Hz): imprecise joints redraw their error this often
 # Home: hand above the table centre, approach axis straight down.
-HOME = np.array([0.0, 0.55, 1.35, 0.0, 0.75, 0.0, 0.48, 0.02])
+HOME = np.array([0.0, 1.4, 0.98, 0.0, 2.06, 0.0, -1.3, 0.02])
 
 
 class DartPlant:

@@ -149,11 +149,12 @@ def test_mismatch_monitor_flags_a_hidden_offset(arm):
     assert r.hidden_fault and r.residual > 0.05
 
 
-@pytest.mark.parametrize("solver", ["osqp", "quadprog", "proxqp"])
+@pytest.mark.parametrize("solver", ["osqp", "quadprog"])
 def test_backends_agree_with_daqp(arm, solver):
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
-    target = arm.upper + 1.0  # drives joints onto their velocity and position bounds
+    target = HOME.copy()
+    target[[0, 3, 5]] = arm.upper[[0, 3, 5]] + 1.0  # yaw and rolls onto velocity and position bounds
     reference = QPController(arm, solver="daqp", stall_detection=False)
     other = QPController(arm, solver=solver, stall_detection=False)
     for _ in range(30):

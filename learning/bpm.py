@@ -1,0 +1,231 @@
+"""Bayesian Policy Morphing (our reading of the paper: ../shared/paper/bpm.md, pieces 1–7).
+
+    prior π0, fixed critic Q0, behaviour ensemble {(π_k, Q_k)} — all from pretraining, never updated
+    β_t(k) ∝ β_{t−1}(k) · p(G | Q_k)^(1/T), mixed with a floor       confidence over members (eq. 2)
+    φ̂ ~ β                                                            Thompson sampling, per episode
+    ρ(s) = Σ_k β_k · 1[Q_k(s, π_φ̂(s)) > Q_k(s, π_θ(s))]             value-improvement probability
+    a = π_φ̂(s) if ρ > κ else π_θ(s)                                  the accept / reject filter
+    actor loss = DDPG's + λ·c(β)·1[accepted]·‖π_θ(s) − Σ_k β_k π_k(s)‖²   biased policy search
+The learner π_θ, Q start from π0, Q0 and learn from a fresh adaptation buffer (with hindsight goals,
+as in pretraining). `filter=False` accepts every proposal (the paper's ablation).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from bpm_control.learning.checkpoint import load_checkpoint, save_atomic
+from bpm_control.learning.ddpg import DDPG, DDPGConfig
+from bpm_control.learning.memory import release_free_memory
+from bpm_control.learning.networks import Actor, Critic
+from bpm_control.learning.replay_buffer import ReplayBuffer
+
+KIND = "bpm_control.bpm"
+
+
+@dataclass
+class BPMConfig:
+    kappa: float = 0.5  # acceptance threshold on ρ (the paper writes β for it too)
+    filter: bool = True  # False: every proposal accepted (BPM without filter)
+    likelihood_sigma: float = 0.5  # σ of the Gaussian likelihood of observed returns G_t given Q_k
+    temperature: float = 1.0  # T in β ∝ β · p^(1/T)
+    beta_floor: float = 0.02  # β is mixed with uniform by this much: it never collapses
+    bias_weight: float = 1.0  # λ, the bias hyperparameter
+    rho: str = "vote"  # "vote": Σ β_k 1[...]; "gaussian": Φ(mean / std of the β-weighted gaps)
+    noise_sigma: float = 0.1  # exploration noise while adapting
+    learning_starts: int = 200  # adaptation steps before the first update
+    updates_per_step: int = 1
+    buffer_size: int = 100_000
+
+
+@dataclass
+class Member:
+    actor: Actor
+    critic: Critic
+
+
+class BPM:
+    """Adapts a pretrained DDPG agent (with its behaviour ensemble) to a changed arm."""
+
+    def __init__(self, prior: DDPG, config: BPMConfig | None = None, seed: int = 0) -> None:
+        if not prior.state.ensemble:
+            raise ValueError("the prior has no behaviour ensemble (pretrain with ensemble_size > 0)")
+        self.config = config or BPMConfig()
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        torch.manual_seed(seed)
+        c = self.config
+        ddpg_config = DDPGConfig(**{**prior.config.__dict__, "noise_sigma": c.noise_sigma,
+                                    "learning_starts": c.learning_starts, "buffer_size": c.buffer_size,
+                                    "ensemble_size": 0})
+        self.learner = DDPG(prior.obs_dim, prior.act_dim, ddpg_config, seed)
+        self.learner.load_state_dict({k: v for k, v in prior.state_dict(with_buffer=False).items()})
+        self.learner.state.episodes, self.learner.state.steps, self.learner.state.ensemble = [], 0, []
+        self.normalizer = self.learner.normalizer  # the prior's statistics; the ensemble was trained on them
+        self.q0 = copy.deepcopy(prior.critic).eval()  # the fixed critic Q0
+        hidden, bn = prior.config.hidden, prior.config.batch_norm
+        self.members: list[Member] = []
+        for snap in prior.state.ensemble:
+            actor, critic = Actor(prior.obs_dim, prior.act_dim, hidden, bn), Critic(prior.obs_dim, prior.act_dim, hidden, bn)
+            actor.load_state_dict(snap["actor"])
+            critic.load_state_dict(snap["critic"])
+            self.members.append(Member(actor.eval(), critic.eval()))
+        for net in [self.q0, *[m.actor for m in self.members], *[m.critic for m in self.members]]:
+            for p in net.parameters():
+                p.requires_grad_(False)
+        self.log_beta = np.full(len(self.members), -math.log(len(self.members)))
+        self.proposer = 0
+        self.episodes: list[dict] = []
+        self.steps = 0
+
+    # --- the posterior over members -----------------------------------------------------------
+    @property
+    def K(self) -> int:
+        return len(self.members)
+
+    @property
+    def beta(self) -> np.ndarray:
+        """β with the floor: (1 − ε)·posterior + ε/K."""
+        post = np.exp(self.log_beta - self.log_beta.max())
+        post /= post.sum()
+        return (1 - self.config.beta_floor) * post + self.config.beta_floor / self.K
+
+    @property
+    def confidence(self) -> float:
+        """1 − H(β)/log K: 0 while β is uniform, → 1 as it settles on a member."""
+        b = self.beta
+        return float(1.0 - (-(b * np.log(b)).sum()) / math.log(self.K)) if self.K > 1 else 1.0
+
+    def update_beta(self, states: np.ndarray, actions: np.ndarray, returns: np.ndarray) -> None:
+        """β_t(k) ∝ β_{t−1}(k) · exp(mean_t log N(G_t; Q_k(s_t, a_t), σ²) / T)."""
+        with torch.no_grad():
+            s = self.normalizer(torch.as_tensor(states, dtype=torch.float32))
+            a = torch.as_tensor(actions, dtype=torch.float32)
+            q = np.stack([m.critic(s, a).squeeze(-1).numpy() for m in self.members])  # K × n
+        sigma = self.config.likelihood_sigma
+        loglik = -0.5 * ((returns[None, :] - q) / sigma) ** 2 - math.log(sigma * math.sqrt(2 * math.pi))
+        posterior = np.log(self.beta) + loglik.mean(axis=1) / self.config.temperature
+        self.log_beta = posterior - np.logaddexp.reduce(posterior)
+
+    def sample_proposer(self) -> int:
+        """Thompson sampling: a member drawn with probability β."""
+        self.proposer = int(self.rng.choice(self.K, p=self.beta))
+        return self.proposer
+
+    # --- the filter ------------------------------------------------------------------------------
+    def value_improvement_probability(self, s: torch.Tensor, proposed: torch.Tensor, current: torch.Tensor) -> float:
+        """ρ = P[Q(s, proposed) > Q(s, current)] over the β-weighted critic ensemble (s normalised)."""
+        with torch.no_grad():
+            gaps = np.array([float(m.critic(s, proposed) - m.critic(s, current)) for m in self.members])
+        b = self.beta
+        if self.config.rho == "gaussian":
+            mean = float(b @ gaps)
+            std = math.sqrt(float(b @ (gaps - mean) ** 2)) + 1e-9
+            return 0.5 * (1.0 + math.erf(mean / (std * math.sqrt(2.0))))
+        return float(b @ (gaps > 0))
+
+    def decide(self, obs: np.ndarray) -> tuple[np.ndarray, bool, float]:
+        """(action without noise, accepted, value estimate) for one state."""
+        with torch.no_grad():
+            s = self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None])
+            current = self.learner.actor(s)
+            proposed = self.members[self.proposer].actor(s)
+            if not self.config.filter:
+                accepted = True
+            else:
+                accepted = self.value_improvement_probability(s, proposed, current) > self.config.kappa
+            if accepted:
+                value = float(sum(bk * float(m.critic(s, proposed)) for bk, m in zip(self.beta, self.members)))
+                action = proposed
+            else:  # rejected: π_θ acts, and the value of this state comes from the fixed Q0
+                value = float(self.q0(s, current))
+                action = current
+        return action[0].numpy().astype(np.float64), accepted, value
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The adapted policy π_θ, greedy (what is evaluated after adaptation)."""
+        return self.learner.act(obs)
+
+    # --- learning ------------------------------------------------------------------------------
+    def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: tuple) -> torch.Tensor:
+        weight = self.config.bias_weight * self.confidence
+        accepted = batch[5]
+        if weight <= 0 or float(accepted.sum()) == 0:
+            return torch.zeros(())
+        with torch.no_grad():
+            b = torch.as_tensor(self.beta, dtype=torch.float32)
+            target = sum(bk * m.actor(s) for bk, m in zip(b, self.members))
+        return weight * (accepted * (pi - target) ** 2).sum() / accepted.sum().clamp(min=1.0)
+
+    def learn(self, env: gym.Env, episodes: int, callback: Callable[["BPM"], None] | None = None,
+              progress: bool = True) -> list[dict]:
+        """Adapt for `episodes` more episodes on `env` (whatever faults it carries)."""
+        relabel = getattr(env.unwrapped, "relabel", None)
+        gamma = self.learner.config.gamma
+        for _ in tqdm(range(episodes), disable=not progress, desc="bpm", unit="ep"):
+            episode = len(self.episodes)
+            obs, info = env.reset(seed=self.seed * 1_000_003 + episode)
+            self.sample_proposer()
+            states, actions, rewards, transitions, accepted_flags = [], [], [], [], []
+            done = False
+            while not done:
+                action, accepted, _ = self.decide(obs)
+                action = np.clip(action + self.config.noise_sigma * self.rng.standard_normal(action.shape), -1, 1)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                self.learner.buffer.add(obs, action, reward, next_obs, terminated, float(accepted))
+                transitions.append((obs, action, next_obs, float(accepted)))
+                states.append(obs)
+                actions.append(action)
+                rewards.append(reward)
+                accepted_flags.append(accepted)
+                obs, done = next_obs, terminated or truncated
+                self.steps += 1
+                if self.steps >= self.config.learning_starts:
+                    for _ in range(self.config.updates_per_step):
+                        self.learner.update(actor_extra=self._bias_term)
+            if relabel is not None:
+                self._add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
+            returns = np.zeros(len(rewards))
+            g = 0.0
+            for t in reversed(range(len(rewards))):
+                g = rewards[t] + gamma * g
+                returns[t] = g
+            self.update_beta(np.array(states), np.array(actions), returns)
+            self.episodes.append({
+                "episode": episode, "return": float(sum(rewards)), "success": bool(info["is_success"]),
+                "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
+                "accept_rate": float(np.mean(accepted_flags)), "proposer": self.proposer, "beta": self.beta.tolist(),
+            })
+            release_free_memory()
+            if callback is not None:
+                callback(self)
+        return self.episodes
+
+    def _add_hindsight(self, transitions: list, relabel: Callable, achieved_goal: Callable) -> None:
+        n = len(transitions)
+        for t, (obs, action, next_obs, flag) in enumerate(transitions):
+            for future in self.rng.integers(t, n, self.learner.config.her_k):
+                o, o2, r, terminated = relabel(obs, next_obs, achieved_goal(transitions[future][2]))
+                self.learner.buffer.add(o, action, r, o2, terminated, flag)
+
+    # --- persistence ---------------------------------------------------------------------------
+    def save(self, path) -> None:
+        save_atomic({"kind": KIND, "config": dict(self.config.__dict__), "seed": self.seed,
+                     "learner": self.learner.state_dict(with_buffer=False),
+                     "log_beta": torch.from_numpy(self.log_beta.copy()), "episodes": self.episodes}, path)
+
+    @classmethod
+    def load(cls, path, prior: DDPG) -> "BPM":
+        state = load_checkpoint(path, KIND)
+        agent = cls(prior, BPMConfig(**state["config"]), int(state["seed"]))
+        agent.learner.load_state_dict(state["learner"])
+        agent.log_beta = state["log_beta"].numpy().copy()
+        agent.episodes = list(state["episodes"])
+        return agent

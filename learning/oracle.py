@@ -1,0 +1,127 @@
+"""The fault-aware oracle: told the faults, it solves the reach IK with casadi/IPOPT and drives the
+arm there through the same env (and so the same QP layer). The upper bound for any learner.
+
+IK in servo angles q_s (what the encoders read and the controller tracks); the links sit at
+q_s + δ for offset joints, frozen joints are fixed at their true angle, and an imprecise joint's
+error ε is unknown at solve time: the oracle aims at the nominal pose and, each step, corrects
+with the pose it observes (closed loop), which is the best a bounded, redrawn disturbance allows.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from bpm_control.models import Arm
+from bpm_control.sim import HOME, FaultSet
+
+
+def symbolic_fk(arm: Arm) -> ca.Function:
+    """fk(q) -> (position, rotation) of the end-effector frame, built from the Pinocchio model."""
+    model = arm.model
+    q = ca.SX.sym("q", model.nq)
+    frame = model.frames[model.getFrameId(arm.ee_frame)]
+    chain, j = [], frame.parentJoint
+    while j > 0:
+        chain.append(j)
+        j = model.parents[j]
+    R, p = ca.SX.eye(3), ca.SX.zeros(3)
+    for j in reversed(chain):
+        M = model.jointPlacements[j]
+        p = p + R @ ca.DM(M.translation)
+        R = R @ ca.DM(M.rotation)
+        name = model.joints[j].shortname()
+        axis = {"JointModelRX": [1, 0, 0], "JointModelRY": [0, 1, 0], "JointModelRZ": [0, 0, 1]}.get(name)
+        if axis is None:
+            raise ValueError(f"symbolic FK supports RX/RY/RZ joints on the arm chain, found {name}")
+        K = ca.skew(ca.DM(axis))
+        angle = q[model.joints[j].idx_q]
+        R = R @ (ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * K @ K)
+    p = p + R @ ca.DM(frame.placement.translation)
+    R = R @ ca.DM(frame.placement.rotation)
+    return ca.Function("fk", [q], [p, R])
+
+
+class FaultAwareIK:
+    """min |p(q_s + δ) − p*|² + w·(1 + z(q_s + δ)·down) + ε|q_s − q_ref|², within servo and link limits."""
+
+    def __init__(self, arm: Arm, orientation_weight: float = 1e-3, regularization: float = 1e-8) -> None:
+        self.arm = arm
+        fk = symbolic_fk(arm)
+        n = arm.nq
+        qs = ca.SX.sym("qs", n)
+        delta = ca.SX.sym("delta", n)
+        target = ca.SX.sym("target", 3)
+        q_ref = ca.SX.sym("q_ref", n)
+        p, R = fk(qs + delta)
+        approach_down = 1 + R[2, 2]  # 0 when the approach axis (z) points straight down
+        f = ca.sumsqr(p - target) + orientation_weight * approach_down + regularization * ca.sumsqr(qs - q_ref)
+        nlp = {"x": qs, "p": ca.vertcat(delta, target, q_ref), "f": f, "g": qs + delta}
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+                "ipopt.max_iter": 200}
+        self.solver = ca.nlpsol("fault_aware_ik", "ipopt", nlp, opts)
+        self.fk = fk
+
+    def solve(self, target: np.ndarray, faults: FaultSet, q_start: np.ndarray,
+              frozen_at: dict[int, float] | None = None) -> tuple[np.ndarray, float]:
+        """Servo angles that put the hand at `target` under `faults`; returns (q_s, position error)."""
+        arm = self.arm
+        delta = np.zeros(arm.nq)
+        lbx, ubx = arm.lower.copy(), arm.upper.copy()
+        for f in faults:
+            if f.mode == "offset":
+                delta[f.index] = f.magnitude
+            if f.mode == "frozen":
+                angle = (frozen_at or {}).get(f.joint, f.magnitude if f.magnitude is not None else q_start[f.index])
+                lbx[f.index] = ubx[f.index] = angle
+        best_q, best_err = None, np.inf
+        for start in (q_start, HOME):
+            x0 = np.clip(start, lbx, ubx)
+            sol = self.solver(x0=x0, p=np.r_[delta, target, x0], lbx=lbx, ubx=ubx, lbg=arm.lower, ubg=arm.upper)
+            q = np.array(sol["x"]).reshape(-1)
+            err = float(np.linalg.norm(np.array(self.fk(q + delta)[0]).reshape(-1) - target))
+            if err < best_err:
+                best_q, best_err = q, err
+        return best_q, best_err
+
+
+class Oracle:
+    """A policy for ReachEnv that knows the faults: IK once per episode, then closed-loop steps."""
+
+    def __init__(self, env, faults: FaultSet | None = None, correction_gain: float = 1.0) -> None:
+        self.env = env.unwrapped
+        self.ik = FaultAwareIK(self.env.arm)
+        self.faults = faults
+        self.gain = correction_gain
+        self._goal: np.ndarray | None = None
+        self._q_goal: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._goal = None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        env = self.env
+        faults = env.faults if self.faults is None else self.faults
+        q = obs[:8].astype(float)
+        target = obs[15:18].astype(float)
+        if self._goal is None or not np.allclose(self._goal, target):
+            frozen_at = {f.joint: env.plant.link_positions[f.index] for f in faults.of_mode("frozen")}
+            self._q_goal, _ = self.ik.solve(target, faults, q, frozen_at)
+            self._goal = target.copy()
+        q_goal = self._q_goal.copy()
+        # closed loop on the observed hand: a Jacobian step for what the IK model still misses
+        observed = obs[8:11].astype(float)
+        delta = np.zeros(8)
+        for f in faults.of_mode("offset"):
+            delta[f.index] = f.magnitude
+        J = self.env.arm.frame_jacobian(np.clip(q + delta, self.env.arm.lower, self.env.arm.upper))[:3]
+        model_hand = np.array(self.ik.fk(q + delta)[0]).reshape(-1)
+        residual = (target - observed) - (target - model_hand)
+        movable = np.ones(8, bool)
+        for f in faults.of_mode("frozen"):
+            movable[f.index] = False
+        movable[7] = False
+        Jm = J[:, movable]
+        q_goal[movable] += self.gain * Jm.T @ np.linalg.solve(Jm @ Jm.T + 1e-4 * np.eye(3), residual)
+        step = env._step_scale
+        return np.clip((q_goal - q) / step, -1.0, 1.0)
