@@ -59,6 +59,22 @@ def _pretrain(args: argparse.Namespace) -> int:
     return 0
 
 
+def _adapt(args: argparse.Namespace) -> int:
+    from bpm_control.learning.adaptation import run_adaptation
+    from bpm_control.sim import FaultSet
+
+    run = run_adaptation(args.method, FaultSet.parse(args.fault), args.episodes, seed=args.seed,
+                         eval_episodes=args.eval_episodes, progress=not args.json)
+    if args.json:
+        print(json.dumps(run))
+    else:
+        curve = " ".join("S" if e["success"] else "." for e in run["episodes"])
+        print(f"{run['method']} on {run['faults']} (seed {run['seed']}): episodes {curve}")
+        print(f"episodes to first success: {run['episodes_to_success']}; evaluation success "
+              f"{run['eval_success_rate']:.2f}, median error {100 * run['eval_median_position_error_m']:.1f} cm")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bpm-control", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -77,6 +93,16 @@ def build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--checkpoint-every", type=int, default=25, help="episodes between checkpoints")
     pre.add_argument("--json", action="store_true")
     pre.set_defaults(func=_pretrain)
+
+    adapt = sub.add_parser("adapt", help="adapt a method to a fault for N episodes, then evaluate on fresh targets")
+    adapt.add_argument("--fault", required=True, help="fault spec, e.g. frozen:2 or offset:3@45")
+    adapt.add_argument("--method", required=True,
+                       choices=["bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "oracle"])
+    adapt.add_argument("--episodes", type=int, default=20)
+    adapt.add_argument("--eval-episodes", type=int, default=20)
+    adapt.add_argument("--seed", type=int, default=0)
+    adapt.add_argument("--json", action="store_true", help="print the run object of DESIGN §9")
+    adapt.set_defaults(func=_adapt)
 
     bench = sub.add_parser("bench", help="timings of DART, Pinocchio, the QP step per backend, and pink (peer)")
     bench.add_argument("--steps", type=int, default=2000)

@@ -147,7 +147,7 @@ class BPM:
             else:  # rejected: π_θ acts, and the value of this state comes from the fixed Q0
                 value = float(self.q0(s, current))
                 action = current
-        return action[0].numpy().astype(np.float64), accepted, value
+        return action[0].detach().numpy().astype(np.float64), accepted, value
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The adapted policy π_θ, greedy (what is evaluated after adaptation)."""

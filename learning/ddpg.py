@@ -131,19 +131,23 @@ class DDPG:
     def learn(
         self,
         env: gym.Env,
-        total_steps: int,
+        total_steps: int | None = None,
         callback: Callable[["DDPG"], None] | None = None,
         progress: bool = True,
+        episodes: int | None = None,
     ) -> TrainingState:
-        """Train until `total_steps` env steps in all (resumes from `self.state`).
-
-        Episodes run whole; `callback(self)` runs after each one (checkpointing goes there).
+        """Train until `total_steps` env steps in all (resumes from `self.state`), or for `episodes`
+        more episodes. Episodes run whole; `callback(self)` runs after each one (checkpoints go there).
         """
         c = self.config
+        if (total_steps is None) == (episodes is None):
+            raise ValueError("give exactly one of total_steps and episodes")
         relabel = getattr(env.unwrapped, "relabel", None) if c.her_k > 0 else None
-        snapshot_steps = self._snapshot_steps(total_steps)
-        bar = tqdm(total=total_steps, initial=self.state.steps, disable=not progress, desc="ddpg", unit="step")
-        while self.state.steps < total_steps:
+        last_episode = None if episodes is None else len(self.state.episodes) + episodes
+        snapshot_steps = self._snapshot_steps(total_steps) if total_steps else []
+        bar = tqdm(total=total_steps or episodes, initial=self.state.steps if total_steps else 0,
+                   disable=not progress, desc="ddpg", unit="step" if total_steps else "ep")
+        while (self.state.steps < total_steps) if total_steps else (len(self.state.episodes) < last_episode):
             episode = len(self.state.episodes)
             obs, info = env.reset(seed=self.seed * 1_000_003 + episode)
             self._ou[:] = 0.0
@@ -161,7 +165,8 @@ class DDPG:
                 obs, ret, length = next_obs, ret + reward, length + 1
                 done = terminated or truncated
                 self.state.steps += 1
-                bar.update(1)
+                if total_steps:
+                    bar.update(1)
                 if self.state.steps >= c.learning_starts:
                     self.update()
                 if snapshot_steps and self.state.steps >= snapshot_steps[0] and len(self.state.ensemble) < c.ensemble_size:
@@ -173,6 +178,8 @@ class DDPG:
                 "episode": episode, "steps": length, "return": ret, "success": bool(info["is_success"]),
                 "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
             })
+            if not total_steps:
+                bar.update(1)
             recent = self.state.episodes[-50:]
             bar.set_postfix(success=f"{np.mean([e['success'] for e in recent]):.2f}",
                             err_cm=f"{100 * np.median([e['position_error_m'] for e in recent]):.1f}")

@@ -1,0 +1,70 @@
+"""One adaptation run (DESIGN §9 run object): a method, a fault, N episodes, then a fresh evaluation."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from bpm_control.learning.baselines import ddpg_finetune, ddpg_scratch
+from bpm_control.learning.bpm import BPM, BPMConfig
+from bpm_control.learning.ddpg import DDPG
+from bpm_control.learning.evaluation import evaluate
+from bpm_control.learning.oracle import Oracle
+from bpm_control.learning.pretrained import load_pretrained
+from bpm_control.learning.reach_env import ReachEnv
+from bpm_control.sim import FaultSet
+
+METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "oracle")
+
+
+def _episode_records(records: list[dict]) -> list[dict]:
+    keys = ("episode", "return", "success", "position_error_m", "orientation_error_rad")
+    return [{k: r[k] for k in keys} for r in records]
+
+
+def episodes_to_success(records: list[dict]) -> int | None:
+    """1-based index of the first successful adaptation episode (None if none succeeded)."""
+    for i, r in enumerate(records):
+        if r["success"]:
+            return i + 1
+    return None
+
+
+def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, eval_episodes: int = 20,
+                   prior: DDPG | None = None, progress: bool = True) -> dict:
+    """Adapt `method` to `faults` for `episodes` episodes, then evaluate greedily on fresh targets."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    if episodes < 0:
+        raise ValueError(f"episodes must be ≥ 0, got {episodes}")
+    torch.set_num_threads(1)
+    env = ReachEnv(faults=faults, seed=seed)
+    if method == "oracle":
+        oracle = Oracle(env)
+        trial = evaluate(oracle, env, episodes, seed=seed + 777) if episodes else {"episodes": []}
+        records, policy = trial["episodes"], oracle
+    else:
+        prior = prior or load_pretrained()
+        if method in ("bpm", "bpm-nofilter"):
+            agent = BPM(prior, BPMConfig(filter=method == "bpm"), seed=seed)
+            records = agent.learn(env, episodes, progress=progress)
+            policy = agent.act
+        else:
+            learner = ddpg_finetune(prior, seed) if method == "ddpg-finetune" else ddpg_scratch(prior.obs_dim, prior.act_dim, seed)
+            if episodes:
+                learner.learn(env, episodes=episodes, progress=progress)
+            records, policy = learner.state.episodes, learner.act
+    final = evaluate(policy, ReachEnv(faults=faults), eval_episodes, seed=seed)
+    return {
+        "method": method,
+        "mode": "+".join(sorted({f.mode for f in faults})) or "none",
+        "degree": len(faults),
+        "joints": faults.joints,
+        "faults": str(faults),
+        "seed": seed,
+        "episodes": _episode_records(records),
+        "eval_success_rate": final["success_rate"],
+        "eval_median_position_error_m": final["median_position_error_m"],
+        "eval_self_contacts": final["self_contacts"],
+        "eval_table_contacts": final["table_contacts"],
+        "episodes_to_success": episodes_to_success(records),
+    }
