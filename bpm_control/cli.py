@@ -75,6 +75,42 @@ def _adapt(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_degrees(text: str) -> list[int]:
+    try:
+        if "-" in text:
+            lo, hi = text.split("-", 1)
+            return list(range(int(lo), int(hi) + 1))
+        return [int(t) for t in text.split(",")]
+    except ValueError:
+        raise ValueError(f"bad --degrees {text!r}; expected e.g. 1-4 or 1,2") from None
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from bpm_control.campaign import check_writable, plan, run_campaign, spec_config
+    from bpm_control.claims import claims_table
+    from bpm_control.figures import write_figures
+
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    degrees = _parse_degrees(args.degrees)
+    specs = plan(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes)  # validates first
+    out = Path(args.out)
+    check_writable(out)
+    t = time.perf_counter()
+    config = spec_config(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes)
+    report = run_campaign(out, specs, config, workers=args.workers, executor=args.executor, address=args.address,
+                          progress=not args.json)
+    figures = write_figures(report, out)
+    (out / "claims.md").write_text(claims_table(report))
+    summary = {"out": str(out), "runs": len(report["runs"]), "wall_s": time.perf_counter() - t,
+               "figures": [str(p) for p in figures], "summary": report["summary"]}
+    print(json.dumps(summary, indent=1) if args.json else (out / "claims.md").read_text())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bpm-control", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -97,12 +133,26 @@ def build_parser() -> argparse.ArgumentParser:
     adapt = sub.add_parser("adapt", help="adapt a method to a fault for N episodes, then evaluate on fresh targets")
     adapt.add_argument("--fault", required=True, help="fault spec, e.g. frozen:2 or offset:3@45")
     adapt.add_argument("--method", required=True,
-                       choices=["bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "oracle"])
+                       choices=["bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle"])
     adapt.add_argument("--episodes", type=int, default=20)
     adapt.add_argument("--eval-episodes", type=int, default=20)
     adapt.add_argument("--seed", type=int, default=0)
     adapt.add_argument("--json", action="store_true", help="print the run object of DESIGN §9")
     adapt.set_defaults(func=_adapt)
+
+    ev = sub.add_parser("evaluate", help="the fault campaign: methods × modes × degrees × seeds → report.json + figures")
+    ev.add_argument("--modes", default="frozen,offset,imprecise")
+    ev.add_argument("--degrees", default="1-4")
+    ev.add_argument("--seeds", type=int, default=3)
+    ev.add_argument("--methods", default="bpm,bpm-nofilter,ddpg-finetune,itae,oracle")
+    ev.add_argument("--episodes", type=int, default=20, help="adaptation episodes per run")
+    ev.add_argument("--eval-episodes", type=int, default=20, help="fresh targets per final evaluation")
+    ev.add_argument("--out", required=True)
+    ev.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    ev.add_argument("--executor", choices=["process", "ray"], default="process")
+    ev.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    ev.add_argument("--json", action="store_true")
+    ev.set_defaults(func=_evaluate)
 
     bench = sub.add_parser("bench", help="timings of DART, Pinocchio, the QP step per backend, and pink (peer)")
     bench.add_argument("--steps", type=int, default=2000)

@@ -8,12 +8,13 @@ from bpm_control.learning.baselines import ddpg_finetune, ddpg_scratch
 from bpm_control.learning.bpm import BPM, BPMConfig
 from bpm_control.learning.ddpg import DDPG
 from bpm_control.learning.evaluation import evaluate
+from bpm_control.learning.itae import ITAE
 from bpm_control.learning.oracle import Oracle
 from bpm_control.learning.pretrained import load_pretrained
 from bpm_control.learning.reach_env import ReachEnv
 from bpm_control.sim import FaultSet
 
-METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "oracle")
+METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle")
 
 
 def _episode_records(records: list[dict]) -> list[dict]:
@@ -42,6 +43,10 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
         oracle = Oracle(env)
         trial = evaluate(oracle, env, episodes, seed=seed + 777) if episodes else {"episodes": []}
         records, policy = trial["episodes"], oracle
+    elif method == "itae":
+        itae = ITAE(seed=seed)
+        records = itae.learn(env, episodes, progress=progress)
+        policy = None
     else:
         prior = prior or load_pretrained()
         if method in ("bpm", "bpm-nofilter"):
@@ -53,7 +58,10 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
             if episodes:
                 learner.learn(env, episodes=episodes, progress=progress)
             records, policy = learner.state.episodes, learner.act
-    final = evaluate(policy, ReachEnv(faults=faults), eval_episodes, seed=seed)
+    eval_env = ReachEnv(faults=faults)
+    if method == "itae":
+        policy = itae.policy(eval_env)
+    final = evaluate(policy, eval_env, eval_episodes, seed=seed)
     return {
         "method": method,
         "mode": "+".join(sorted({f.mode for f in faults})) or "none",

@@ -1,0 +1,144 @@
+"""The fault campaign: every method × mode × degree × seed, in parallel, resumable (DESIGN §9)."""
+from __future__ import annotations
+
+import os
+import tempfile
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from bpm_control.report import load_report, make_report, run_key, write_json_atomic
+from bpm_control.sim import MODES, FaultSet
+
+METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    method: str
+    mode: str
+    degree: int
+    seed: int
+    faults: str
+    episodes: int
+    eval_episodes: int
+
+    @property
+    def key(self) -> tuple:
+        return (self.method, self.mode, self.degree, self.seed)
+
+
+def draw_faults(mode: str, degree: int, seed: int) -> FaultSet:
+    """The faulty joints of (mode, degree, seed): the same for every method, so they compare fairly."""
+    return FaultSet.sample(mode, degree, np.random.default_rng([seed, degree, MODES.index(mode)]))
+
+
+def plan(modes: list[str], degrees: list[int], seeds: int, methods: list[str], episodes: int,
+         eval_episodes: int) -> list[RunSpec]:
+    for m in methods:
+        if m not in METHODS:
+            raise ValueError(f"unknown method {m!r}; expected some of {', '.join(METHODS)}")
+    for m in modes:
+        if m not in MODES:
+            raise ValueError(f"unknown fault mode {m!r}; expected some of {', '.join(MODES)}")
+    for d in degrees:
+        if not 1 <= d <= 7:
+            raise ValueError(f"fault degree must be 1..7, got {d}")
+    if seeds < 1 or episodes < 0 or eval_episodes < 1:
+        raise ValueError(f"need seeds ≥ 1, episodes ≥ 0, eval episodes ≥ 1 (got {seeds}, {episodes}, {eval_episodes})")
+    return [RunSpec(method, mode, degree, seed, str(draw_faults(mode, degree, seed)), episodes, eval_episodes)
+            for mode in modes for degree in degrees for seed in range(seeds) for method in methods]
+
+
+@lru_cache(maxsize=1)
+def _prior():
+    from bpm_control.learning import load_pretrained
+
+    return load_pretrained()
+
+
+def execute(spec: RunSpec) -> dict:
+    """One run; the same function under the process pool and under Ray."""
+    from bpm_control.learning.adaptation import run_adaptation
+
+    prior = None if spec.method in ("oracle", "itae") else _prior()
+    run = run_adaptation(spec.method, FaultSet.parse(spec.faults), spec.episodes, seed=spec.seed,
+                         eval_episodes=spec.eval_episodes, prior=prior, progress=False)
+    run["mode"], run["degree"] = spec.mode, spec.degree
+    return run
+
+
+def check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ValueError(f"--out {str(out)!r} is not writable: {exc}") from exc
+
+
+def run_campaign(out: str | Path, specs: list[RunSpec], config: dict, workers: int | None = None,
+                 executor: str = "process", address: str | None = None, progress: bool = True) -> dict:
+    """Run what `out/report.json` does not hold yet; rewrite the report after every finished run."""
+    out = Path(out)
+    check_writable(out)
+    path = out / "report.json"
+    existing = load_report(path)
+    runs = list(existing["runs"]) if existing else []
+    done = {run_key(r) for r in runs}
+    todo = [s for s in specs if s.key not in done]
+    config = {**config, "runs_planned": len(specs)}
+    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="campaign", unit="run")
+
+    def finished(run: dict) -> None:
+        runs.append(run)
+        write_json_atomic(make_report(config, runs), path)
+        bar.update(1)
+
+    if executor == "ray":
+        _run_with_ray(todo, finished, address)
+    elif executor == "process":
+        workers = workers or os.cpu_count() or 1
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            pending = {pool.submit(execute, s) for s in todo}
+            while pending:
+                complete, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in complete:
+                    finished(future.result())
+    else:
+        raise ValueError(f"unknown executor {executor!r}; expected 'process' or 'ray'")
+    bar.close()
+    report = make_report(config, runs)
+    write_json_atomic(report, path)
+    return report
+
+
+def _run_with_ray(todo: list[RunSpec], finished, address: str | None) -> None:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ValueError("--executor ray needs the 'ray' extra: pip install -e '.[ray]'") from exc
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(execute)
+    pending = [remote.remote(s) for s in todo]
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        finished(ray.get(ready[0]))
+    if started_here:
+        ray.shutdown()
+
+
+def spec_config(modes: list[str], degrees: list[int], seeds: int, methods: list[str], episodes: int,
+                eval_episodes: int) -> dict:
+    return {"modes": modes, "degrees": degrees, "seeds": seeds, "methods": methods, "episodes": episodes,
+            "eval_episodes": eval_episodes, "success_position_m": 0.02, "success_angle_deg": 20.0}
+
+
+__all__ = ["RunSpec", "plan", "run_campaign", "execute", "draw_faults", "spec_config", "asdict"]

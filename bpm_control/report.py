@@ -1,0 +1,61 @@
+"""The campaign report (DESIGN §9): report.json written atomically, with its JSON Schema."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+REPORT_VERSION = 1
+
+
+def schema() -> dict:
+    return json.loads((resources.files("bpm_control") / "report.schema.json").read_text())
+
+
+def write_json_atomic(obj: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=1)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run_key(run: dict) -> tuple:
+    return (run["method"], run["mode"], run["degree"], run["seed"])
+
+
+def summarise(runs: list[dict]) -> list[dict]:
+    """Median and interquartile range of the evaluation success per method × mode × degree."""
+    groups: dict[tuple, list[float]] = {}
+    for run in runs:
+        groups.setdefault((run["method"], run["mode"], run["degree"]), []).append(run["eval_success_rate"])
+    out = []
+    for (method, mode, degree), values in sorted(groups.items()):
+        q1, med, q3 = np.percentile(values, [25, 50, 75])
+        out.append({"method": method, "mode": mode, "degree": degree, "n": len(values),
+                    "success_median": float(med), "success_iqr": [float(q1), float(q3)]})
+    return out
+
+
+def make_report(config: dict, runs: list[dict]) -> dict:
+    runs = sorted(runs, key=run_key)
+    return {"version": REPORT_VERSION, "config": config, "runs": runs, "summary": summarise(runs)}
+
+
+def load_report(path: Path) -> dict | None:
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{str(path)!r} is not a readable report: {exc}") from exc

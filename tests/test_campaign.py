@@ -1,0 +1,70 @@
+"""The campaign: a tiny one end to end, its report schema, resumption after a kill, bad input."""
+import json
+import multiprocessing as mp
+import time
+
+import jsonschema
+import pytest
+
+from bpm_control.campaign import plan, run_campaign, spec_config
+from bpm_control.claims import claims_table
+from bpm_control.cli import main
+from bpm_control.figures import write_figures
+from bpm_control.report import schema
+
+TINY = dict(modes=["frozen"], degrees=[1], seeds=2, methods=["oracle", "itae"], episodes=2, eval_episodes=2)
+
+
+def _campaign(out: str) -> None:
+    specs = plan(**TINY)
+    run_campaign(out, specs, spec_config(**TINY), workers=1, progress=False)
+
+
+def test_tiny_campaign_end_to_end(tmp_path):
+    specs = plan(**TINY)
+    report = run_campaign(tmp_path, specs, spec_config(**TINY), workers=2, progress=False)
+    jsonschema.validate(report, schema())
+    on_disk = json.loads((tmp_path / "report.json").read_text())
+    jsonschema.validate(on_disk, schema())
+    assert len(on_disk["runs"]) == 4
+    assert {r["method"] for r in on_disk["runs"]} == {"oracle", "itae"}
+    # the same joints for every method at a given seed
+    joints = {(r["seed"], tuple(r["joints"])) for r in on_disk["runs"]}
+    assert len(joints) == 2
+    for path in write_figures(report, tmp_path):
+        assert path.stat().st_size > 5000
+    assert "| 4. BPM" in claims_table(report)
+
+
+def test_campaign_resumes_after_a_kill_without_loss_or_duplicates(tmp_path):
+    child = mp.get_context("spawn").Process(target=_campaign, args=(str(tmp_path),))
+    child.start()
+    report_path = tmp_path / "report.json"
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if report_path.exists() and json.loads(report_path.read_text())["runs"]:
+            break
+        time.sleep(0.1)
+    child.kill()
+    child.join()
+    partial = json.loads(report_path.read_text())["runs"]
+    assert 1 <= len(partial) < 4
+    _campaign(str(tmp_path))
+    runs = json.loads(report_path.read_text())["runs"]
+    keys = [(r["method"], r["mode"], r["degree"], r["seed"]) for r in runs]
+    assert len(keys) == len(set(keys)) == 4
+    assert all(r in runs for r in partial)  # what was done before the kill was kept, not redone
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--methods", "bpm,teleport"], "unknown method 'teleport'"),
+    (["--modes", "rusty"], "unknown fault mode 'rusty'"),
+    (["--degrees", "0"], "degree must be 1..7, got 0"),
+    (["--degrees", "8"], "degree must be 1..7, got 8"),
+    (["--out", "/proc/not-here"], "is not writable"),
+])
+def test_bad_campaign_input_fails_before_any_work(argv, message, capsys, tmp_path):
+    args = ["evaluate", "--out", str(tmp_path / "out"), *argv]
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out" / "report.json").exists()
