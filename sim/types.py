@@ -41,7 +41,8 @@ class Measurement:
 
     q, dq: encoder readings (rad, rad/s; m, m/s for the gripper). ee_pose: the observed end-effector
     pose (position, quaternion xyzw) or None without a pose source. The contact counts are summed over
-    every physics step of the period: arm-arm, arm-table and arm-object contacts.
+    every physics step of the period: arm-arm, arm-table and arm-object contacts. servo_errors: on
+    hardware, the error flags a servo's status packet carried (overload, overheating, ...), by joint.
     """
 
     t: float
@@ -51,3 +52,4 @@ class Measurement:
     self_contacts: int = 0
     table_contacts: int = 0
     object_contacts: int = 0
+    servo_errors: dict[int, list[str]] = field(default_factory=dict)  # hardware: joint -> error flags

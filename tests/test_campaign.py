@@ -68,3 +68,15 @@ def test_bad_campaign_input_fails_before_any_work(argv, message, capsys, tmp_pat
     assert main(args) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out" / "report.json").exists()
+
+
+def test_ray_executor_on_a_local_instance(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        specs = plan(**{**TINY, "seeds": 1})
+        report = run_campaign(tmp_path, specs, spec_config(**TINY), executor="ray", progress=False)
+    finally:
+        ray.shutdown()
+    jsonschema.validate(report, schema())
+    assert len(report["runs"]) == 2

@@ -1,0 +1,64 @@
+"""Dynamixel servo models, their control tables and unit conversions (ROBOTIS e-manual)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    name: str
+    protocol: float
+    ticks: int  # position resolution: 0 .. ticks-1
+    span_deg: float  # angle covered by 0 .. ticks-1
+    center_tick: int  # the tick at joint zero before calibration
+    speed_rpm_per_unit: float
+    # control table addresses and sizes
+    torque_enable: int
+    goal_position: int
+    goal_size: int
+    moving_speed: int  # protocol 1.0: moving speed; protocol 2.0: profile velocity
+    speed_size: int
+    present_position: int
+    present_size: int
+
+    def ticks_to_rad(self, ticks: int) -> float:
+        return math.radians((ticks - self.center_tick) * self.span_deg / (self.ticks - 1))
+
+    def rad_to_ticks(self, angle: float) -> int:
+        """Nearest tick, clipped to the servo's range."""
+        t = round(self.center_tick + math.degrees(angle) * (self.ticks - 1) / self.span_deg)
+        return int(min(max(t, 0), self.ticks - 1))
+
+    @property
+    def lower_rad(self) -> float:
+        return self.ticks_to_rad(0)
+
+    @property
+    def upper_rad(self) -> float:
+        return self.ticks_to_rad(self.ticks - 1)
+
+    def speed_units(self, rad_per_s: float) -> int:
+        """Moving-speed register for |ω| (protocol 1.0: 1..1023, 0 would mean 'as fast as possible')."""
+        rpm = abs(rad_per_s) * 60.0 / (2 * math.pi)
+        return int(min(max(round(rpm / self.speed_rpm_per_unit), 1), 1023))
+
+
+# Protocol 1.0 control table (AX-12A, MX-106 on 1.0 firmware): torque 24, goal 30 (2 B), moving speed
+# 32 (2 B), present position 36 (2 B). Protocol 2.0 (MX-106(2.0)): torque 64, profile velocity 112
+# (4 B), goal 116 (4 B), present position 132 (4 B).
+AX12A = ServoModel("AX-12A", 1.0, 1024, 300.0, 512, 0.111, 24, 30, 2, 32, 2, 36, 2)
+MX106 = ServoModel("MX-106", 1.0, 4096, 360.0, 2048, 0.114, 24, 30, 2, 32, 2, 36, 2)
+MX106_P2 = ServoModel("MX-106(2.0)", 2.0, 4096, 360.0, 2048, 0.229, 64, 116, 4, 112, 4, 132, 4)
+MODELS = {m.name: m for m in (AX12A, MX106, MX106_P2)}
+
+# Status-packet error bits, protocol 1.0
+ERROR_BITS = {0x01: "input_voltage", 0x02: "angle_limit", 0x04: "overheating", 0x08: "range",
+              0x10: "checksum", 0x20: "overload", 0x40: "instruction"}
+# Hardware error status bits, protocol 2.0 (the status packet's error byte carries an alert flag 0x80)
+ERROR_BITS_P2 = {0x80: "hardware_alert"}
+
+
+def decode_error(protocol: float, error: int) -> list[str]:
+    table = ERROR_BITS if protocol == 1.0 else ERROR_BITS_P2
+    return [name for bit, name in table.items() if error & bit]

@@ -1,0 +1,247 @@
+"""An emulated Dynamixel bus on a pseudo-terminal: Protocol 1.0 and 2.0 instruction and status
+packets byte for byte, servos with a first-order motion model, and injectable bus faults."""
+from __future__ import annotations
+
+import math
+import os
+import select
+import threading
+import time
+import tty
+from dataclasses import dataclass, field
+
+P1_HEADER = bytes([0xFF, 0xFF])
+P2_HEADER = bytes([0xFF, 0xFF, 0xFD, 0x00])
+
+
+def p1_checksum(body: bytes) -> int:
+    return (~sum(body)) & 0xFF
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16 of the ROBOTIS protocol 2.0 (polynomial 0x8005, initial value 0, no reflection)."""
+    crc = 0
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def stuff(payload: bytes) -> bytes:
+    """Protocol 2.0 byte stuffing: FF FF FD -> FF FF FD FD."""
+    out, i = bytearray(), 0
+    while i < len(payload):
+        out.append(payload[i])
+        if len(out) >= 3 and out[-3:] == b"\xff\xff\xfd":
+            out.append(0xFD)
+        i += 1
+    return bytes(out)
+
+
+def p1_packet(servo_id: int, inst_or_error: int, params: bytes = b"") -> bytes:
+    body = bytes([servo_id, len(params) + 2, inst_or_error]) + params
+    return P1_HEADER + body + bytes([p1_checksum(body)])
+
+
+def p2_packet(servo_id: int, inst: int, params: bytes = b"") -> bytes:
+    payload = stuff(bytes([inst]) + params)
+    length = len(payload) + 2
+    head = P2_HEADER + bytes([servo_id, length & 0xFF, length >> 8]) + payload
+    crc = crc16(head)
+    return head + bytes([crc & 0xFF, crc >> 8])
+
+
+@dataclass
+class EmulatedServo:
+    id: int
+    protocol: float
+    ticks: int  # 1024 (AX-12A) or 4096 (MX-106)
+    goal_address: int
+    present_address: int
+    torque_address: int
+    size: int  # position register size in bytes
+    time_constant: float = 0.02
+    table: bytearray = field(default_factory=lambda: bytearray(256))
+    position: float = 0.0
+    error: int = 0
+    last_update: float = field(default_factory=time.monotonic)
+
+    def __post_init__(self) -> None:
+        self.position = self.ticks / 2
+        self._write_int(self.goal_address, int(self.position))
+        self._write_int(self.present_address, int(self.position))
+
+    def _write_int(self, address: int, value: int) -> None:
+        self.table[address:address + self.size] = int(value).to_bytes(self.size, "little")
+
+    def goal(self) -> int:
+        return int.from_bytes(self.table[self.goal_address:self.goal_address + self.size], "little")
+
+    def torque(self) -> int:
+        return self.table[self.torque_address]
+
+    def advance(self) -> None:
+        now = time.monotonic()
+        dt, self.last_update = now - self.last_update, now
+        if self.torque():
+            self.position += (self.goal() - self.position) * (1 - math.exp(-dt / self.time_constant))
+        self._write_int(self.present_address, int(round(self.position)))
+
+
+class EmulatedBus:
+    """Servos behind a pty; `port` is the device path for dynamixel-sdk's PortHandler."""
+
+    def __init__(self, servos: list[EmulatedServo]) -> None:
+        self.servos = {s.id: s for s in servos}
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        tty.setraw(self.master)
+        self.port = os.ttyname(self.slave)
+        self.drop = 0  # instruction packets to ignore (the SDK then times out)
+        self.corrupt = 0  # status packets to send with a broken checksum / CRC
+        self.log: list[tuple] = []  # (protocol, instruction, servo id, address, value bytes)
+        self.packets_seen = 0
+        self._buffer = bytearray()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        os.close(self.master)
+        os.close(self.slave)
+
+    def torque_writes(self) -> list[tuple[int, int]]:
+        return [(sid, value[0]) for (_, inst, sid, addr, value) in self.log
+                if inst == "write" and addr == self.servos[sid].torque_address]
+
+    # --- serving -------------------------------------------------------------------------------
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.01)
+            for s in self.servos.values():
+                s.advance()
+            if ready:
+                try:
+                    self._buffer += os.read(self.master, 4096)
+                except OSError:
+                    return
+                self._parse()
+
+    def _send(self, data: bytes) -> None:
+        if self.corrupt:
+            self.corrupt -= 1
+            data = data[:-1] + bytes([(data[-1] + 1) & 0xFF])
+        os.write(self.master, data)
+
+    def _parse(self) -> None:
+        while True:
+            buf = self._buffer
+            i = buf.find(P1_HEADER)
+            if i < 0:
+                self._buffer = bytearray()
+                return
+            del buf[:i]
+            if buf[:4] == P2_HEADER:
+                if len(buf) < 7:
+                    return
+                length = buf[5] | (buf[6] << 8)
+                if len(buf) < 7 + length:
+                    return
+                packet = bytes(buf[:7 + length])
+                del buf[:7 + length]
+                self._handle_p2(packet)
+            else:
+                if len(buf) < 4:
+                    return
+                length = buf[3]
+                if len(buf) < 4 + length:
+                    return
+                packet = bytes(buf[:4 + length])
+                del buf[:4 + length]
+                self._handle_p1(packet)
+
+    def _handle_p1(self, packet: bytes) -> None:
+        sid, inst, params = packet[2], packet[4], packet[5:-1]
+        if p1_checksum(packet[2:-1]) != packet[-1]:
+            return
+        self.packets_seen += 1
+        if self.drop:
+            self.drop -= 1
+            return
+        if inst == 0x83:  # SYNC WRITE: start address, data length, then (id, data) blocks
+            address, n = params[0], params[1]
+            for k in range(2, len(params), n + 1):
+                target = self.servos.get(params[k])
+                if target is not None:
+                    data = params[k + 1:k + 1 + n]
+                    target.table[address:address + n] = data
+                    self.log.append((1.0, "sync_write", target.id, address, bytes(data)))
+            return
+        servo = self.servos.get(sid)
+        if servo is None:
+            return
+        if inst == 0x01:  # PING
+            self._send(p1_packet(sid, servo.error))
+        elif inst == 0x02:  # READ: address, length
+            address, n = params[0], params[1]
+            self._send(p1_packet(sid, servo.error, bytes(servo.table[address:address + n])))
+        elif inst == 0x03:  # WRITE: address, data
+            address, data = params[0], params[1:]
+            servo.table[address:address + len(data)] = data
+            self.log.append((1.0, "write", sid, address, bytes(data)))
+            self._send(p1_packet(sid, servo.error))
+
+    def _handle_p2(self, packet: bytes) -> None:
+        if crc16(packet[:-2]) != (packet[-2] | (packet[-1] << 8)):
+            return
+        sid, inst = packet[4], packet[7]
+        params = packet[8:-2].replace(b"\xff\xff\xfd\xfd", b"\xff\xff\xfd")
+        self.packets_seen += 1
+        if self.drop:
+            self.drop -= 1
+            return
+        if inst == 0x83:  # SYNC WRITE: address (2), length (2), then (id, data) blocks
+            address, n = params[0] | params[1] << 8, params[2] | params[3] << 8
+            for k in range(4, len(params), n + 1):
+                target = self.servos.get(params[k])
+                if target is not None:
+                    target.table[address:address + n] = params[k + 1:k + 1 + n]
+                    self.log.append((2.0, "sync_write", target.id, address, bytes(params[k + 1:k + 1 + n])))
+            return
+        if inst == 0x82:  # SYNC READ: address, length, ids — each answers in turn
+            address, n = params[0] | params[1] << 8, params[2] | params[3] << 8
+            for target_id in params[4:]:
+                servo = self.servos.get(target_id)
+                if servo is not None:
+                    self._send(p2_packet(target_id, 0x55, bytes([servo.error]) + bytes(servo.table[address:address + n])))
+            return
+        servo = self.servos.get(sid)
+        if servo is None:
+            return
+        if inst == 0x01:
+            self._send(p2_packet(sid, 0x55, bytes([servo.error, 0x00, 0x00, 0x00])))
+        elif inst == 0x02:
+            address, n = params[0] | params[1] << 8, params[2] | params[3] << 8
+            self._send(p2_packet(sid, 0x55, bytes([servo.error]) + bytes(servo.table[address:address + n])))
+        elif inst == 0x03:
+            address, data = params[0] | params[1] << 8, params[2:]
+            servo.table[address:address + len(data)] = data
+            self.log.append((2.0, "write", sid, address, bytes(data)))
+            self._send(p2_packet(sid, 0x55, bytes([servo.error])))
+
+
+def paper_arm_bus(p2_joints: tuple[int, ...] = ()) -> EmulatedBus:
+    """IDs 1–8: 1–3 MX-106, 4–8 AX-12A, all protocol 1.0 unless listed in `p2_joints` (MX-106(2.0))."""
+    servos = []
+    for sid in range(1, 9):
+        if sid <= 3 and sid in p2_joints:
+            servos.append(EmulatedServo(sid, 2.0, 4096, 116, 132, 64, 4))
+        elif sid <= 3:
+            servos.append(EmulatedServo(sid, 1.0, 4096, 30, 36, 24, 2))
+        else:
+            servos.append(EmulatedServo(sid, 1.0, 1024, 30, 36, 24, 2))
+    return EmulatedBus(servos)

@@ -1,0 +1,170 @@
+"""The Dynamixel plant on an emulated bus: units, packets, limits, faults, bus failures, safe state."""
+import math
+
+import numpy as np
+import pytest
+import dynamixel_sdk as sdk
+
+from bpm_control.hardware import AX12A, MX106, MX106_P2, BusError, DynamixelPlant, load_config
+from bpm_control.sim import HOME, Command, DartPlant, FaultSet
+from dynamixel_emulator import crc16, p1_checksum, p1_packet, p2_packet, paper_arm_bus
+
+
+@pytest.fixture
+def bus():
+    b = paper_arm_bus()
+    yield b
+    b.close()
+
+
+def settle(plant, q, steps=40):
+    plant.apply(Command(q_des=q, dq_des=np.full(8, 2.0)))
+    m = None
+    for _ in range(steps):
+        m = plant.step()
+    return m
+
+
+@pytest.mark.parametrize("model", [AX12A, MX106, MX106_P2])
+def test_unit_conversions_round_trip(model):
+    for tick in range(model.ticks):
+        assert model.rad_to_ticks(model.ticks_to_rad(tick)) == tick
+    resolution = math.radians(model.span_deg / (model.ticks - 1))
+    for angle in np.linspace(model.lower_rad, model.upper_rad, 101):
+        assert abs(model.ticks_to_rad(model.rad_to_ticks(angle)) - angle) <= resolution / 2 + 1e-12
+    assert model.rad_to_ticks(10.0) == model.ticks - 1 and model.rad_to_ticks(-10.0) == 0
+
+
+def test_packets_match_the_e_manual_examples():
+    # Protocol 1.0: read the internal temperature of ID 1 and its status reply (32 °C)
+    assert p1_packet(1, 0x02, bytes([0x2B, 0x01])) == bytes.fromhex("FFFF0104022B01CC")
+    assert p1_packet(1, 0x00, bytes([0x20])) == bytes.fromhex("FFFF01030020DB")
+    assert p1_checksum(bytes([1, 4, 2, 0x2B, 1])) == 0xCC
+    # Protocol 2.0: ping ID 1
+    assert p2_packet(1, 0x01) == bytes.fromhex("FFFFFD0001030001194E")
+    assert crc16(bytes.fromhex("FFFFFD00010300" + "01")) == 0x4E19
+
+
+def test_goal_angles_arrive_as_the_right_register_values(bus):
+    plant = DynamixelPlant(bus.port, realtime=False)
+    plant.reset()
+    q = np.zeros(8)
+    q[1], q[3] = 0.5, 0.5  # joint 2 (MX-106), joint 4 (AX-12A)
+    q[7] = 0.01
+    plant.apply(Command(q_des=q))
+    plant.step()
+    mx = round(2048 + math.degrees(0.5) * 4095 / 360)
+    ax = round(512 + math.degrees(0.5) * 1023 / 300)
+    assert bus.servos[2].goal() == mx == 2374
+    assert bus.servos[4].goal() == ax == 610
+    plant.close()
+
+
+def test_limits_clip_before_anything_is_sent(bus, arm):
+    plant = DynamixelPlant(bus.port, realtime=False)
+    plant.reset()
+    q = np.zeros(8)
+    q[4] = 3.0  # past joint 5's +150° limit
+    q[0] = -5.0  # past joint 1's −175°
+    plant.apply(Command(q_des=q))
+    plant.step()
+    assert bus.servos[5].goal() == AX12A.rad_to_ticks(arm.upper[4])
+    assert bus.servos[1].goal() == MX106.rad_to_ticks(arm.lower[0])
+    writes = [v for (_, inst, sid, addr, v) in bus.log if inst == "sync_write" and sid == 5 and addr == 30]
+    assert max(int.from_bytes(v[:2], "little") for v in writes) <= AX12A.rad_to_ticks(arm.upper[4])
+    plant.close()
+
+
+def test_reach_on_the_bus_ends_where_dart_kinematics_puts_the_commands(bus, arm):
+    plant = DynamixelPlant(bus.port, dt=0.01, realtime=True)
+    plant.reset()
+    m = settle(plant, HOME, steps=60)
+    dart = DartPlant(arm, with_object=False)
+    ee = dart.skeleton.getBodyNode(arm.ee_frame)
+    dart.skeleton.setPositions(HOME)
+    commanded = ee.getWorldTransform().translation().copy()
+    dart.skeleton.setPositions(np.clip(m.q, arm.lower, arm.upper))
+    reached = ee.getWorldTransform().translation().copy()
+    assert np.linalg.norm(reached - commanded) <= 0.02
+    plant.close()
+
+
+def test_timeouts_are_retried_then_the_arm_is_held(bus):
+    plant = DynamixelPlant(bus.port, realtime=False)
+    plant.reset()
+    bus.drop = 2  # fewer than the retries: recovered silently
+    plant.step()
+    bus.drop = 1 + 4  # the sync write, then every try (1 + 3 retries) of the first read
+    with pytest.raises(BusError, match="no status packet.*safe state 'hold'"):
+        plant.step()
+    held = [sid for (_, inst, sid, addr, _) in bus.log[-8:] if inst == "write" and addr == 30]
+    assert sorted(held) == list(range(1, 9))  # every servo told to hold where it is
+    plant.close()
+
+
+def test_corrupt_packets_lead_to_a_torque_off_stop(bus, tmp_path):
+    text = load_config.__globals__["resources"].files("bpm_control.hardware").joinpath("default_arm.toml").read_text()
+    path = tmp_path / "arm.toml"
+    path.write_text(text.replace('safe_state = "hold"', 'safe_state = "torque_off"'))
+    plant = DynamixelPlant(bus.port, config=str(path), realtime=False)
+    plant.reset()
+    bus.corrupt = 4
+    with pytest.raises(BusError, match="Incorrect status packet"):
+        plant.step()
+    assert sorted(sid for sid, v in bus.torque_writes() if v == 0) == list(range(1, 9))
+    plant.close()
+
+
+def test_close_leaves_the_safe_state_even_after_an_exception(bus):
+    with pytest.raises(RuntimeError, match="boom"):
+        with DynamixelPlant(bus.port, realtime=False) as plant:
+            plant.reset()
+            raise RuntimeError("boom")
+    held = [sid for (_, inst, sid, addr, _) in bus.log if inst == "write" and addr == 30]
+    assert sorted(held) == list(range(1, 9))
+    plant.close()  # idempotent
+
+
+def test_servo_error_bits_surface_and_stop_that_servo(bus):
+    plant = DynamixelPlant(bus.port, realtime=False)
+    plant.reset()
+    bus.servos[5].error = 0x20  # overload
+    m = plant.step()
+    assert m.servo_errors == {5: ["overload"]}
+    before = bus.servos[5].goal()
+    q = np.zeros(8)
+    q[4] = 1.0
+    plant.apply(Command(q_des=q))
+    plant.step()
+    assert abs(bus.servos[5].goal() - before) <= 1  # its goal stays at its present position
+    plant.close()
+
+
+def test_emulated_faults_follow_the_design(bus):
+    plant = DynamixelPlant(bus.port, dt=0.01, realtime=True, command_period=0.05)
+    plant.reset()
+    plant.inject(FaultSet.parse("frozen:2+offset:4@30+imprecise:6@10"))
+    frozen_goal = bus.servos[2].goal()
+    q = np.zeros(8)
+    q[1], q[3], q[5] = 0.4, 0.2, 0.3
+    m = settle(plant, q, steps=50)
+    assert bus.servos[2].goal() == frozen_goal  # frozen: ignores the command
+    assert bus.servos[4].goal() == AX12A.rad_to_ticks(0.2 + math.radians(30))  # offset: goal shifted by δ
+    assert abs(m.q[3] - 0.2) < 0.01  # ... while the reading is the unshifted angle
+    errors = set()
+    for _ in range(30):
+        plant.apply(Command(q_des=q))
+        plant.step()
+        errors.add(round(AX12A.ticks_to_rad(bus.servos[6].goal()) - 0.3, 4))
+    assert len(errors) > 2 and max(abs(e) for e in errors) <= math.radians(10) + 0.006
+    plant.close()
+
+
+def test_bad_configuration(tmp_path):
+    with pytest.raises(ValueError, match="not found"):
+        load_config(tmp_path / "none.toml")
+    (tmp_path / "bad.toml").write_text('[[servo]]\njoint = 1\nid = 1\nmodel = "XM-430"\n')
+    with pytest.raises(ValueError, match="unknown servo model 'XM-430'"):
+        load_config(tmp_path / "bad.toml")
+    with pytest.raises(ValueError, match="cannot open serial port"):
+        DynamixelPlant("/dev/does-not-exist")
