@@ -66,6 +66,9 @@ class QPController:
         hidden_fault_ramp: float = 0.2,
         hidden_fault_hold: float = 2.0,
         recovery_tracking_weight: float = 1e-6,
+        gripper_servo: bool = False,
+        gripper_gain: float = 2000.0,
+        gripper_damping: float = 20.0,
     ) -> None:
         if solver not in available_solvers:
             raise ValueError(f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}")
@@ -87,6 +90,7 @@ class QPController:
         self.hidden_fault_ramp, self.hidden_fault_hold = hidden_fault_ramp, hidden_fault_hold
         self._hidden_level, self._residual_peak = 0.0, 0.0
         self.recovery_tracking_weight = recovery_tracking_weight
+        self.gripper_servo, self.gripper_gain, self.gripper_damping = gripper_servo, gripper_gain, gripper_damping
         self.use_mismatch_monitor = mismatch_monitor
         self.use_stall_detection = stall_detection
         self.declared_frozen = np.zeros(nv, dtype=bool)
@@ -181,6 +185,11 @@ class QPController:
         # A frozen joint's row is the torque that holds it still: ignored by a really locked joint,
         # and it keeps a wrongly suspected one from dropping under gravity.
         tau = np.clip(M @ x + h, -self._tau_max, self._tau_max)
+        if self.gripper_servo:
+            # The gripper servo closes its own position loop: blocked by an object it squeezes with
+            # up to its force limit, which computed torque on a 15 g jaw would never do.
+            tau[7] = np.clip(self.gripper_gain * (q_star[7] - q[7]) - self.gripper_damping * dq[7],
+                             -self._tau_max[7], self._tau_max[7])
         v_next = dq + x * dt
         if fallback:
             command = Command(q_des=q, dq_des=np.zeros_like(q), tau=tau)

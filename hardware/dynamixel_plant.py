@@ -189,13 +189,26 @@ class DynamixelPlant:
     def _read_positions(self) -> np.ndarray:
         q = np.zeros(8)
         errors: dict[int, list[str]] = {}
-        for s in self._servos:
-            handler = self.handlers[s.model.protocol]
-            reader = handler.read2ByteTxRx if s.model.present_size == 2 else handler.read4ByteTxRx
-            value, error = self._retry_read(lambda: reader(self.port, s.id, s.model.present_position), s, handler)
-            if error:
-                errors[s.joint] = decode_error(s.model.protocol, error)
-            q[s.joint - 1] = self._joint_angle(s, s.model.ticks_to_rad(value))
+        for protocol, handler in self.handlers.items():
+            group = [s for s in self._servos if s.model.protocol == protocol]
+            if protocol == 2.0:  # one sync read for the whole group
+                m = group[0].model
+                reader = sdk.GroupSyncRead(self.port, handler, m.present_position, m.present_size)
+                for s in group:
+                    reader.addParam(s.id)
+                self._retry(lambda: reader.txRxPacket(), "sync read of present positions", handler)
+                for s in group:
+                    if not reader.isAvailable(s.id, m.present_position, m.present_size):
+                        self._fail(f"sync read returned no position for servo {s.id}")
+                    value = reader.getData(s.id, m.present_position, m.present_size)
+                    q[s.joint - 1] = self._joint_angle(s, s.model.ticks_to_rad(_signed(value, m.present_size)))
+                continue
+            for s in group:  # protocol 1.0: one read per servo (its status carries the error bits)
+                value, error = self._retry_read(
+                    lambda s=s: handler.read2ByteTxRx(self.port, s.id, s.model.present_position), s, handler)
+                if error:
+                    errors[s.joint] = decode_error(protocol, error)
+                q[s.joint - 1] = self._joint_angle(s, s.model.ticks_to_rad(value))
         self.servo_errors = errors
         self._present = q.copy()
         return q
@@ -254,6 +267,10 @@ class DynamixelPlant:
         self._q_prev = (q.copy(), t)
         pose = self.pose_source() if self.pose_source is not None else None
         return Measurement(t=t, q=q, dq=dq, ee_pose=pose, servo_errors=dict(self.servo_errors))
+
+
+def _signed(value: int, size: int) -> int:
+    return value - (1 << (8 * size)) if size == 4 and value >= 1 << 31 else value
 
 
 def _le(value: int, size: int) -> list[int]:

@@ -54,10 +54,10 @@ class ReachEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, faults: FaultSet | str | None = None, seed: int | None = None, arm: Arm | None = None,
-                 **config: Any) -> None:
+                 with_object: bool = False, **config: Any) -> None:
         self.config = ReachConfig(**config)
         self.arm = arm if arm is not None else Arm.default()
-        self.plant = DartPlant(self.arm, with_object=False, seed=0 if seed is None else seed,
+        self.plant = DartPlant(self.arm, with_object=with_object, seed=0 if seed is None else seed,
                                command_period=self.config.policy_dt)
         inner = self.config.policy_dt / self.plant.dt
         if abs(inner - round(inner)) > 1e-9:
@@ -87,6 +87,8 @@ class ReachEnv(gym.Env):
         self.target = options.get("target", self.sample_target())
         self.target = np.asarray(self.target, float)
         self._m = self.plant.reset(options.get("q0", HOME))
+        if self.plant.object is not None:  # the object to grasp stands where the target is
+            self.plant.place_object(self.target[:2])
         self.plant.inject(self.faults)
         self.controller.reset()
         self._m = self.plant.step()  # faults due at once take effect, the encoders show them
@@ -94,6 +96,7 @@ class ReachEnv(gym.Env):
         return self._observation(), self._info(contacts=(0, 0), fallbacks=0, recoveries=0)
 
     def step(self, action: np.ndarray):
+        """One policy period: q* = q + a·Δq_max, tracked by the QP layer on DART at the inner rate."""
         a = np.asarray(action, dtype=float)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
@@ -102,7 +105,10 @@ class ReachEnv(gym.Env):
         if self._m is None:
             raise RuntimeError("call reset() before step()")
         a = np.clip(a, -1.0, 1.0)
-        q_target = np.clip(self._m.q + a * self._step_scale, self.arm.lower, self.arm.upper)
+        return self.track(np.clip(self._m.q + a * self._step_scale, self.arm.lower, self.arm.upper))
+
+    def track(self, q_target: np.ndarray):
+        """One policy period toward a joint target (what `step` does after scaling the action)."""
         self_contacts = table_contacts = fallbacks = recoveries = 0
         for _ in range(self.inner_steps):
             r = self.controller.solve(self._m, q_target)

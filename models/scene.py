@@ -19,7 +19,7 @@ class Box:
 
 
 TABLE = Box(center=(0.32, 0.0, -0.02), size=(0.50, 0.80, 0.04))
-OBJECT = Box(center=(0.25, 0.0, 0.03), size=(0.03, 0.03, 0.06))
+OBJECT = Box(center=(0.25, 0.0, 0.03), size=(0.025, 0.025, 0.06))  # fits the 3.7 cm jaws at any yaw
 OBJECT_MASS = 0.05  # kg
 
 # The reachable table area where targets are drawn (x, y ranges of the object's centre).

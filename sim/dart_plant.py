@@ -87,6 +87,19 @@ class DartPlant:
         self._command = Command(tau=self.skeleton.getGravityForces())  # hold until told otherwise
         return self._measure(0, 0, 0)
 
+    def place_object(self, xy: np.ndarray) -> None:
+        """Stand the object on the table at (x, y), at rest."""
+        if self.object is None:
+            raise ValueError("this plant was built with_object=False")
+        self.object.setPositions(np.r_[np.zeros(3), float(xy[0]), float(xy[1]), OBJECT.center[2]])
+        self.object.setVelocities(np.zeros(6))
+
+    @property
+    def object_position(self) -> np.ndarray:
+        if self.object is None:
+            raise ValueError("this plant was built with_object=False")
+        return self.object.getPositions()[3:].copy()
+
     def apply(self, command: Command) -> None:
         if not isinstance(command, Command):
             raise ValueError(f"apply() takes a Command, got {type(command).__name__}")

@@ -168,3 +168,23 @@ def test_bad_configuration(tmp_path):
         load_config(tmp_path / "bad.toml")
     with pytest.raises(ValueError, match="cannot open serial port"):
         DynamixelPlant("/dev/does-not-exist")
+
+
+def test_mixed_bus_with_protocol_2_shoulder(tmp_path):
+    bus = paper_arm_bus(p2_joints=(1, 2, 3))
+    try:
+        text = load_config.__globals__["resources"].files("bpm_control.hardware").joinpath("default_arm.toml").read_text()
+        text = text.replace('model = "MX-106"', 'model = "MX-106(2.0)"')
+        path = tmp_path / "mixed.toml"
+        path.write_text(text)
+        plant = DynamixelPlant(bus.port, config=str(path), dt=0.01, realtime=True)
+        plant.reset()
+        q = np.zeros(8)
+        q[1] = 0.5
+        m = settle(plant, q, steps=40)
+        assert bus.servos[2].goal() == MX106_P2.rad_to_ticks(0.5)  # 4-byte goal at address 116
+        assert abs(m.q[1] - 0.5) < 0.01  # read back by protocol 2.0 sync read
+        assert any(p == 2.0 and inst == "sync_write" for (p, inst, *_ ) in bus.log)
+        plant.close()
+    finally:
+        bus.close()
