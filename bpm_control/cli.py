@@ -9,17 +9,22 @@ import numpy as np
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from bpm_control.demo import tracking_demo
+    if args.plant == "dynamixel":
+        from bpm_control.demo import hardware_reach
 
-    report = tracking_demo(fault=args.fault, seconds=args.seconds, seed=args.seed)
+        if not args.port:
+            raise ValueError("--plant dynamixel needs --port (e.g. /dev/ttyUSB0)")
+        result = hardware_reach(args.port, seed=args.seed)
+        print(json.dumps(result) if args.json else f"reach on {args.port}: final error {100 * result['error_m']:.1f} cm")
+        return 0
+    from bpm_control.demo import bpm_demo, print_demo
+
+    report = bpm_demo(fault=args.fault, episodes=args.episodes, eval_episodes=args.eval_episodes, seed=args.seed,
+                      out=args.out, progress=not args.json)
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(json.dumps(report, indent=1))
     else:
-        for run in report["runs"]:
-            errs = " ".join(f"{e:+.4f}" for e in run["joint_error_rad"])
-            print(f"{run['faults']:>24}: joint error [rad] {errs} | EE error {run['ee_error_m'] * 100:.2f} cm"
-                  f" | contacts self {run['self_contacts']} table {run['table_contacts']}"
-                  f" | hidden fault flagged {run['hidden_fault_flagged']}")
+        print_demo(report)
     return 0
 
 
@@ -115,10 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bpm-control", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="move the arm to a reach pose, healthy and with a fault, through the QP layer")
+    demo = sub.add_parser("demo", help="a sudden fault, π0 before, BPM adapting, after, and a grasp (DART)")
     demo.add_argument("--fault", default=None, help="fault spec, e.g. 'frozen:2' or 'offset:3@45' (default: one drawn at random)")
-    demo.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per run")
+    demo.add_argument("--episodes", type=int, default=5, help="BPM adaptation episodes")
+    demo.add_argument("--eval-episodes", type=int, default=10, help="fresh targets before and after")
     demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", default="bpm_demo", help="where demo.json and demo.png go")
+    demo.add_argument("--plant", choices=["dart", "dynamixel"], default="dart")
+    demo.add_argument("--port", default=None, help="serial port of the Dynamixel bus (with --plant dynamixel)")
     demo.add_argument("--json", action="store_true", help="print the result as JSON")
     demo.set_defaults(func=_demo)
 

@@ -1,49 +1,114 @@
-"""The demo: a reach pose tracked through the QP safety layer, healthy and with a fault."""
+"""The demo, the main job: a sudden fault, π0 before, BPM adapting, π0 after, and a grasp."""
 from __future__ import annotations
 
+import json
+import time
+from pathlib import Path
+
 import numpy as np
+import torch
 
-from bpm_control.controllers import QPController
-from bpm_control.models import Arm
-from bpm_control.sim import HOME, DartPlant, FaultSet
-
-# A reach pose: hand low over the table's near-left quarter, approach axis down.
-REACH_POSE = np.array([0.35, 0.85, 1.25, 0.0, 0.60, 0.0, 0.45, 0.03])
+from bpm_control.report import write_json_atomic
+from bpm_control.sim import FaultSet
 
 
-def track(arm: Arm, faults: FaultSet, target: np.ndarray, seconds: float, seed: int) -> dict:
-    plant = DartPlant(arm, with_object=False, seed=seed)
-    m = plant.reset(HOME)
-    plant.inject(faults)
-    controller = QPController(arm, dt=plant.dt)
-    self_contacts = table_contacts = 0
-    flagged = False
-    for _ in range(int(round(seconds / plant.dt))):
-        r = controller.solve(m, target)
-        plant.apply(r.command)
-        m = plant.step()
-        self_contacts += m.self_contacts
-        table_contacts += m.table_contacts
-        flagged |= r.hidden_fault
-    intended, _ = arm.ee_pose(target)
-    return {
-        "faults": str(faults),
-        "joint_error_rad": (m.q - target).tolist(),
-        "ee_error_m": float(np.linalg.norm(m.ee_pose[0] - intended)),
-        "self_contacts": self_contacts,
-        "table_contacts": table_contacts,
-        "hidden_fault_flagged": bool(flagged),
-        "stalled_joints": [int(i) + 1 for i in np.flatnonzero(controller.last_result.frozen)],
+def bpm_demo(fault: str | None = None, episodes: int = 5, eval_episodes: int = 10, seed: int = 0,
+             out: str | Path | None = None, progress: bool = True) -> dict:
+    """Before/after reach errors on the same fresh targets, BPM's adaptation curve, and a grasp."""
+    from bpm_control.learning import BPM, ReachEnv, evaluate, load_pretrained
+    from bpm_control.learning.grasp import grasp_and_lift
+
+    t0 = time.perf_counter()
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(seed)
+    faults = FaultSet.parse(fault) if fault is not None else FaultSet.sample(
+        str(rng.choice(["frozen", "offset", "imprecise"])), 1, rng)
+    prior = load_pretrained()
+    before = evaluate(prior.act, ReachEnv(faults=faults), eval_episodes, seed=seed)
+    agent = BPM(prior, seed=seed)
+    curve = agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=progress)
+    after = evaluate(agent.act, ReachEnv(faults=faults), eval_episodes, seed=seed)
+    grasp = grasp_and_lift(agent.act, faults, seed=seed)
+    report = {
+        "faults": str(faults), "seed": seed, "adaptation_episodes": episodes,
+        "before": {"success_rate": before["success_rate"], "median_error_m": before["median_position_error_m"],
+                   "errors_m": [e["position_error_m"] for e in before["episodes"]]},
+        "after": {"success_rate": after["success_rate"], "median_error_m": after["median_position_error_m"],
+                  "errors_m": [e["position_error_m"] for e in after["episodes"]]},
+        "adaptation": [{k: e[k] for k in ("episode", "return", "success", "accept_rate")} for e in curve],
+        "grasp": grasp,
+        "contacts_after": {"self": after["self_contacts"], "table": after["table_contacts"]},
+        "wall_s": time.perf_counter() - t0,
     }
+    if out is not None:
+        out = Path(out)
+        write_json_atomic(report, out / "demo.json")
+        _plot(report, out / "demo.png")
+    return report
 
 
-def tracking_demo(fault: str | None = None, seconds: float = 2.0, seed: int = 0) -> dict:
-    """Healthy run, then the same target with `fault` (or a random single fault drawn from `seed`)."""
-    arm = Arm.default()
-    if fault is None:
-        rng = np.random.default_rng(seed)
-        faults = FaultSet.sample(str(rng.choice(["frozen", "offset", "imprecise"])), 1, rng)
-    else:
-        faults = FaultSet.parse(fault)
-    runs = [track(arm, FaultSet(), REACH_POSE, seconds, seed), track(arm, faults, REACH_POSE, seconds, seed)]
-    return {"target_q": REACH_POSE.tolist(), "seconds": seconds, "seed": seed, "runs": runs}
+def _plot(report: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    b, a = np.array(report["before"]["errors_m"]) * 100, np.array(report["after"]["errors_m"]) * 100
+    x = np.arange(len(b))
+    ax.bar(x - 0.2, b, 0.4, label=f"π0 before ({report['before']['success_rate']:.0%} success)")
+    ax.bar(x + 0.2, a, 0.4, label=f"after BPM ({report['after']['success_rate']:.0%} success)")
+    ax.axhline(2.0, color="k", linestyle="--", linewidth=1, label="2 cm success threshold")
+    ax.set_xlabel("fresh target")
+    ax.set_ylabel("final position error [cm]")
+    ax.set_title(f"{report['faults']}: {report['adaptation_episodes']} adaptation episodes")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def hardware_reach(port: str, steps: int = 20, seed: int = 0, realtime: bool = True) -> dict:
+    """π0 reaching through the QP layer on a Dynamixel bus (hand pose from FK of the encoders)."""
+    from bpm_control.controllers import QPController
+    from bpm_control.hardware import DynamixelPlant
+    from bpm_control.learning import load_pretrained
+    from bpm_control.learning.reach_env import ReachEnv
+
+    torch.set_num_threads(1)
+    agent = load_pretrained()
+    spec = ReachEnv()  # for the target distribution and action scaling only
+    spec.reset(seed=seed)
+    target = spec.target
+    plant = DynamixelPlant(port, dt=0.01, realtime=realtime)
+    try:
+        controller = QPController(plant.arm, dt=plant.dt, stall_detection=True, mismatch_monitor=False)
+        m = plant.reset()
+        inner = int(round(spec.config.policy_dt / plant.dt))
+        for _ in range(steps):
+            p, quat = plant.arm.ee_pose(np.clip(m.q, plant.arm.lower, plant.arm.upper))
+            obs = np.concatenate([m.q, p, quat, target, target - p]).astype(np.float32)
+            q_star = np.clip(m.q + agent.act(obs) * spec._step_scale, plant.arm.lower, plant.arm.upper)
+            for _ in range(inner):
+                plant.apply(controller.command(m, q_star))
+                m = plant.step()
+        p, _ = plant.arm.ee_pose(np.clip(m.q, plant.arm.lower, plant.arm.upper))
+        return {"target": target.tolist(), "final_hand": p.tolist(), "error_m": float(np.linalg.norm(p - target)),
+                "servo_errors": m.servo_errors}
+    finally:
+        plant.close()
+
+
+def print_demo(report: dict) -> None:
+    print(f"fault {report['faults']} (seed {report['seed']})")
+    print(f"  π0 before:  success {report['before']['success_rate']:.0%}, median error "
+          f"{100 * report['before']['median_error_m']:.1f} cm")
+    curve = " ".join("S" if e["success"] else "." for e in report["adaptation"])
+    print(f"  BPM adapting ({report['adaptation_episodes']} episodes): {curve}")
+    print(f"  after BPM:  success {report['after']['success_rate']:.0%}, median error "
+          f"{100 * report['after']['median_error_m']:.1f} cm; DART contacts {json.dumps(report['contacts_after'])}")
+    g = report["grasp"]
+    print(f"  grasp: reached {g['reached']}, object rose {100 * g['object_rise_m']:.1f} cm -> "
+          f"{'lifted' if g['lifted'] else 'not lifted'}")
+    print(f"  wall time {report['wall_s']:.0f} s")

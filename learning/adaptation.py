@@ -61,6 +61,8 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
     eval_env = ReachEnv(faults=faults)
     if method == "itae":
         policy = itae.policy(eval_env)
+    elif method == "oracle":
+        policy = Oracle(eval_env)
     final = evaluate(policy, eval_env, eval_episodes, seed=seed)
     return {
         "method": method,

@@ -7,7 +7,8 @@ from bpm_control.learning.ddpg import DDPG, DDPGConfig
 def ddpg_finetune(prior: DDPG, seed: int = 0, noise_sigma: float = 0.1, learning_starts: int = 200) -> DDPG:
     """π0 and its critic, continuing DDPG (with hindsight goals) on a fresh buffer."""
     config = DDPGConfig(**{**prior.config.__dict__, "noise_sigma": noise_sigma, "learning_starts": learning_starts,
-                           "ensemble_size": 0, "buffer_size": 100_000})
+                           "ensemble_size": 0, "buffer_size": 100_000,
+                           "random_warmup": False})
     agent = DDPG(prior.obs_dim, prior.act_dim, config, seed)
     agent.load_state_dict(prior.state_dict(with_buffer=False))
     agent.state.steps, agent.state.episodes, agent.state.ensemble = 0, [], []

@@ -64,7 +64,7 @@ class BPM:
         c = self.config
         ddpg_config = DDPGConfig(**{**prior.config.__dict__, "noise_sigma": c.noise_sigma,
                                     "learning_starts": c.learning_starts, "buffer_size": c.buffer_size,
-                                    "ensemble_size": 0})
+                                    "ensemble_size": 0, "random_warmup": False})
         self.learner = DDPG(prior.obs_dim, prior.act_dim, ddpg_config, seed)
         self.learner.load_state_dict({k: v for k, v in prior.state_dict(with_buffer=False).items()})
         self.learner.state.episodes, self.learner.state.steps, self.learner.state.ensemble = [], 0, []

@@ -34,6 +34,7 @@ class DDPGConfig:
     batch_size: int = 256
     buffer_size: int = 500_000
     learning_starts: int = 2_000
+    random_warmup: bool = True  # act uniformly at random before learning_starts (off when fine-tuning)
     noise: str = "gaussian"  # or "ou"
     noise_sigma: float = 0.2
     ou_theta: float = 0.15
@@ -154,7 +155,7 @@ class DDPG:
             ret, done, length = 0.0, False, 0
             transitions = []
             while not done:
-                if self.state.steps < c.learning_starts:
+                if c.random_warmup and self.state.steps < c.learning_starts:
                     action = self.rng.uniform(-1.0, 1.0, self.act_dim)
                 else:
                     action = self.act(obs, explore=True)
