@@ -1,0 +1,52 @@
+"""The shipped π0, the demo, and the hardware reach on the emulated bus."""
+import json
+
+import numpy as np
+
+from bpm_control.cli import main
+from bpm_control.learning import ReachEnv, load_pretrained
+
+
+def test_pretrained_policy_acts_deterministically_and_has_its_ensemble():
+    a, b = load_pretrained(), load_pretrained()
+    obs, _ = ReachEnv().reset(seed=3)
+    assert np.array_equal(a.act(obs), b.act(obs))
+    assert np.array_equal(a.act(obs), a.act(obs))
+    assert len(a.state.ensemble) == 5 and a.buffer.size == 0
+
+
+def test_pretrained_policy_reaches(arm):
+    agent = load_pretrained()
+    env = ReachEnv(arm=arm)
+    successes = 0
+    for k in range(5):
+        obs, _ = env.reset(seed=50_000 + k)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(agent.act(obs))
+            done = terminated or truncated
+        successes += info["is_success"]
+        assert info["self_contacts"] == 0 and info["table_contacts"] == 0
+    assert successes >= 4
+
+
+def test_demo_writes_its_json_and_png(tmp_path, capsys):
+    assert main(["demo", "--fault", "frozen:4", "--episodes", "1", "--eval-episodes", "2", "--out", str(tmp_path),
+                 "--json"]) == 0
+    report = json.loads((tmp_path / "demo.json").read_text())
+    assert report["faults"] == "frozen:4" and len(report["before"]["errors_m"]) == 2
+    assert (tmp_path / "demo.png").stat().st_size > 5000
+    assert "grasp" in report and isinstance(report["grasp"]["lifted"], bool)
+
+
+def test_hardware_reach_on_the_emulated_bus():
+    from bpm_control.demo import hardware_reach
+    from dynamixel_emulator import paper_arm_bus
+
+    bus = paper_arm_bus()
+    try:
+        result = hardware_reach(bus.port, steps=5, realtime=False)
+    finally:
+        bus.close()
+    assert np.isfinite(result["error_m"]) and len(result["final_hand"]) == 3
+    assert any(inst == "sync_write" for (_, inst, *_ ) in bus.log)
