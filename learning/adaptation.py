@@ -1,7 +1,6 @@
 """One adaptation run (DESIGN §9 run object): a method, a fault, N episodes, then a fresh evaluation."""
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from bpm_control.learning.baselines import ddpg_finetune, ddpg_scratch

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import gymnasium as gym
@@ -25,7 +25,6 @@ from bpm_control.learning.checkpoint import load_checkpoint, save_atomic
 from bpm_control.learning.ddpg import DDPG, DDPGConfig
 from bpm_control.learning.memory import release_free_memory
 from bpm_control.learning.networks import Actor, Critic
-from bpm_control.learning.replay_buffer import ReplayBuffer
 
 KIND = "bpm_control.bpm"
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
 from bpm_control.models import Arm
 from bpm_control.sim import HOME, FaultSet

@@ -103,7 +103,7 @@ def test_imprecise_error_is_bounded_redrawn_and_uniform(arm):
     plant.reset()
     plant.inject(FaultSet.parse("imprecise:4@10"))
     bound = math.radians(10)
-    draws, per_period = [], {}
+    per_period = {}
     m = plant.step()
     for k in range(int(40.0 / plant.dt)):
         plant.apply(computed_torque(arm, m, HOME))

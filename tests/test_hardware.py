@@ -3,7 +3,6 @@ import math
 
 import numpy as np
 import pytest
-import dynamixel_sdk as sdk
 
 from bpm_control.hardware import AX12A, MX106, MX106_P2, BusError, DynamixelPlant, load_config
 from bpm_control.sim import HOME, Command, DartPlant, FaultSet
