@@ -10,26 +10,30 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def learning_curves(report: dict, path: Path) -> None:
-    """Per mode: per-episode success (fraction of runs) for each method, median with IQR shading."""
+def learning_curves(report: dict, path: Path, window: int = 3) -> None:
+    """Per mode: success over adaptation episodes for each method (running mean over `window`
+    episodes; median over runs with the interquartile range shaded)."""
     modes = sorted({r["mode"] for r in report["runs"]})
     methods = sorted({r["method"] for r in report["runs"]})
     fig, axes = plt.subplots(1, len(modes), figsize=(5 * len(modes), 3.6), squeeze=False)
+    kernel = np.ones(window) / window
     for ax, mode in zip(axes[0], modes):
-        for method in methods:
-            curves = [[e["return"] for e in r["episodes"]] for r in report["runs"]
-                      if r["mode"] == mode and r["method"] == method and r["episodes"]]
+        for i, method in enumerate(methods):
+            curves = [[float(e["success"]) for e in r["episodes"]] for r in report["runs"]
+                      if r["mode"] == mode and r["method"] == method and len(r["episodes"]) >= window]
             if not curves:
                 continue
             n = min(len(c) for c in curves)
-            data = np.array([c[:n] for c in curves])
+            data = np.array([np.convolve(c[:n], kernel, mode="valid") for c in curves])
             q1, med, q3 = np.percentile(data, [25, 50, 75], axis=0)
-            x = np.arange(1, n + 1)
-            ax.plot(x, med, label=method)
-            ax.fill_between(x, q1, q3, alpha=0.2)
+            mean = data.mean(axis=0)
+            x = np.arange(window, n + 1)
+            ax.plot(x, mean, color=f"C{i}", label=method)
+            ax.fill_between(x, q1, q3, color=f"C{i}", alpha=0.15)
         ax.set_title(f"{mode}")
         ax.set_xlabel("adaptation episode")
-        ax.set_ylabel("episode return (median, IQR)")
+        ax.set_ylabel(f"success (mean of runs, {window}-episode window; IQR)")
+        ax.set_ylim(-0.05, 1.05)
     axes[0][0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -64,6 +68,7 @@ def success_boxes(report: dict, path: Path) -> None:
 
 
 def write_figures(report: dict, out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
     paths = [out / "learning_curves.png", out / "success_boxes.png"]
     learning_curves(report, paths[0])
     success_boxes(report, paths[1])

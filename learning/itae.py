@@ -130,6 +130,7 @@ class ITAE:
             elite = self.choose(env.target)
             info, obs = self.run_trial(env, elite, obs)
             self.tell(elite, obs[8:11].astype(float))
+            # an IT&E trial is scored by where the hand ends: its "return" is −(final position error)
             self.episodes.append({"episode": k, "return": -info["position_error_m"], "success": bool(info["is_success"]),
                                   "position_error_m": info["position_error_m"],
                                   "orientation_error_rad": info["orientation_error_rad"], "elite": elite})
