@@ -222,8 +222,6 @@ class QPController:
             max_slack=float(slack.max()) if len(slack) else 0.0,
             residual=residual,
             hidden_fault=hidden,
-            build_time_s=t1 - t0,
-            solve_time_s=t2 - t1,
             timings={"dynamics": t_dyn - t0, "distances": t_dist - t_dyn, "build": t1 - t_dist, "solve": t2 - t1},
         )
         self.last_result = result

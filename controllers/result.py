@@ -29,9 +29,11 @@ class ControlResult:
     max_slack: float
     residual: float
     hidden_fault: bool
-    build_time_s: float
-    solve_time_s: float
     timings: dict[str, float]  # seconds: dynamics (CRBA, RNEA), distances (coal + rows), build, solve
+
+    @property
+    def solve_time_s(self) -> float:
+        return self.timings["solve"]
 
     @property
     def active_constraints(self) -> list[str]:
