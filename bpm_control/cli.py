@@ -53,7 +53,8 @@ def _pretrain(args: argparse.Namespace) -> int:
     from bpm_control.learning.pretrain import pretrain
 
     t = time.perf_counter()
-    agent = pretrain(args.out, args.steps, seed=args.seed, checkpoint_every=args.checkpoint_every)
+    agent = pretrain(args.out, args.steps, seed=args.seed, checkpoint_every=args.checkpoint_every,
+                     faults=args.faults, init=args.init)
     recent = agent.state.episodes[-100:]
     summary = {
         "out": str(args.out), "steps": agent.state.steps, "episodes": len(agent.state.episodes),
@@ -68,8 +69,15 @@ def _adapt(args: argparse.Namespace) -> int:
     from bpm_control.learning.adaptation import run_adaptation
     from bpm_control.sim import FaultSet
 
+    library = None
+    if args.prior == "library":
+        from bpm_control.learning.pretrain import load_library
+
+        if not args.library:
+            raise ValueError("--prior library needs --library DIR (priors made by pretrain --faults ... --init ...)")
+        library = load_library(args.library)
     run = run_adaptation(args.method, FaultSet.parse(args.fault), args.episodes, seed=args.seed,
-                         eval_episodes=args.eval_episodes, progress=not args.json)
+                         eval_episodes=args.eval_episodes, progress=not args.json, library=library)
     if args.json:
         print(json.dumps(run))
     else:
@@ -136,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--seed", type=int, default=0)
     pre.add_argument("--out", required=True, help="policy file; the training checkpoint sits next to it")
     pre.add_argument("--checkpoint-every", type=int, default=25, help="episodes between checkpoints")
+    pre.add_argument("--faults", default=None, help="train on a faulted arm (a prior for BPM's library)")
+    pre.add_argument("--init", default=None, help="start from this policy file (e.g. π0) instead of scratch")
     pre.add_argument("--json", action="store_true")
     pre.set_defaults(func=_pretrain)
 
@@ -146,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     adapt.add_argument("--episodes", type=int, default=20)
     adapt.add_argument("--eval-episodes", type=int, default=20)
     adapt.add_argument("--seed", type=int, default=0)
+    adapt.add_argument("--prior", choices=["healthy", "library"], default="healthy",
+                       help="BPM's priors: π0 alone (the paper) or π0 plus a library of faulted-arm priors")
+    adapt.add_argument("--library", default=None, help="directory of library priors (with --prior library)")
     adapt.add_argument("--json", action="store_true", help="print the run object of DESIGN §9")
     adapt.set_defaults(func=_adapt)
 

@@ -30,7 +30,7 @@ def episodes_to_success(records: list[dict]) -> int | None:
 
 
 def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, eval_episodes: int = 20,
-                   prior: DDPG | None = None, progress: bool = True) -> dict:
+                   prior: DDPG | None = None, progress: bool = True, library: list[DDPG] | None = None) -> dict:
     """Adapt `method` to `faults` for `episodes` episodes, then evaluate greedily on fresh targets."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
@@ -49,7 +49,7 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
     else:
         prior = prior or load_pretrained()
         if method in ("bpm", "bpm-nofilter"):
-            agent = BPM(prior, BPMConfig(filter=method == "bpm"), seed=seed)
+            agent = BPM(prior, BPMConfig(filter=method == "bpm"), seed=seed, library=library or ())
             records = agent.learn(env, episodes, progress=progress)
             policy = agent.act
         else:
@@ -76,4 +76,5 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
         "eval_self_contacts": final["self_contacts"],
         "eval_table_contacts": final["table_contacts"],
         "episodes_to_success": episodes_to_success(records),
+        "prior": "library" if library else "healthy",
     }

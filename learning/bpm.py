@@ -8,6 +8,11 @@
     actor loss = DDPG's + λ·c(β)·1[accepted]·‖π_θ(s) − Σ_k β_k π_k(s)‖²   biased policy search
 The learner π_θ, Q start from π0, Q0 and learn from a fresh adaptation buffer (with hindsight goals,
 as in pretraining). `filter=False` accepts every proposal (the paper's ablation).
+
+Multiple representations (bpm.md piece 8, eq. 3): with `library=[prior_a, ...]` (priors pretrained
+with some joints faulted) their ensembles join the behaviour ensemble, each member evaluated with
+its own prior's observation statistics; β's mass per prior then picks the prior the learner starts
+from again (at most once, within the first `select_until` episodes) — Bayesian Policy Reuse.
 """
 from __future__ import annotations
 
@@ -42,40 +47,47 @@ class BPMConfig:
     learning_starts: int = 200  # adaptation steps before the first update
     updates_per_step: int = 1
     buffer_size: int = 100_000
+    select_threshold: float = 0.6  # β mass a library prior needs for the learner to restart from it
+    select_until: int = 5  # ... within this many episodes
 
 
 @dataclass
 class Member:
     actor: Actor
     critic: Critic
+    normalizer: torch.nn.Module
+    prior: int  # 0 = the main prior, 1.. = library priors
 
 
 class BPM:
     """Adapts a pretrained DDPG agent (with its behaviour ensemble) to a changed arm."""
 
-    def __init__(self, prior: DDPG, config: BPMConfig | None = None, seed: int = 0) -> None:
-        if not prior.state.ensemble:
-            raise ValueError("the prior has no behaviour ensemble (pretrain with ensemble_size > 0)")
+    def __init__(self, prior: DDPG, config: BPMConfig | None = None, seed: int = 0,
+                 library: list[DDPG] | tuple[DDPG, ...] = ()) -> None:
+        priors = [prior, *library]
+        for k, p in enumerate(priors):
+            if not p.state.ensemble:
+                raise ValueError(f"prior {k} has no behaviour ensemble (pretrain with ensemble_size > 0)")
+            if (p.obs_dim, p.act_dim) != (prior.obs_dim, prior.act_dim):
+                raise ValueError(f"library prior {k} has other observation / action sizes than the main prior")
         self.config = config or BPMConfig()
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         torch.manual_seed(seed)
-        c = self.config
-        ddpg_config = DDPGConfig(**{**prior.config.__dict__, "noise_sigma": c.noise_sigma,
-                                    "learning_starts": c.learning_starts, "buffer_size": c.buffer_size,
-                                    "ensemble_size": 0, "random_warmup": False})
-        self.learner = DDPG(prior.obs_dim, prior.act_dim, ddpg_config, seed)
-        self.learner.load_state_dict({k: v for k, v in prior.state_dict(with_buffer=False).items()})
-        self.learner.state.episodes, self.learner.state.steps, self.learner.state.ensemble = [], 0, []
-        self.normalizer = self.learner.normalizer  # the prior's statistics; the ensemble was trained on them
+        self.priors = priors
+        self.learner = self._learner_from(prior)
+        self.learner_prior = 0
         self.q0 = copy.deepcopy(prior.critic).eval()  # the fixed critic Q0
-        hidden, bn = prior.config.hidden, prior.config.batch_norm
+        self.q0_normalizer = copy.deepcopy(prior.normalizer)
         self.members: list[Member] = []
-        for snap in prior.state.ensemble:
-            actor, critic = Actor(prior.obs_dim, prior.act_dim, hidden, bn), Critic(prior.obs_dim, prior.act_dim, hidden, bn)
-            actor.load_state_dict(snap["actor"])
-            critic.load_state_dict(snap["critic"])
-            self.members.append(Member(actor.eval(), critic.eval()))
+        for k, p in enumerate(priors):
+            normalizer = copy.deepcopy(p.normalizer)
+            for snap in p.state.ensemble:
+                actor = Actor(p.obs_dim, p.act_dim, p.config.hidden, p.config.batch_norm)
+                critic = Critic(p.obs_dim, p.act_dim, p.config.hidden, p.config.batch_norm)
+                actor.load_state_dict(snap["actor"])
+                critic.load_state_dict(snap["critic"])
+                self.members.append(Member(actor.eval(), critic.eval(), normalizer, k))
         for net in [self.q0, *[m.actor for m in self.members], *[m.critic for m in self.members]]:
             for p in net.parameters():
                 p.requires_grad_(False)
@@ -83,6 +95,34 @@ class BPM:
         self.proposer = 0
         self.episodes: list[dict] = []
         self.steps = 0
+
+    def _learner_from(self, prior: DDPG) -> DDPG:
+        c = self.config
+        config = DDPGConfig(**{**prior.config.__dict__, "noise_sigma": c.noise_sigma,
+                               "learning_starts": c.learning_starts, "buffer_size": c.buffer_size,
+                               "ensemble_size": 0, "random_warmup": False})
+        learner = DDPG(prior.obs_dim, prior.act_dim, config, self.seed)
+        learner.load_state_dict(prior.state_dict(with_buffer=False))
+        learner.state.episodes, learner.state.steps, learner.state.ensemble = [], 0, []
+        return learner
+
+    @property
+    def prior_mass(self) -> np.ndarray:
+        """β summed per prior (eq. 3's belief over representations)."""
+        mass = np.zeros(len(self.priors))
+        np.add.at(mass, [m.prior for m in self.members], self.beta)
+        return mass
+
+    def _maybe_switch_prior(self) -> None:
+        """Restart the learner from the library prior β believes in (Bayesian Policy Reuse)."""
+        if len(self.priors) == 1 or len(self.episodes) > self.config.select_until or self.learner_prior != 0:
+            return
+        best = int(np.argmax(self.prior_mass))
+        if best != self.learner_prior and self.prior_mass[best] >= self.config.select_threshold:
+            buffer = self.learner.buffer
+            self.learner = self._learner_from(self.priors[best])
+            self.learner.buffer = buffer  # what was seen on this arm stays
+            self.learner_prior = best
 
     # --- the posterior over members -----------------------------------------------------------
     @property
@@ -105,9 +145,9 @@ class BPM:
     def update_beta(self, states: np.ndarray, actions: np.ndarray, returns: np.ndarray) -> None:
         """β_t(k) ∝ β_{t−1}(k) · exp(mean_t log N(G_t; Q_k(s_t, a_t), σ²) / T)."""
         with torch.no_grad():
-            s = self.normalizer(torch.as_tensor(states, dtype=torch.float32))
+            obs = torch.as_tensor(states, dtype=torch.float32)
             a = torch.as_tensor(actions, dtype=torch.float32)
-            q = np.stack([m.critic(s, a).squeeze(-1).numpy() for m in self.members])  # K × n
+            q = np.stack([m.critic(m.normalizer(obs), a).squeeze(-1).numpy() for m in self.members])  # K × n
         sigma = self.config.likelihood_sigma
         loglik = -0.5 * ((returns[None, :] - q) / sigma) ** 2 - math.log(sigma * math.sqrt(2 * math.pi))
         posterior = np.log(self.beta) + loglik.mean(axis=1) / self.config.temperature
@@ -119,10 +159,14 @@ class BPM:
         return self.proposer
 
     # --- the filter ------------------------------------------------------------------------------
-    def value_improvement_probability(self, s: torch.Tensor, proposed: torch.Tensor, current: torch.Tensor) -> float:
-        """ρ = P[Q(s, proposed) > Q(s, current)] over the β-weighted critic ensemble (s normalised)."""
+    def value_improvement_probability(self, obs: torch.Tensor, proposed: torch.Tensor, current: torch.Tensor) -> float:
+        """ρ = P[Q(s, proposed) > Q(s, current)] over the β-weighted critic ensemble (raw obs, 1 × n)."""
         with torch.no_grad():
-            gaps = np.array([float(m.critic(s, proposed) - m.critic(s, current)) for m in self.members])
+            gaps = []
+            for m in self.members:
+                s = m.normalizer(obs)
+                gaps.append(float(m.critic(s, proposed) - m.critic(s, current)))
+            gaps = np.array(gaps)
         b = self.beta
         if self.config.rho == "gaussian":
             mean = float(b @ gaps)
@@ -133,18 +177,20 @@ class BPM:
     def decide(self, obs: np.ndarray) -> tuple[np.ndarray, bool, float]:
         """(action without noise, accepted, value estimate) for one state."""
         with torch.no_grad():
-            s = self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None])
-            current = self.learner.actor(s)
-            proposed = self.members[self.proposer].actor(s)
+            raw = torch.as_tensor(obs, dtype=torch.float32)[None]
+            current = self.learner.actor(self.learner.normalizer(raw))
+            member = self.members[self.proposer]
+            proposed = member.actor(member.normalizer(raw))
             if not self.config.filter:
                 accepted = True
             else:
-                accepted = self.value_improvement_probability(s, proposed, current) > self.config.kappa
+                accepted = self.value_improvement_probability(raw, proposed, current) > self.config.kappa
             if accepted:
-                value = float(sum(bk * float(m.critic(s, proposed)) for bk, m in zip(self.beta, self.members)))
+                value = float(sum(bk * float(m.critic(m.normalizer(raw), proposed))
+                                  for bk, m in zip(self.beta, self.members)))
                 action = proposed
             else:  # rejected: π_θ acts, and the value of this state comes from the fixed Q0
-                value = float(self.q0(s, current))
+                value = float(self.q0(self.q0_normalizer(raw), current))
                 action = current
         return action[0].detach().numpy().astype(np.float64), accepted, value
 
@@ -160,7 +206,8 @@ class BPM:
             return torch.zeros(())
         with torch.no_grad():
             b = torch.as_tensor(self.beta, dtype=torch.float32)
-            target = sum(bk * m.actor(s) for bk, m in zip(b, self.members))
+            obs = batch[0]
+            target = sum(bk * m.actor(m.normalizer(obs)) for bk, m in zip(b, self.members))
         return weight * (accepted * (pi - target) ** 2).sum() / accepted.sum().clamp(min=1.0)
 
     def learn(self, env: gym.Env, episodes: int, callback: Callable[["BPM"], None] | None = None,
@@ -197,10 +244,12 @@ class BPM:
                 g = rewards[t] + gamma * g
                 returns[t] = g
             self.update_beta(np.array(states), np.array(actions), returns)
+            self._maybe_switch_prior()
             self.episodes.append({
                 "episode": episode, "return": float(sum(rewards)), "success": bool(info["is_success"]),
                 "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
                 "accept_rate": float(np.mean(accepted_flags)), "proposer": self.proposer, "beta": self.beta.tolist(),
+                "prior_mass": self.prior_mass.tolist(), "learner_prior": self.learner_prior,
             })
             release_free_memory()
             if callback is not None:
@@ -217,13 +266,15 @@ class BPM:
     # --- persistence ---------------------------------------------------------------------------
     def save(self, path) -> None:
         save_atomic({"kind": KIND, "config": dict(self.config.__dict__), "seed": self.seed,
+                     "learner_prior": self.learner_prior,
                      "learner": self.learner.state_dict(with_buffer=False),
                      "log_beta": torch.from_numpy(self.log_beta.copy()), "episodes": self.episodes}, path)
 
     @classmethod
-    def load(cls, path, prior: DDPG) -> "BPM":
+    def load(cls, path, prior: DDPG, library: list[DDPG] | tuple[DDPG, ...] = ()) -> "BPM":
         state = load_checkpoint(path, KIND)
-        agent = cls(prior, BPMConfig(**state["config"]), int(state["seed"]))
+        agent = cls(prior, BPMConfig(**state["config"]), int(state["seed"]), library)
+        agent.learner_prior = int(state.get("learner_prior", 0))
         agent.learner.load_state_dict(state["learner"])
         agent.log_beta = state["log_beta"].numpy().copy()
         agent.episodes = list(state["episodes"])

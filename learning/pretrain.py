@@ -9,6 +9,15 @@ from bpm_control.learning.ddpg import DDPG, DDPGConfig
 from bpm_control.learning.reach_env import ReachEnv
 
 
+def load_library(directory: str | Path) -> list[DDPG]:
+    """The priors (policy files, *.pt without the .train.pt checkpoints) in a directory, by name."""
+    d = Path(directory)
+    files = sorted(p for p in d.glob("*.pt") if not p.name.endswith(".train.pt"))
+    if not files:
+        raise ValueError(f"no prior policies (*.pt) in {str(d)!r}")
+    return [DDPG.load(p) for p in files]
+
+
 def checkpoint_path(out: Path) -> Path:
     """Where the full training state (replay buffer, optimisers, RNGs) of `out` lives."""
     return out.with_name(out.stem + ".train.pt")
@@ -22,21 +31,32 @@ def pretrain(
     config: DDPGConfig | None = None,
     env_kwargs: dict | None = None,
     progress: bool = True,
+    faults: str | None = None,
+    init: str | Path | None = None,
 ) -> DDPG:
     """Train DDPG for `steps` env steps on the healthy arm and write the policy to `out`.
 
     The full state is checkpointed every `checkpoint_every` episodes next to `out`; rerunning the
     same command resumes from it. Episode resets are seeded by the episode index, and the agent's
     RNGs are in the checkpoint, so a resumed run repeats exactly what an unbroken one would do.
+    With `faults` the arm is faulted (a prior for BPM's library, bpm.md piece 8); with `init` the run
+    starts from that policy (e.g. π0) instead of from scratch, without random warm-up.
     """
     out = Path(out)
     torch.set_num_threads(1)
-    env = ReachEnv(**(env_kwargs or {}))
+    env = ReachEnv(faults=faults, **(env_kwargs or {}))
     ckpt = checkpoint_path(out)
     if ckpt.exists():
         agent = DDPG.load(ckpt)
         if agent.seed != seed:
             raise ValueError(f"{str(ckpt)!r} was started with seed {agent.seed}, not {seed}; remove it to restart")
+    elif init is not None:
+        start = DDPG.load(init)
+        base = config or DDPGConfig(**{**start.config.__dict__, "learning_starts": 200, "random_warmup": False,
+                                       "ensemble_size": 3, "noise_sigma": 0.1})
+        agent = DDPG(start.obs_dim, start.act_dim, base, seed)
+        agent.load_state_dict(start.state_dict(with_buffer=False))
+        agent.state.steps, agent.state.episodes, agent.state.ensemble = 0, [], []
     else:
         agent = DDPG(env.observation_space.shape[0], env.action_space.shape[0], config, seed)
 

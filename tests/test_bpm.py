@@ -135,9 +135,10 @@ def test_bias_term_pulls_toward_the_ensemble_only_on_accepted_states():
         member.actor = FixedActor([0.5, -0.5])
     s = torch.zeros(4, OBS)
     pi = torch.zeros(4, ACT)
-    none_accepted = (None,) * 5 + (torch.zeros(4, 1),)
+    obs = torch.zeros(4, OBS)
+    none_accepted = (obs,) + (None,) * 4 + (torch.zeros(4, 1),)
     assert float(bpm._bias_term(s, pi, none_accepted)) == 0.0
-    all_accepted = (None,) * 5 + (torch.ones(4, 1),)
+    all_accepted = (obs,) + (None,) * 4 + (torch.ones(4, 1),)
     assert float(bpm._bias_term(s, pi, all_accepted)) > 0.0
 
 
@@ -159,3 +160,24 @@ def test_oracle_ik_and_execution_with_a_frozen_joint(arm):
         obs, _, terminated, truncated, info = env.step(oracle(obs))
         done = terminated or truncated
     assert info["position_error_m"] <= 0.02
+
+
+def test_library_prior_is_selected_by_beta_and_saved_with_it(tmp_path):
+    main_prior = DDPG(OBS, ACT, DDPGConfig(hidden=(16, 16), ensemble_size=2), seed=0)
+    main_prior.state.ensemble = [main_prior._snapshot() for _ in range(2)]
+    faulted = DDPG(OBS, ACT, DDPGConfig(hidden=(16, 16), ensemble_size=2), seed=5)
+    faulted.state.ensemble = [faulted._snapshot() for _ in range(2)]
+    bpm = BPM(main_prior, BPMConfig(select_threshold=0.6), seed=0, library=[faulted])
+    assert bpm.K == 4 and [m.prior for m in bpm.members] == [0, 0, 1, 1]
+    for m in bpm.members:  # the library's critics predict the returns this arm gives
+        m.critic = ConstantCritic(-1.0 if m.prior == 1 else -4.0)
+    bpm.update_beta(np.zeros((20, OBS)), np.zeros((20, ACT)), np.full(20, -1.0))
+    assert bpm.prior_mass[1] > 0.9
+    bpm._maybe_switch_prior()
+    assert bpm.learner_prior == 1
+    obs = np.full(OBS, 0.3, np.float32)
+    np.testing.assert_allclose(bpm.act(obs), faulted.act(obs))
+    bpm.save(tmp_path / "bpm.pt")
+    again = BPM.load(tmp_path / "bpm.pt", main_prior, library=[faulted])
+    assert again.learner_prior == 1
+    np.testing.assert_allclose(again.act(obs), faulted.act(obs))
