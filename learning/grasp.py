@@ -1,53 +1,81 @@
-"""Reach, close the gripper on the object and lift it, in DART (the demo's last act)."""
+"""Reach, close the gripper on the object and lift it, in DART (the demo's last act).
+
+The policy brings the hand over the object (a target 5 cm above the grasp point: coming in at a
+slant at grasp height knocks the object over); then, with the camera's view of hand and object,
+the jaws open, the hand centres and descends straight down, closes and lifts.
+"""
 from __future__ import annotations
 
 from typing import Callable
 
 import numpy as np
 
+import pinocchio as pin
+
 from bpm_control.learning.reach_env import ReachEnv
+from bpm_control.models.scene import OBJECT
 from bpm_control.sim import FaultSet
 
+PRE_GRASP_HEIGHT = 0.05  # above the grasp point
+GRASP_DEPTH = 0.04  # hand height when closing: jaws over the object's middle, not only its top
+FIXED_JAW_FACE = -0.020  # inner face of the fixed jaw along the hand's x axis (see the URDF generator)
+CLEARANCE = 0.001
 
-def grasp_and_lift(policy: Callable[[np.ndarray], np.ndarray], faults: FaultSet, seed: int = 0,
-                   lift: float = 0.08) -> dict:
-    """The policy reaches the object with the jaws held open; then close, lift by `lift` m, hold."""
-    env = ReachEnv(faults=faults, with_object=True, terminate_on_success=True)
-    obs, info = env.reset(seed=seed)
-    start = env.plant.object_position
-    done = False
-    while not done:  # reach, jaws open
-        action = np.asarray(policy(obs), float).copy()
-        obs, _, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-    reached = bool(info["is_success"])
+
+def _cartesian_step(env: ReachEnv, obs: np.ndarray, delta: np.ndarray, gripper: float) -> np.ndarray:
+    """One policy period moving the hand by `delta` (damped least squares on the movable joints)."""
     arm = env.arm
     movable = np.ones(8, bool)
     movable[7] = False
     for f in env.faults.of_mode("frozen"):
         movable[f.index] = False
-    for _ in range(6):  # centre the open jaws on the object the camera sees (x, y only)
-        q = obs[:8].astype(float).copy()
-        error = np.r_[env.plant.object_position[:2] - obs[8:10], 0.0]
-        J = arm.frame_jacobian(q)[:3][:, movable]
-        q[movable] += J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), error)
-        q[7] = arm.upper[7]
-        obs, *_ = env.track(np.clip(q, arm.lower, arm.upper))
     q = obs[:8].astype(float).copy()
-    env.controller.gripper_servo = True  # grasping: the gripper servo squeezes with its force limit
-    for _ in range(10):  # close the jaws, the arm held where it is
-        q[7] = 0.0
-        obs, *_ = env.track(q)
-    for _ in range(8):  # lift: damped least-squares steps of the hand straight up
-        q = obs[:8].astype(float).copy()
-        J = arm.frame_jacobian(q)[:3][:, movable]
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), np.array([0.0, 0.0, lift / 8]))
-        q[movable] += dq
-        q[7] = 0.0
-        obs, *_ = env.track(np.clip(q, arm.lower, arm.upper))
+    J = arm.frame_jacobian(np.clip(q, arm.lower, arm.upper))[:3][:, movable]
+    q[movable] += J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), delta)
+    q[7] = gripper
+    return env.track(np.clip(q, arm.lower, arm.upper))[0]
+
+
+def grasp_and_lift(policy: Callable[[np.ndarray], np.ndarray], faults: FaultSet, seed: int = 0,
+                   lift: float = 0.08) -> dict:
+    env = ReachEnv(faults=faults, with_object=True, terminate_on_success=True)
+    env.reset(seed=seed)
+    grasp_point = env.target.copy()
+    pre = grasp_point + np.array([0.0, 0.0, PRE_GRASP_HEIGHT])
+    obs, info = env.reset(seed=seed, options={"target": pre})  # the object stands under `pre`
+    start = env.plant.object_position
+    done = False
+    while not done:  # the learned reach, to the pre-grasp point
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        done = terminated or truncated
+    reached = bool(info["is_success"])
+    env.controller.gripper_servo = True  # grasping: the gripper servo drives the jaws with its force
+    open_jaws, closed = env.arm.upper[7], 0.0
+    half_width = OBJECT.size[0] / 2
+
+    def beside_fixed_jaw(o: np.ndarray) -> np.ndarray:
+        """Hand (x, y) that puts the object just inside the fixed jaw: closing then squeezes it
+        against that jaw instead of shoving it across (which tips a tall object over)."""
+        x, y, z, w = (float(v) for v in o[11:15])
+        x_axis = pin.Quaternion(w, x, y, z).toRotationMatrix()[:, 0]
+        return env.plant.object_position[:2] - (FIXED_JAW_FACE + half_width + CLEARANCE) * x_axis[:2]
+
+    for _ in range(6):  # open and line up over the object, at pre-grasp height
+        hand = obs[8:11].astype(float)
+        obs = _cartesian_step(env, obs, np.r_[beside_fixed_jaw(obs), pre[2]] - hand, open_jaws)
+    for k in range(10):  # straight down, staying lined up
+        hand = obs[8:11].astype(float)
+        goal = np.r_[beside_fixed_jaw(obs), max(GRASP_DEPTH, pre[2] - (k + 1) * PRE_GRASP_HEIGHT / 6)]
+        obs = _cartesian_step(env, obs, goal - hand, open_jaws)
+    q = obs[:8].astype(float).copy()
+    q[7] = closed
     for _ in range(10):
-        obs, *_ = env.track(q)
-    end = env.plant.object_position
-    rise = float(end[2] - start[2])
+        obs = env.track(q)[0]
+    for _ in range(8):
+        obs = _cartesian_step(env, obs, np.array([0.0, 0.0, lift / 8]), closed)
+    for _ in range(10):
+        obs = _cartesian_step(env, obs, np.zeros(3), closed)
+    rise = float(env.plant.object_position[2] - start[2])
+    hand = obs[8:11].astype(float)
     return {"reached": reached, "object_rise_m": rise, "lifted": bool(rise > 0.5 * lift),
-            "reach_error_m": info["position_error_m"]}
+            "reach_error_m": info["position_error_m"], "final_hand_z_m": float(hand[2])}
