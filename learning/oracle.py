@@ -104,7 +104,7 @@ class Oracle:
         q = obs[:8].astype(float)
         target = obs[15:18].astype(float)
         if self._goal is None or not np.allclose(self._goal, target):
-            env.controller.declare_frozen(faults.of_mode("frozen") and [f.joint for f in faults.of_mode("frozen")])
+            env.controller.declare_frozen([f.joint for f in faults.of_mode("frozen")])
             frozen_at = {f.joint: env.plant.link_positions[f.index] for f in faults.of_mode("frozen")}
             self._q_goal, _ = self.ik.solve(target, faults, q, frozen_at)
             self._goal = target.copy()
