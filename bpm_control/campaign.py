@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import tempfile
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -141,4 +141,4 @@ def spec_config(modes: list[str], degrees: list[int], seeds: int, methods: list[
             "eval_episodes": eval_episodes, "success_position_m": 0.02, "success_angle_deg": 20.0}
 
 
-__all__ = ["RunSpec", "plan", "run_campaign", "execute", "draw_faults", "spec_config", "asdict"]
+__all__ = ["RunSpec", "plan", "run_campaign", "execute", "draw_faults", "spec_config"]

@@ -89,7 +89,7 @@ def hardware_reach(port: str, steps: int = 20, seed: int = 0, realtime: bool = T
         for _ in range(steps):
             p, quat = plant.arm.ee_pose(np.clip(m.q, plant.arm.lower, plant.arm.upper))
             obs = np.concatenate([m.q, p, quat, target, target - p]).astype(np.float32)
-            q_star = np.clip(m.q + agent.act(obs) * spec._step_scale, plant.arm.lower, plant.arm.upper)
+            q_star = np.clip(m.q + agent.act(obs) * spec.action_scale, plant.arm.lower, plant.arm.upper)
             for _ in range(inner):
                 plant.apply(controller.command(m, q_star))
                 m = plant.step()

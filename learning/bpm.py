@@ -237,7 +237,7 @@ class BPM:
                     for _ in range(self.config.updates_per_step):
                         self.learner.update(actor_extra=self._bias_term)
             if relabel is not None:
-                self._add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
+                self.learner.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal, self.rng)
             returns = np.zeros(len(rewards))
             g = 0.0
             for t in reversed(range(len(rewards))):
@@ -255,13 +255,6 @@ class BPM:
             if callback is not None:
                 callback(self)
         return self.episodes
-
-    def _add_hindsight(self, transitions: list, relabel: Callable, achieved_goal: Callable) -> None:
-        n = len(transitions)
-        for t, (obs, action, next_obs, flag) in enumerate(transitions):
-            for future in self.rng.integers(t, n, self.learner.config.her_k):
-                o, o2, r, terminated = relabel(obs, next_obs, achieved_goal(transitions[future][2]))
-                self.learner.buffer.add(o, action, r, o2, terminated, flag)
 
     # --- persistence ---------------------------------------------------------------------------
     def save(self, path) -> None:

@@ -162,7 +162,7 @@ class DDPG:
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 self.normalizer.update(torch.from_numpy(next_obs))
                 self.buffer.add(obs, action, reward, next_obs, terminated)
-                transitions.append((obs, action, next_obs))
+                transitions.append((obs, action, next_obs, 0.0))
                 obs, ret, length = next_obs, ret + reward, length + 1
                 done = terminated or truncated
                 self.state.steps += 1
@@ -174,7 +174,7 @@ class DDPG:
                     self.state.ensemble.append(self._snapshot())
                     snapshot_steps.pop(0)
             if relabel is not None:
-                self._add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
+                self.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
             self.state.episodes.append({
                 "episode": episode, "steps": length, "return": ret, "success": bool(info["is_success"]),
                 "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
@@ -190,14 +190,16 @@ class DDPG:
         bar.close()
         return self.state
 
-    def _add_hindsight(self, transitions: list, relabel: Callable, achieved_goal: Callable) -> None:
-        """HER 'future' strategy: each transition again with goals the episode reached later."""
+    def add_hindsight(self, transitions: list, relabel: Callable, achieved_goal: Callable,
+                      rng: np.random.Generator | None = None) -> None:
+        """HER 'future' strategy: each (obs, action, next_obs, flag) again with goals the episode
+        reached later (the flag, BPM's accept mark, is kept)."""
+        rng = self.rng if rng is None else rng
         n = len(transitions)
-        for t, (obs, action, next_obs) in enumerate(transitions):
-            for future in self.rng.integers(t, n, self.config.her_k):
-                goal = achieved_goal(transitions[future][2])
-                o, o2, r, terminated = relabel(obs, next_obs, goal)
-                self.buffer.add(o, action, r, o2, terminated)
+        for t, (obs, action, next_obs, flag) in enumerate(transitions):
+            for future in rng.integers(t, n, self.config.her_k):
+                o, o2, r, terminated = relabel(obs, next_obs, achieved_goal(transitions[future][2]))
+                self.buffer.add(o, action, r, o2, terminated, flag)
 
     def _snapshot_steps(self, total_steps: int) -> list[int]:
         c = self.config

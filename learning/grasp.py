@@ -25,13 +25,8 @@ CLEARANCE = 0.001
 def _cartesian_step(env: ReachEnv, obs: np.ndarray, delta: np.ndarray, gripper: float) -> np.ndarray:
     """One policy period moving the hand by `delta` (damped least squares on the movable joints)."""
     arm = env.arm
-    movable = np.ones(8, bool)
-    movable[7] = False
-    for f in env.faults.of_mode("frozen"):
-        movable[f.index] = False
-    q = obs[:8].astype(float).copy()
-    J = arm.frame_jacobian(np.clip(q, arm.lower, arm.upper))[:3][:, movable]
-    q[movable] += J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), delta)
+    q = obs[:8].astype(float)
+    q = q + arm.hand_step(q, delta, locked=[f.joint for f in env.faults.of_mode("frozen")])
     q[7] = gripper
     return env.track(np.clip(q, arm.lower, arm.upper))[0]
 

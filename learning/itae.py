@@ -117,7 +117,7 @@ class ITAE:
         q_goal = self.map.joints[elite]
         done, info = False, {}
         while not done:
-            action = np.clip((q_goal - obs[:8]) / env._step_scale, -1.0, 1.0)
+            action = np.clip((q_goal - obs[:8]) / env.action_scale, -1.0, 1.0)
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
         return info, obs
@@ -144,6 +144,6 @@ class ITAE:
             target = obs[15:18].astype(float)
             if state["target"] is None or not np.allclose(state["target"], target):
                 state["target"], state["goal"] = target, self.map.joints[self.choose(target, kappa=0.0)]
-            return np.clip((state["goal"] - obs[:8]) / env._step_scale, -1.0, 1.0)
+            return np.clip((state["goal"] - obs[:8]) / env.action_scale, -1.0, 1.0)
 
         return act

@@ -114,14 +114,7 @@ class Oracle:
         delta = np.zeros(8)
         for f in faults.of_mode("offset"):
             delta[f.index] = f.magnitude
-        J = self.env.arm.frame_jacobian(np.clip(q + delta, self.env.arm.lower, self.env.arm.upper))[:3]
         model_hand = np.array(self.ik.fk(q + delta)[0]).reshape(-1)
-        residual = (target - observed) - (target - model_hand)
-        movable = np.ones(8, bool)
-        for f in faults.of_mode("frozen"):
-            movable[f.index] = False
-        movable[7] = False
-        Jm = J[:, movable]
-        q_goal[movable] += self.gain * Jm.T @ np.linalg.solve(Jm @ Jm.T + 1e-4 * np.eye(3), residual)
-        step = env._step_scale
-        return np.clip((q_goal - q) / step, -1.0, 1.0)
+        frozen = [f.joint for f in faults.of_mode("frozen")]
+        q_goal += self.gain * self.env.arm.hand_step(q + delta, model_hand - observed, locked=frozen)
+        return np.clip((q_goal - q) / env.action_scale, -1.0, 1.0)

@@ -68,7 +68,7 @@ class ReachEnv(gym.Env):
         n = self.arm.nq
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n + 13,), np.float32)
-        self._step_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
+        self.action_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
         self._success_angle = math.radians(self.config.success_angle_deg)
         self.target = np.zeros(3)
         self._m: Measurement | None = None
@@ -83,7 +83,7 @@ class ReachEnv(gym.Env):
         if "faults" in options:
             self.faults = _as_faults(options["faults"])
         if seed is not None:
-            self.plant._rng = np.random.default_rng(seed)
+            self.plant.reseed(seed)
         self.target = options.get("target", self.sample_target())
         self.target = np.asarray(self.target, float)
         self._m = self.plant.reset(options.get("q0", HOME))
@@ -105,7 +105,7 @@ class ReachEnv(gym.Env):
         if self._m is None:
             raise RuntimeError("call reset() before step()")
         a = np.clip(a, -1.0, 1.0)
-        return self.track(np.clip(self._m.q + a * self._step_scale, self.arm.lower, self.arm.upper))
+        return self.track(np.clip(self._m.q + a * self.action_scale, self.arm.lower, self.arm.upper))
 
     def track(self, q_target: np.ndarray):
         """One policy period toward a joint target (what `step` does after scaling the action)."""
@@ -170,14 +170,6 @@ class ReachEnv(gym.Env):
     def achieved_goal(obs: np.ndarray) -> np.ndarray:
         """The end-effector position in an observation."""
         return obs[8:11].copy()
-
-    def rng_state(self) -> dict:
-        """Everything random in the env, for exact resumption."""
-        return {"env": self.np_random.bit_generator.state, "plant": self.plant._rng.bit_generator.state}
-
-    def set_rng_state(self, state: dict) -> None:
-        self.np_random.bit_generator.state = state["env"]
-        self.plant._rng.bit_generator.state = state["plant"]
 
 
 def _as_faults(faults: FaultSet | str | None) -> FaultSet:

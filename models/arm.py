@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Iterable, Literal
 import xml.etree.ElementTree as ET
 
 import coal
@@ -116,16 +116,6 @@ class Arm:
         return self.model.effortLimit.copy()
 
     @property
-    def link_names(self) -> list[str]:
-        """URDF links that carry collision geometry, in geometry order (the table excluded)."""
-        names: list[str] = []
-        for obj in self.geometry.geometryObjects:
-            link = self._link_of(obj)
-            if link != TABLE_GEOMETRY and link not in names:
-                names.append(link)
-        return names
-
-    @property
     def excluded_link_pairs(self) -> set[frozenset[str]]:
         """Link pairs never checked: welded together (same joint) or adjacent in the joint tree."""
         links = {self._link_of(o): o.parentJoint for o in self.geometry.geometryObjects if o.name != TABLE_GEOMETRY}
@@ -163,6 +153,18 @@ class Arm:
         q = self.check_q(q)
         fid = self._ee_id if frame is None else self.model.getFrameId(frame)
         return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy()
+
+    def hand_step(self, q: np.ndarray, dp: np.ndarray, locked: Iterable[int] = (), damping: float = 1e-4) -> np.ndarray:
+        """Joint change moving the hand by dp (damped least squares on the position Jacobian); the
+        gripper and the `locked` joints (numbered 1..7) do not move."""
+        movable = np.ones(self.nq, dtype=bool)
+        movable[self.nq - 1] = False
+        for j in locked:
+            movable[j - 1] = False
+        J = self.frame_jacobian(np.clip(q, self.lower, self.upper))[:3, movable]
+        dq = np.zeros(self.nq)
+        dq[movable] = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(3), np.asarray(dp, float))
+        return dq
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) by CRBA, symmetrised."""

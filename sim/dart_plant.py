@@ -50,7 +50,6 @@ class DartPlant:
         self.command_period = float(command_period)
         self.encoder_resolution = None if encoder_resolution is None else np.asarray(encoder_resolution, float)
         self.encoder_noise = float(encoder_noise)
-        self.seed = seed
         self._rng = np.random.default_rng(seed)
 
         self.world = dart.simulation.World()
@@ -86,6 +85,10 @@ class DartPlant:
             self.object.setVelocities(np.zeros(6))
         self._command = Command(tau=self.skeleton.getGravityForces())  # hold until told otherwise
         return self._measure(0, 0, 0)
+
+    def reseed(self, seed: int) -> None:
+        """Restart the plant's random stream (imprecision draws, encoder noise)."""
+        self._rng = np.random.default_rng(seed)
 
     def place_object(self, xy: np.ndarray) -> None:
         """Stand the object on the table at (x, y), at rest."""
