@@ -10,7 +10,8 @@ from qpsolvers import available_solvers
 
 from bpm_control.controllers import QPController
 from bpm_control.models import Arm
-from bpm_control.sim import HOME, DartPlant
+from bpm_control.models import HOME
+from bpm_control.sim import DartPlant
 
 POLICY_PERIOD = 0.05
 

@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bpm_control.report import load_report, make_report, run_key, write_json_atomic
-from bpm_control.sim import MODES, FaultSet
+from bpm_control.models import MODES, FaultSet
 
 METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle")
 

@@ -67,7 +67,7 @@ def _pretrain(args: argparse.Namespace) -> int:
 
 def _adapt(args: argparse.Namespace) -> int:
     from bpm_control.learning.adaptation import run_adaptation
-    from bpm_control.sim import FaultSet
+    from bpm_control.models import FaultSet
 
     library = None
     if args.prior == "library":

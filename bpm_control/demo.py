@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from bpm_control.report import write_json_atomic
-from bpm_control.sim import FaultSet
+from bpm_control.models import FaultSet
 
 
 def bpm_demo(fault: str | None = None, episodes: int = 5, eval_episodes: int = 10, seed: int = 0,

@@ -1,5 +1,11 @@
-"""The QP safety layer: joint-space tracking under limits, torque bounds and distance margins."""
-from bpm_control.controllers.qp_controller import DEFAULT_SOLVER, QPController
-from bpm_control.controllers.result import ControlResult
+"""The QP safety layer: joint-space tracking under limits, torque bounds and distance margins.
 
-__all__ = ["QPController", "ControlResult", "DEFAULT_SOLVER"]
+One constraint family per module (limits, torque, margins), each a function returning its bounds or
+rows; tracking objective, fallback (recovery QP, brake), monitors and the fault-aware IK beside them.
+"""
+from bpm_control.controllers.config import QPConfig
+from bpm_control.controllers.qp_controller import QPController
+from bpm_control.controllers.result import ControlResult
+from bpm_control.controllers.solver import DEFAULT_SOLVER
+
+__all__ = ["QPController", "QPConfig", "ControlResult", "DEFAULT_SOLVER"]

@@ -24,3 +24,14 @@ def next_velocity_bounds(
     v_up = np.minimum.reduce([velocity_limit, np.sqrt(2.0 * a_brake * room_up), room_up / dt])
     v_lo = -np.minimum.reduce([velocity_limit, np.sqrt(2.0 * a_brake * room_lo), room_lo / dt])
     return v_lo, v_up
+
+
+def acceleration_bounds(q: np.ndarray, dq: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                        velocity_limit: np.ndarray, a_brake: np.ndarray, dt: float,
+                        locked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(lb, ub) on q̈ from the next-velocity bounds (locked joints: q̈ = 0), and (v_lo, v_up)."""
+    v_lo, v_up = next_velocity_bounds(q, lower, upper, velocity_limit, a_brake, dt)
+    lb, ub = (v_lo - dq) / dt, (v_up - dq) / dt
+    lb[locked] = 0.0
+    ub[locked] = 0.0
+    return lb, ub, v_lo, v_up

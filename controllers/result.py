@@ -5,7 +5,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bpm_control.sim.types import Command
+from bpm_control.models.arm import DistanceRows
+from bpm_control.models.plant import Command
+
+ACTIVE_TOLERANCE = 1e-6  # a bound or row this close to tight counts as active
 
 
 @dataclass
@@ -32,10 +35,6 @@ class ControlResult:
     timings: dict[str, float]  # seconds: dynamics (CRBA, RNEA), distances (coal + rows), build, solve
 
     @property
-    def solve_time_s(self) -> float:
-        return self.timings["solve"]
-
-    @property
     def active_constraints(self) -> list[str]:
         """Human-readable names of the tight constraints."""
         names = [f"position_limit:{i + 1}" for i in np.flatnonzero(self.active_position)]
@@ -43,3 +42,29 @@ class ControlResult:
         names += [f"torque_limit:{i + 1}" for i in np.flatnonzero(self.active_torque)]
         names += [f"margin:{k}" for k in self.active_pairs]
         return names
+
+
+@dataclass
+class ActiveSets:
+    """Which bounds and rows of a solved QP are tight."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    torque: np.ndarray
+    pairs: np.ndarray
+
+
+def active_sets(x: np.ndarray, fallback: bool, lb: np.ndarray, ub: np.ndarray, v_lo: np.ndarray, v_up: np.ndarray,
+                velocity_cap: np.ndarray, tau: np.ndarray, tau_max: np.ndarray, locked: np.ndarray,
+                rows: DistanceRows, G_d: np.ndarray, h_d: np.ndarray, slack: np.ndarray) -> ActiveSets:
+    """The tight constraints at the acceleration x (after a brake fallback no margin row is active)."""
+    tol = ACTIVE_TOLERANCE
+    free = ~locked
+    pairs = np.zeros(0, dtype=int)
+    if len(h_d) and not fallback:
+        pairs = rows.pair_index[(h_d - G_d @ x < tol * (1 + np.abs(h_d))) | (slack > 1e-9)]
+    torque = np.zeros_like(locked)
+    torque[free] = np.abs(tau[free]) >= tau_max[free] - tol
+    at_lo, at_hi = (x <= lb + tol) & free, (x >= ub - tol) & free
+    by_velocity = (at_lo & (v_lo <= -velocity_cap + tol)) | (at_hi & (v_up >= velocity_cap - tol))
+    return ActiveSets((at_lo | at_hi) & ~by_velocity, by_velocity, torque, pairs)

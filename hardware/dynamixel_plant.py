@@ -4,11 +4,11 @@ Each period: the goals (and moving speeds) go out in one sync write per protocol
 positions come back (protocol 2.0: one sync read; protocol 1.0: one read per servo — sync read is a
 2.0 instruction, and dynamixel-sdk 4.1.0's GroupBulkRead is broken on 1.0). Servos close their own
 position loops, so `Command.q_des` / `dq_des` drive them and `tau` is ignored.
-Faults are emulated in the driver (the paper disabled joints on purpose) with DESIGN §5 semantics.
+Faults are emulated in the driver (the paper disabled joints on purpose) with the same FaultSchedule
+the DART plant uses, on the plant's own clock (periods stepped × dt), so both behave alike.
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
@@ -17,9 +17,15 @@ import numpy as np
 
 from bpm_control.hardware.config import BusConfig, ServoConfig, load_config
 from bpm_control.hardware.servos import decode_error
-from bpm_control.models import Arm
-from bpm_control.sim.faults import Fault, FaultSet
-from bpm_control.sim.types import Command, Measurement
+from bpm_control.models.arm import Arm
+from bpm_control.models.fault_schedule import FaultSchedule
+from bpm_control.models.faults import FaultSet
+from bpm_control.models.plant import NQ, Command, Measurement
+
+
+GRIPPER_JOINT = NQ  # joint 8: its servo angle maps to jaw opening (m), not to a joint angle
+RESET_SPEED = 1.0  # rad/s: moving speed toward the reset goal
+MIN_SPEED = 0.05  # rad/s: a moving speed of 0 means "as fast as possible" on a Dynamixel
 
 
 class BusError(RuntimeError):
@@ -53,20 +59,23 @@ class DynamixelPlant:
         self._closed = False
         self._t0 = time.monotonic()
         self._last_step = None
-        self._goal = np.zeros(8)
-        self._speed = np.zeros(8)
+        self._goal = np.zeros(NQ)
+        self._speed = np.zeros(NQ)
+        self._present = np.zeros(NQ)
+        self._periods = 0
         self._q_prev: np.ndarray | None = None
         self.servo_errors: dict[int, list[str]] = {}
-        self._clear_faults()
+        self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, self.command_period)
 
     # --- Plant protocol ----------------------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None) -> Measurement:
-        self._clear_faults()
+        self._schedule.clear()
+        self._periods = 0
         self._write_all(lambda s: (s.model.torque_enable, 1, 1))
         self._torque_on = True
         q = self._read_positions()
         self._goal = q.copy() if q0 is None else self._safe_goal(self.arm.check_q(q0, "q0"))
-        self._speed = np.full(8, 1.0)
+        self._speed = np.full(NQ, RESET_SPEED)
         self._q_prev = None
         self._t0 = time.monotonic()
         self._send_goals()
@@ -76,13 +85,13 @@ class DynamixelPlant:
         if not isinstance(command, Command):
             raise ValueError(f"apply() takes a Command, got {type(command).__name__}")
         self._update_faults()
-        goal = command.q_des + self._hidden  # offset / imprecise: the link sits δ from the reading
-        for i in np.flatnonzero(self._frozen):
-            goal[i] = self._frozen_at[i]
+        schedule = self._schedule
+        goal = command.q_des + schedule.hidden  # offset / imprecise: the link sits δ from the reading
+        goal[schedule.frozen] = schedule.frozen_at[schedule.frozen]
         for joint in self.servo_errors:  # a servo reporting an error stops where it is
             goal[joint - 1] = self._present[joint - 1]
         self._goal = self._safe_goal(goal)
-        self._speed = np.maximum(np.abs(command.dq_des), 0.05)
+        self._speed = np.maximum(np.abs(command.dq_des), MIN_SPEED)
 
     def step(self) -> Measurement:
         if self.realtime and self._last_step is not None:
@@ -91,16 +100,23 @@ class DynamixelPlant:
                 time.sleep(wait)
         self._last_step = time.monotonic()
         self._send_goals()
+        self._periods += 1
         q = self._read_positions()
         return self._measure(q)
 
     def inject(self, faults: FaultSet) -> None:
-        if not isinstance(faults, FaultSet):
-            raise ValueError(f"inject() takes a FaultSet, got {type(faults).__name__}")
-        self._faults = FaultSet([*self._faults, *faults])
-        now = self._now()
-        self._pending.extend((now + f.onset, f) for f in faults)
+        """Add emulated faults; each takes effect `onset` seconds of plant time from now."""
+        self._schedule.inject(faults, self._fault_clock())
         self._update_faults()
+
+    @property
+    def faults(self) -> FaultSet:
+        return self._schedule.faults
+
+    @property
+    def hidden_offset(self) -> np.ndarray:
+        """Link angle minus encoder angle per joint (δ or ε of active emulated faults, else 0)."""
+        return self._schedule.hidden.copy()
 
     def close(self) -> None:
         """Leave the servos in the configured safe state and release the port (idempotent)."""
@@ -119,36 +135,15 @@ class DynamixelPlant:
         self.close()
 
     # --- faults (emulated in the driver) --------------------------------------------------------
-    def _clear_faults(self) -> None:
-        self._faults = FaultSet()
-        self._pending: list[tuple[float, Fault]] = []
-        self._active: list[Fault] = []
-        self._frozen = np.zeros(8, dtype=bool)
-        self._frozen_at = np.zeros(8)
-        self._hidden = np.zeros(8)
-        self._draw_index = -1
-        self._present = np.zeros(8)
-
     def _now(self) -> float:
         return time.monotonic() - self._t0
 
+    def _fault_clock(self) -> float:
+        """Plant time for the fault timeline: periods stepped since reset × dt (wall time when realtime)."""
+        return self._periods * self.dt
+
     def _update_faults(self) -> None:
-        t = self._now()
-        for item in [p for p in self._pending if p[0] <= t]:
-            self._pending.remove(item)
-            f = item[1]
-            if f.mode == "frozen":
-                self._frozen[f.index] = True
-                self._frozen_at[f.index] = self._present[f.index] if f.magnitude is None else f.magnitude
-            elif f.mode == "offset":
-                self._hidden[f.index] = f.magnitude
-            self._active.append(f)
-        imprecise = [f for f in self._active if f.mode == "imprecise"]
-        k = math.floor(t / self.command_period)
-        if imprecise and k != self._draw_index:
-            self._draw_index = k
-            for f in imprecise:
-                self._hidden[f.index] = self._rng.uniform(-f.magnitude, f.magnitude)
+        self._schedule.advance(self._fault_clock(), self._present)
 
     # --- bus I/O ---------------------------------------------------------------------------------
     def _safe_goal(self, q: np.ndarray) -> np.ndarray:
@@ -156,12 +151,12 @@ class DynamixelPlant:
         return np.clip(q, self.arm.lower, self.arm.upper)
 
     def _servo_angle(self, s: ServoConfig, q: float) -> float:
-        if s.joint == 8:
+        if s.joint == GRIPPER_JOINT:
             return self.config.gripper_closed_rad + s.direction * q * self.config.gripper_rad_per_m
         return s.joint_to_servo(q)
 
     def _joint_angle(self, s: ServoConfig, angle: float) -> float:
-        if s.joint == 8:
+        if s.joint == GRIPPER_JOINT:
             return (angle - self.config.gripper_closed_rad) * s.direction / self.config.gripper_rad_per_m
         return s.servo_to_joint(angle)
 
@@ -187,7 +182,7 @@ class DynamixelPlant:
             self._retry(lambda: writer.txPacket(), "sync write of goal positions", handler)
 
     def _read_positions(self) -> np.ndarray:
-        q = np.zeros(8)
+        q = np.zeros(NQ)
         errors: dict[int, list[str]] = {}
         for protocol, handler in self.handlers.items():
             group = [s for s in self._servos if s.model.protocol == protocol]
@@ -261,9 +256,9 @@ class DynamixelPlant:
             self._torque_on = False
 
     def _measure(self, q_servo: np.ndarray) -> Measurement:
-        q = q_servo - self._hidden  # offset / imprecise: the servo reports its own (unshifted) angle
+        q = q_servo - self._schedule.hidden  # offset / imprecise: the servo reports its own (unshifted) angle
         t = self._now()
-        dq = np.zeros(8) if self._q_prev is None else (q - self._q_prev[0]) / max(t - self._q_prev[1], 1e-6)
+        dq = np.zeros(NQ) if self._q_prev is None else (q - self._q_prev[0]) / max(t - self._q_prev[1], 1e-6)
         self._q_prev = (q.copy(), t)
         pose = self.pose_source() if self.pose_source is not None else None
         return Measurement(t=t, q=q, dq=dq, ee_pose=pose, servo_errors=dict(self.servo_errors))

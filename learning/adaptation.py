@@ -11,7 +11,7 @@ from bpm_control.learning.itae import ITAE
 from bpm_control.learning.oracle import Oracle
 from bpm_control.learning.pretrained import load_pretrained
 from bpm_control.learning.reach_env import ReachEnv
-from bpm_control.sim import FaultSet
+from bpm_control.models import FaultSet
 
 METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle")
 

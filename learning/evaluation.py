@@ -7,7 +7,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bpm_control.learning.reach_env import ReachEnv
-from bpm_control.sim import FaultSet
+from bpm_control.models import FaultSet
 
 EVAL_SEED_OFFSET = 10_000_000  # evaluation targets never coincide with training episodes' seeds
 

@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from bpm_control.learning.reach_env import ReachEnv
 from bpm_control.models.scene import OBJECT
-from bpm_control.sim import FaultSet
+from bpm_control.models import FaultSet
 
 PRE_GRASP_HEIGHT = 0.05  # above the grasp point
 GRASP_DEPTH = 0.04  # hand height when closing: jaws over the object's middle, not only its top

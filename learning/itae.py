@@ -23,7 +23,7 @@ from tqdm import tqdm
 from bpm_control.learning.reach_env import GRASP_HEIGHT, ReachEnv, orientation_error
 from bpm_control.models import Arm
 from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
-from bpm_control.sim import HOME
+from bpm_control.models import HOME
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from bpm_control.models import Arm
-from bpm_control.sim import HOME, FaultSet
+from bpm_control.models import HOME, FaultSet
 
 
 def symbolic_fk(arm: Arm) -> ca.Function:

@@ -12,7 +12,8 @@ import numpy as np
 from bpm_control.controllers import QPController
 from bpm_control.models import Arm
 from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
-from bpm_control.sim import HOME, DartPlant, FaultSet, Measurement
+from bpm_control.models import HOME, FaultSet, Measurement
+from bpm_control.sim import DartPlant
 
 GRASP_HEIGHT = 0.05  # target height of the grasp frame: 1 cm below the top of the 6 cm object
 DOWN = np.array([0.0, 0.0, -1.0])

@@ -1,5 +1,10 @@
-"""The arm: its URDF, its Pinocchio model (kinematics, dynamics, coal distances) and the scene."""
+"""What the arm is, plant-neutral: URDF and Pinocchio/coal model, scene, plant interface, fault model."""
 from bpm_control.models.arm import Arm, CollisionPair
-from bpm_control.models.scene import OBJECT, TABLE, WORKSPACE_X, WORKSPACE_Y, Box
+from bpm_control.models.fault_schedule import FaultSchedule
+from bpm_control.models.faults import MODES, Fault, FaultSet
+from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, DEFAULT_DT, GRIPPER, NQ, Command, Measurement, Plant
+from bpm_control.models.scene import HOME, OBJECT, TABLE, WORKSPACE_X, WORKSPACE_Y, Box
 
-__all__ = ["Arm", "CollisionPair", "Box", "TABLE", "OBJECT", "WORKSPACE_X", "WORKSPACE_Y"]
+__all__ = ["Arm", "CollisionPair", "Box", "TABLE", "OBJECT", "WORKSPACE_X", "WORKSPACE_Y", "HOME",
+           "Command", "Measurement", "Plant", "NQ", "GRIPPER", "DEFAULT_DT", "DEFAULT_COMMAND_PERIOD",
+           "Fault", "FaultSet", "MODES", "FaultSchedule"]

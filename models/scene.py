@@ -1,7 +1,7 @@
 """The fixed scene around the arm: the table and the graspable object (world frame, metres).
 
 World z = 0 is the table-top plane; the arm's base sits on the frame 0.30 m above it.
-Both the Pinocchio collision model (models/) and the DART world (sim/) are built from these numbers.
+Both the Pinocchio collision model and the DART world are built from these numbers.
 """
 from __future__ import annotations
 
@@ -26,7 +26,5 @@ OBJECT_MASS = 0.05  # kg
 WORKSPACE_X = (0.16, 0.34)
 WORKSPACE_Y = (-0.16, 0.16)
 
-
-def object_center_on_table(x: float, y: float) -> np.ndarray:
-    """Centre of the object standing on the table top at (x, y)."""
-    return np.array([x, y, OBJECT.size[2] / 2])
+# Home: hand above the table centre, approach axis straight down (reachable with a frozen shoulder).
+HOME = np.array([0.0, 1.4, 0.98, 0.0, 2.06, 0.0, -1.3, 0.02])

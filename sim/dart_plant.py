@@ -1,23 +1,19 @@
 """The DART plant: the arm driven by joint torques, with faults acting on its physics."""
 from __future__ import annotations
 
-import math
 
 import dartpy as dart
 import numpy as np
 import pinocchio as pin
 
 from bpm_control.models.arm import Arm
-from bpm_control.models.scene import OBJECT
-from bpm_control.sim.faults import Fault, FaultSet
-from bpm_control.sim.types import Command, Measurement
+from bpm_control.models.fault_schedule import FaultSchedule
+from bpm_control.models.faults import Fault, FaultSet
+from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, DEFAULT_DT, Command, Measurement
+from bpm_control.models.scene import HOME, OBJECT
 from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
 
-DEFAULT_DT = 0.005  # control period (200 Hz): 10 QP steps per 50 ms policy step
 DEFAULT_SIM_DT = 0.0025  # DART time step (2 per control period)
-DEFAULT_COMMAND_PERIOD = 0.05  # policy period (20 Hz): imprecise joints redraw their error this often
-# Home: hand above the table centre, approach axis straight down.
-HOME = np.array([0.0, 1.4, 0.98, 0.0, 2.06, 0.0, -1.3, 0.02])
 
 
 class DartPlant:
@@ -42,8 +38,6 @@ class DartPlant:
         substeps = dt / sim_dt
         if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
             raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
-        if not command_period > 0:
-            raise ValueError(f"command_period must be > 0, got {command_period}")
         self.arm = arm if arm is not None else Arm.default()
         self.dt = float(dt)
         self.substeps = int(round(substeps))
@@ -65,7 +59,7 @@ class DartPlant:
         self._ee_body = self.skeleton.getBodyNode(self.arm.ee_frame)
         self._arm_bodies = {self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())}
         self._effort = self.arm.effort_limit
-        self._faults = FaultSet()
+        self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, command_period)
         self.reset()
 
     # --- Plant protocol ----------------------------------------------------------------------
@@ -89,6 +83,7 @@ class DartPlant:
     def reseed(self, seed: int) -> None:
         """Restart the plant's random stream (imprecision draws, encoder noise)."""
         self._rng = np.random.default_rng(seed)
+        self._schedule.rng = self._rng
 
     def place_object(self, xy: np.ndarray) -> None:
         """Stand the object on the table at (x, y), at rest."""
@@ -111,11 +106,11 @@ class DartPlant:
     def step(self) -> Measurement:
         counts = np.zeros(3, dtype=int)
         for _ in range(self.substeps):
-            if self._pending or self._active:
+            if self._schedule.busy:
                 self._update_faults()
             # actuators saturate at their stall torque; a LOCKED joint ignores commands
             tau = np.clip(self._command.tau, -self._effort, self._effort)
-            tau[self._frozen] = 0.0
+            tau[self._schedule.frozen] = 0.0
             self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
             if self.world.getLastCollisionResult().getNumContacts():
@@ -124,20 +119,7 @@ class DartPlant:
 
     def inject(self, faults: FaultSet) -> None:
         """Add faults; each takes effect `onset` seconds of simulated time from now (0: at once)."""
-        if not isinstance(faults, FaultSet):
-            raise ValueError(f"inject() takes a FaultSet, got {type(faults).__name__}")
-        merged = FaultSet([*self._faults, *faults])  # refuses a joint that is already faulty
-        for f in faults:
-            if f.mode == "frozen" and f.magnitude is not None:
-                lo, hi = self.arm.lower[f.index], self.arm.upper[f.index]
-                if not lo <= f.magnitude <= hi:
-                    raise ValueError(
-                        f"frozen angle {math.degrees(f.magnitude):.1f}° of joint {f.joint} outside its limits "
-                        f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"
-                    )
-        self._faults = merged
-        now = self.world.getTime()
-        self._pending.extend((now + f.onset, f) for f in faults)
+        self._schedule.inject(faults, self.world.getTime())
         self._update_faults()
 
     def close(self) -> None:
@@ -146,7 +128,7 @@ class DartPlant:
     # --- state --------------------------------------------------------------------------------
     @property
     def faults(self) -> FaultSet:
-        return self._faults
+        return self._schedule.faults
 
     @property
     def link_positions(self) -> np.ndarray:
@@ -156,50 +138,26 @@ class DartPlant:
     @property
     def hidden_offset(self) -> np.ndarray:
         """Link angle minus encoder angle per joint (δ or ε of active faults, else 0)."""
-        return self._hidden.copy()
+        return self._schedule.hidden.copy()
 
     # --- internals ----------------------------------------------------------------------------
     def _clear_faults(self) -> None:
         for i in range(self.arm.nq):
             self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.FORCE)
-        self._faults = FaultSet()
-        self._pending: list[tuple[float, Fault]] = []
-        self._active: list[Fault] = []
-        self._frozen = np.zeros(self.arm.nq, dtype=bool)
-        self._hidden = np.zeros(self.arm.nq)
-        self._draw_index = -1
+        self._schedule.clear()
 
     def _update_faults(self) -> None:
-        t = self.world.getTime()
-        due = [item for item in self._pending if item[0] <= t + 1e-12]
-        for item in due:
-            self._pending.remove(item)
-            self._activate(item[1])
-        imprecise = [f for f in self._active if f.mode == "imprecise"]
-        if imprecise:
-            k = math.floor(t / self.command_period + 1e-9)
-            if k != self._draw_index or due:
-                self._draw_index = k
-                for f in imprecise:
-                    self._hidden[f.index] = self._rng.uniform(-f.magnitude, f.magnitude)
+        for fault in self._schedule.advance(self.world.getTime(), self.skeleton.getPositions()):
+            if fault.mode == "frozen":
+                self._lock(fault)
 
-    def _activate(self, fault: Fault) -> None:
+    def _lock(self, fault: Fault) -> None:
         i = fault.index
-        if fault.mode == "frozen":
-            if fault.magnitude is not None:
-                q = self.skeleton.getPositions()
-                q[i] = fault.magnitude
-                self.skeleton.setPositions(q)
-            v = self.skeleton.getVelocities()
-            v[i] = 0.0
-            self.skeleton.setVelocities(v)
-            self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.LOCKED)
-            self._frozen[i] = True
-        elif fault.mode == "offset":
-            self._hidden[i] = fault.magnitude
-        self._active.append(fault)
-        if fault.mode == "imprecise":
-            self._draw_index = -1  # draw at once
+        q, v = self.skeleton.getPositions(), self.skeleton.getVelocities()
+        q[i], v[i] = self._schedule.frozen_at[i], 0.0
+        self.skeleton.setPositions(q)
+        self.skeleton.setVelocities(v)
+        self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.LOCKED)
 
     def _count_contacts(self) -> np.ndarray:
         counts = np.zeros(3, dtype=int)
@@ -218,7 +176,7 @@ class DartPlant:
         return counts
 
     def _measure(self, self_contacts: int, table_contacts: int, object_contacts: int) -> Measurement:
-        q = self.skeleton.getPositions() - self._hidden
+        q = self.skeleton.getPositions() - self._schedule.hidden
         dq = self.skeleton.getVelocities().copy()
         if self.encoder_noise > 0:
             q = q + self._rng.normal(0.0, self.encoder_noise, q.shape)

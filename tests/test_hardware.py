@@ -187,3 +187,32 @@ def test_mixed_bus_with_protocol_2_shoulder(tmp_path):
         plant.close()
     finally:
         bus.close()
+
+
+def test_one_fault_schedule_drives_both_plants(bus, arm):
+    """The same fault string and command stream give the same hidden angles and draws (same seed)."""
+    spec = "offset:4@30+imprecise:6@10+imprecise:2@5:t=0.07"
+    hw = DynamixelPlant(bus.port, dt=0.01, realtime=False, command_period=0.05, seed=11)
+    sim = DartPlant(arm, dt=0.01, seed=11, command_period=0.05, with_object=False)
+    hw.reset()
+    sim.reset()
+    hw.inject(FaultSet.parse(spec))
+    sim.inject(FaultSet.parse(spec))
+    q = HOME.copy()
+    sim_hidden, hw_hidden = [], []
+    for k in range(30):
+        q[3] = HOME[3] + 0.01 * k
+        command = Command(q_des=q, dq_des=np.full(8, 0.5), tau=sim.skeleton.getGravityForces())
+        for plant, record in ((sim, sim_hidden), (hw, hw_hidden)):
+            plant.apply(command)
+            plant.step()
+            record.append(plant.hidden_offset)
+    sim_hidden, hw_hidden = np.array(sim_hidden), np.array(hw_hidden)
+    assert np.allclose(sim_hidden, hw_hidden, atol=1e-12)
+    assert np.allclose(sim_hidden[:, 3], math.radians(30))
+    # drawn at injection, at every 50 ms boundary (0.05 … 0.25 s) and when joint 2 fails at 0.07 s
+    assert len(np.unique(sim_hidden[:, 5])) == 7
+    assert np.all(sim_hidden[:6, 1] == 0) and np.all(sim_hidden[7:, 1] != 0)  # onset at 0.07 s
+    link_minus_encoder = sim.link_positions - sim._measure(0, 0, 0).q
+    assert np.allclose(link_minus_encoder, sim_hidden[-1], atol=1e-9)
+    hw.close()

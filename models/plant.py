@@ -1,11 +1,19 @@
-"""What flows between a controller and a plant: Command down, Measurement up."""
+"""The plant interface: Command down, Measurement up, and the Plant protocol that the DART plant and
+the Dynamixel bus plant both implement."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-NQ = 8
+if TYPE_CHECKING:
+    from bpm_control.models.faults import FaultSet
+
+NQ = 8  # actuated joints: j1..j7 and the gripper
+GRIPPER = 7  # index of the gripper in q
+DEFAULT_DT = 0.005  # control period (200 Hz): 10 QP steps per 50 ms policy step
+DEFAULT_COMMAND_PERIOD = 0.05  # policy period (20 Hz)
 
 
 def _vector(value: object, name: str, owner: str) -> np.ndarray:
@@ -53,3 +61,20 @@ class Measurement:
     table_contacts: int = 0
     object_contacts: int = 0
     servo_errors: dict[int, list[str]] = field(default_factory=dict)  # hardware: joint -> error flags
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What a controller drives: the DART plant and the Dynamixel bus plant."""
+
+    dt: float  # one control period of this plant, s
+
+    def reset(self, q0: np.ndarray | None = None) -> Measurement: ...
+
+    def apply(self, command: Command) -> None: ...
+
+    def step(self) -> Measurement: ...
+
+    def inject(self, faults: "FaultSet") -> None: ...
+
+    def close(self) -> None: ...

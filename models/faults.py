@@ -1,4 +1,4 @@
-"""Joint faults: frozen, offset, imprecise (DESIGN §5). The physics is in the plant; this is the spec.
+"""Joint faults: frozen, offset, imprecise. The physics is in the plants; this is the spec.
 
 String form, several joined by '+':  ``mode:joints[@magnitude_deg][:t=onset_s]``
 e.g. ``frozen:2,5``, ``frozen:3@45``, ``offset:3@-30``, ``imprecise:1,4@10:t=0.5``.

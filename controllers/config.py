@@ -1,0 +1,65 @@
+"""The QP safety layer's knobs in one place, grouped by what they tune."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass
+class QPConfig:
+    """Every setting of QPController; a field may be passed as a keyword to QPController too."""
+
+    # tracking: q̈_ref = Kp (q* − q) − Kd q̇, critically damped unless kd is given
+    kp: float | np.ndarray = 2500.0
+    kd: float | np.ndarray | None = None
+    regularization: float = 1e-4  # ½·reg·‖q̈‖² keeps the Hessian well conditioned
+    # limits
+    speed_scale: float = 0.6  # fraction of each joint's velocity limit the QP may use
+    torque_scale: float = 0.95  # fraction of each actuator's stall torque
+    a_brake: float | np.ndarray = 10.0  # rad/s², the deceleration a joint keeps in reserve before a limit
+    # self / table margins (velocity dampers on coal distances)
+    margin: float = 0.01  # m
+    detection_distance: float = 0.10  # m: pairs farther apart than this give no row
+    damper_time: float = 0.05  # s
+    approach_brake: float = 10.0  # m/s², deceleration in reserve for an approaching pair
+    # faults the controller can see
+    stall_detection: bool = True
+    mismatch_monitor: bool = True
+    mismatch_threshold: float = 0.01  # m between FK(q) and the observed hand: a hidden fault
+    hidden_fault_margin: float = 0.02  # m: the most a hidden fault widens the margin
+    hidden_fault_speed_scale: float = 0.5  # speed factor under a hidden fault
+    hidden_fault_ramp: float = 0.2  # s over which the response comes in (a step would jerk the arm)
+    hidden_fault_hold: float = 2.0  # s: decay time of the residual's peak
+    # fallback
+    recovery_tracking_weight: float = 1e-6  # tracking weight in the recovery QP (margins first)
+    # gripper: a position servo squeezing with its force limit instead of computed torque
+    gripper_servo: bool = False
+    gripper_gain: float = 2000.0  # N/m
+    gripper_damping: float = 20.0  # N·s/m
+
+    def check(self, dt: float) -> None:
+        """One clear error for a setting that cannot work."""
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        if self.damper_time <= dt:
+            raise ValueError(f"damper_time={self.damper_time} must exceed dt={dt} for the margin to hold")
+
+    @classmethod
+    def with_overrides(cls, base: "QPConfig | None", overrides: dict) -> "QPConfig":
+        """`base` (or the defaults) with the named fields replaced; an unknown name is refused."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise ValueError(f"unknown QPController setting {unknown[0]!r}; known: {', '.join(sorted(names))}")
+        values = {f.name: getattr(base, f.name) for f in fields(cls)} if base is not None else {}
+        return cls(**{**values, **overrides})
+
+
+def per_joint(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
+    """A scalar or per-joint setting as an (n,) array."""
+    arr = np.broadcast_to(np.asarray(value, float), (n,)).copy()
+    if not all(math.isfinite(v) for v in arr):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return arr

@@ -1,0 +1,37 @@
+"""When the hard QP is infeasible: the recovery QP (margins soft), then the brake."""
+from __future__ import annotations
+
+import numpy as np
+
+from bpm_control.controllers.solver import QPSolver
+
+BRAKE_PERIODS = 5.0  # the brake asks to stop within this many control periods (torque permitting)
+
+
+def recovery_solve(solver: QPSolver, P: np.ndarray, c: np.ndarray, G_hard: np.ndarray, h_hard: np.ndarray,
+                   G_soft: np.ndarray, h_soft: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                   tracking_weight: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Least margin violation first, tracking second: (q̈, slack per soft row) or None."""
+    nv, k = len(c), len(h_soft)
+    P_r = np.zeros((nv + k, nv + k))
+    P_r[:nv, :nv] = P * tracking_weight
+    P_r[nv:, nv:] = np.eye(k)
+    c_r = np.concatenate([c * tracking_weight, np.zeros(k)])
+    G = np.block([[G_hard, np.zeros((len(G_hard), k))], [G_soft, -np.eye(k)]])
+    z = solver.solve(P_r, c_r, G, np.concatenate([h_hard, h_soft]), np.r_[lb, np.zeros(k)],
+                     np.r_[ub, np.full(k, np.inf)])
+    return None if z is None else (z[:nv], z[nv:])
+
+
+def brake_acceleration(M: np.ndarray, h: np.ndarray, dq: np.ndarray, locked: np.ndarray, tau_max: np.ndarray,
+                       dt: float) -> np.ndarray:
+    """Decelerate to rest over a few periods within the torque limits: the acceleration the clipped
+    torques actually give the free joints of the locked chain."""
+    x = -dq / (BRAKE_PERIODS * dt)
+    x[locked] = 0.0
+    tau = np.clip(M @ x + h, -tau_max, tau_max)
+    free = ~locked
+    xf = np.zeros_like(x)
+    if free.any():
+        xf[free] = np.linalg.solve(M[np.ix_(free, free)], (tau - h)[free])
+    return xf

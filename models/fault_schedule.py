@@ -1,0 +1,94 @@
+"""The fault timeline both plants share: onsets, the active faults and the hidden link − servo angles.
+
+A plant owns one FaultSchedule and calls `advance(now, positions)` with its own clock; the schedule
+says which faults became active (the plant then applies their physics: DART locks a joint, the bus
+driver holds the servo) and keeps the hidden angle of every offset or imprecise joint.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bpm_control.models.faults import Fault, FaultSet
+from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD
+
+TIME_TOLERANCE = 1e-9  # s: an onset or a redraw boundary this close counts as reached
+
+
+class FaultSchedule:
+    """Pending and active faults of one plant, with the imprecise joints' redraws.
+
+    An imprecise joint's error ε ~ U(−m, m) is drawn when it fails and again at every command period
+    boundary (`command_period`, the policy period). `rng` is the plant's random stream.
+    """
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
+                 command_period: float = DEFAULT_COMMAND_PERIOD) -> None:
+        if not command_period > 0:
+            raise ValueError(f"command_period must be > 0, got {command_period}")
+        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
+        self.rng = rng
+        self.command_period = float(command_period)
+        self.clear()
+
+    def clear(self) -> None:
+        """The healthy arm: nothing pending, nothing active."""
+        n = len(self.lower)
+        self.faults = FaultSet()
+        self.pending: list[tuple[float, Fault]] = []
+        self.active: list[Fault] = []
+        self.frozen = np.zeros(n, dtype=bool)
+        self.frozen_at = np.zeros(n)
+        self.hidden = np.zeros(n)  # link angle minus servo angle per joint
+        self._draw_index = -1
+
+    @property
+    def busy(self) -> bool:
+        """Whether `advance` has anything to do."""
+        return bool(self.pending or self.active)
+
+    def check(self, faults: FaultSet) -> FaultSet:
+        """The merged fault set if `faults` can be added (distinct joints, frozen angles in limits)."""
+        if not isinstance(faults, FaultSet):
+            raise ValueError(f"inject() takes a FaultSet, got {type(faults).__name__}")
+        merged = FaultSet([*self.faults, *faults])  # refuses a joint that is already faulty
+        for f in faults.of_mode("frozen"):
+            if f.magnitude is not None:
+                lo, hi = self.lower[f.index], self.upper[f.index]
+                if not lo <= f.magnitude <= hi:
+                    raise ValueError(
+                        f"frozen angle {math.degrees(f.magnitude):.1f}° of joint {f.joint} outside its limits "
+                        f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"
+                    )
+        return merged
+
+    def inject(self, faults: FaultSet, now: float) -> None:
+        """Schedule `faults`, each `onset` seconds after `now`."""
+        self.faults = self.check(faults)
+        self.pending.extend((now + f.onset, f) for f in faults)
+
+    def advance(self, now: float, positions: np.ndarray) -> list[Fault]:
+        """Activate the faults due by `now` (a frozen joint sticks at `positions` unless told an
+        angle) and redraw imprecise errors at a new command period; returns the newly active faults."""
+        due = [item for item in self.pending if item[0] <= now + TIME_TOLERANCE]
+        for item in due:
+            self.pending.remove(item)
+            self._activate(item[1], positions)
+        imprecise = [f for f in self.active if f.mode == "imprecise"]
+        if imprecise:
+            k = math.floor(now / self.command_period + TIME_TOLERANCE)
+            if k != self._draw_index or due:
+                self._draw_index = k
+                for f in imprecise:
+                    self.hidden[f.index] = self.rng.uniform(-f.magnitude, f.magnitude)
+        return [f for _, f in due]
+
+    def _activate(self, fault: Fault, positions: np.ndarray) -> None:
+        i = fault.index
+        if fault.mode == "frozen":
+            self.frozen[i] = True
+            self.frozen_at[i] = positions[i] if fault.magnitude is None else fault.magnitude
+        elif fault.mode == "offset":
+            self.hidden[i] = fault.magnitude
+        self.active.append(fault)
