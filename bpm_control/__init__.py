@@ -19,7 +19,7 @@ __all__ = ["Arm"]
 _LAZY = {"Arm": "bpm_control.models.arm"}
 
 if "bpm_control/Reach-v0" not in gym.registry:
-    gym.register(id="bpm_control/Reach-v0", entry_point="bpm_control.learning.reach_env:ReachEnv")
+    gym.register(id="bpm_control/Reach-v0", entry_point="bpm_control.learning.tasks.reach_env:ReachEnv")
 
 
 def __getattr__(name: str) -> Any:

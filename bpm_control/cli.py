@@ -7,6 +7,10 @@ import sys
 
 import numpy as np
 
+from bpm_control.campaign.methods import METHOD_NAMES
+
+TORCH_THREADS = 1  # one core per process: campaign workers run side by side
+
 
 def _demo(args: argparse.Namespace) -> int:
     if args.plant == "dynamixel":
@@ -50,7 +54,7 @@ def _summary(report: dict) -> str:
 def _pretrain(args: argparse.Namespace) -> int:
     import time
 
-    from bpm_control.learning.pretrain import pretrain
+    from bpm_control.learning.ddpg.pretraining import pretrain
 
     t = time.perf_counter()
     agent = pretrain(args.out, args.steps, seed=args.seed, checkpoint_every=args.checkpoint_every,
@@ -66,12 +70,12 @@ def _pretrain(args: argparse.Namespace) -> int:
 
 
 def _adapt(args: argparse.Namespace) -> int:
-    from bpm_control.learning.adaptation import run_adaptation
+    from bpm_control.campaign.run import run_adaptation
     from bpm_control.models import FaultSet
 
     library = None
     if args.prior == "library":
-        from bpm_control.learning.pretrain import load_library
+        from bpm_control.learning.ddpg.pretraining import load_library
 
         if not args.library:
             raise ValueError("--prior library needs --library DIR (priors made by pretrain --faults ... --init ...)")
@@ -103,8 +107,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from bpm_control.campaign import check_writable, plan, run_campaign, spec_config
-    from bpm_control.claims import claims_table
-    from bpm_control.figures import write_figures
+    from bpm_control.campaign.claims import claims_table
+    from bpm_control.campaign.figures import write_figures
 
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -151,22 +155,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     adapt = sub.add_parser("adapt", help="adapt a method to a fault for N episodes, then evaluate on fresh targets")
     adapt.add_argument("--fault", required=True, help="fault spec, e.g. frozen:2 or offset:3@45")
-    adapt.add_argument("--method", required=True,
-                       choices=["bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle"])
+    adapt.add_argument("--method", required=True, choices=METHOD_NAMES)
     adapt.add_argument("--episodes", type=int, default=20)
     adapt.add_argument("--eval-episodes", type=int, default=20)
     adapt.add_argument("--seed", type=int, default=0)
     adapt.add_argument("--prior", choices=["healthy", "library"], default="healthy",
                        help="BPM's priors: π0 alone (the paper) or π0 plus a library of faulted-arm priors")
     adapt.add_argument("--library", default=None, help="directory of library priors (with --prior library)")
-    adapt.add_argument("--json", action="store_true", help="print the run object of DESIGN §9")
+    adapt.add_argument("--json", action="store_true", help="print the run object (as report.json holds it)")
     adapt.set_defaults(func=_adapt)
 
     ev = sub.add_parser("evaluate", help="the fault campaign: methods × modes × degrees × seeds → report.json + figures")
     ev.add_argument("--modes", default="frozen,offset,imprecise")
     ev.add_argument("--degrees", default="1-4")
     ev.add_argument("--seeds", type=int, default=3)
-    ev.add_argument("--methods", default="bpm,bpm-nofilter,ddpg-finetune,itae,oracle")
+    ev.add_argument("--methods", default="bpm,bpm-nofilter,ddpg-finetune,itae,oracle",
+                    help=f"comma-separated, from {', '.join(METHOD_NAMES)}")
     ev.add_argument("--episodes", type=int, default=20, help="adaptation episodes per run")
     ev.add_argument("--eval-episodes", type=int, default=20, help="fresh targets per final evaluation")
     ev.add_argument("--out", required=True)
@@ -183,8 +187,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _limit_torch_threads() -> None:
+    """Library code never sets torch's thread count; the command line does, for its own process."""
+    import torch
+
+    torch.set_num_threads(TORCH_THREADS)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in ("demo", "pretrain", "adapt", "evaluate"):
+        _limit_torch_threads()
     try:
         return args.func(args)
     except ValueError as exc:

@@ -6,9 +6,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from bpm_control.report import write_json_atomic
+from bpm_control.campaign.report import write_json_atomic
+from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
 from bpm_control.models import FaultSet
 
 
@@ -16,10 +16,9 @@ def bpm_demo(fault: str | None = None, episodes: int = 5, eval_episodes: int = 1
              out: str | Path | None = None, progress: bool = True) -> dict:
     """Before/after reach errors on the same fresh targets, BPM's adaptation curve, and a grasp."""
     from bpm_control.learning import BPM, ReachEnv, evaluate, load_pretrained
-    from bpm_control.learning.grasp import grasp_and_lift
+    from bpm_control.learning.tasks.grasp import grasp_and_lift
 
     t0 = time.perf_counter()
-    torch.set_num_threads(1)
     rng = np.random.default_rng(seed)
     faults = FaultSet.parse(fault) if fault is not None else FaultSet.sample(
         str(rng.choice(["frozen", "offset", "imprecise"])), 1, rng)
@@ -58,7 +57,8 @@ def _plot(report: dict, path: Path) -> None:
     x = np.arange(len(b))
     ax.bar(x - 0.2, b, 0.4, label=f"π0 before ({report['before']['success_rate']:.0%} success)")
     ax.bar(x + 0.2, a, 0.4, label=f"after BPM ({report['after']['success_rate']:.0%} success)")
-    ax.axhline(2.0, color="k", linestyle="--", linewidth=1, label="2 cm success threshold")
+    ax.axhline(100 * SUCCESS_POSITION_M, color="k", linestyle="--", linewidth=1,
+               label=f"{100 * SUCCESS_POSITION_M:g} cm success threshold")
     ax.set_xlabel("fresh target")
     ax.set_ylabel("final position error [cm]")
     ax.set_title(f"{report['faults']}: {report['adaptation_episodes']} adaptation episodes")
@@ -74,9 +74,9 @@ def hardware_reach(port: str, steps: int = 20, seed: int = 0, realtime: bool = T
     from bpm_control.controllers import QPController
     from bpm_control.hardware import DynamixelPlant
     from bpm_control.learning import load_pretrained
-    from bpm_control.learning.reach_env import ReachEnv
+    from bpm_control.learning.tasks.layout import OBS
+    from bpm_control.learning.tasks.reach_env import ReachEnv
 
-    torch.set_num_threads(1)
     agent = load_pretrained()
     spec = ReachEnv()  # for the target distribution and action scaling only
     spec.reset(seed=seed)
@@ -88,7 +88,7 @@ def hardware_reach(port: str, steps: int = 20, seed: int = 0, realtime: bool = T
         inner = int(round(spec.config.policy_dt / plant.dt))
         for _ in range(steps):
             p, quat = plant.arm.ee_pose(np.clip(m.q, plant.arm.lower, plant.arm.upper))
-            obs = np.concatenate([m.q, p, quat, target, target - p]).astype(np.float32)
+            obs = OBS.build(m.q, p, quat, target)
             q_star = np.clip(m.q + agent.act(obs) * spec.action_scale, plant.arm.lower, plant.arm.upper)
             for _ in range(inner):
                 plant.apply(controller.command(m, q_star))

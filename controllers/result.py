@@ -9,6 +9,7 @@ from bpm_control.models.arm import DistanceRows
 from bpm_control.models.plant import Command
 
 ACTIVE_TOLERANCE = 1e-6  # a bound or row this close to tight counts as active
+SLACK_TOLERANCE = 1e-9  # a recovery slack above this means its margin row was violated
 
 
 @dataclass
@@ -62,7 +63,7 @@ def active_sets(x: np.ndarray, fallback: bool, lb: np.ndarray, ub: np.ndarray, v
     free = ~locked
     pairs = np.zeros(0, dtype=int)
     if len(h_d) and not fallback:
-        pairs = rows.pair_index[(h_d - G_d @ x < tol * (1 + np.abs(h_d))) | (slack > 1e-9)]
+        pairs = rows.pair_index[(h_d - G_d @ x < tol * (1 + np.abs(h_d))) | (slack > SLACK_TOLERANCE)]
     torque = np.zeros_like(locked)
     torque[free] = np.abs(tau[free]) >= tau_max[free] - tol
     at_lo, at_hi = (x <= lb + tol) & free, (x >= ub - tol) & free

@@ -17,8 +17,6 @@ class ServoModel:
     torque_enable: int
     goal_position: int
     goal_size: int
-    moving_speed: int  # protocol 1.0: moving speed; protocol 2.0: profile velocity
-    speed_size: int
     present_position: int
     present_size: int
 
@@ -45,11 +43,11 @@ class ServoModel:
 
 
 # Protocol 1.0 control table (AX-12A, MX-106 on 1.0 firmware): torque 24, goal 30 (2 B), moving speed
-# 32 (2 B), present position 36 (2 B). Protocol 2.0 (MX-106(2.0)): torque 64, profile velocity 112
-# (4 B), goal 116 (4 B), present position 132 (4 B).
-AX12A = ServoModel("AX-12A", 1.0, 1024, 300.0, 512, 0.111, 24, 30, 2, 32, 2, 36, 2)
-MX106 = ServoModel("MX-106", 1.0, 4096, 360.0, 2048, 0.114, 24, 30, 2, 32, 2, 36, 2)
-MX106_P2 = ServoModel("MX-106(2.0)", 2.0, 4096, 360.0, 2048, 0.229, 64, 116, 4, 112, 4, 132, 4)
+# 32 (2 B, right after the goal: both go out in one write), present position 36 (2 B).
+# Protocol 2.0 (MX-106(2.0)): torque 64, goal 116 (4 B), present position 132 (4 B).
+AX12A = ServoModel("AX-12A", 1.0, 1024, 300.0, 512, 0.111, 24, 30, 2, 36, 2)
+MX106 = ServoModel("MX-106", 1.0, 4096, 360.0, 2048, 0.114, 24, 30, 2, 36, 2)
+MX106_P2 = ServoModel("MX-106(2.0)", 2.0, 4096, 360.0, 2048, 0.229, 64, 116, 4, 132, 4)
 MODELS = {m.name: m for m in (AX12A, MX106, MX106_P2)}
 
 # Status-packet error bits, protocol 1.0

@@ -1,8 +1,29 @@
-"""Learning: the Gymnasium reach env, DDPG (+ HER), BPM, the baselines (DDPG fine-tune / scratch, IT&E, oracle)."""
-from bpm_control.learning.bpm import BPM, BPMConfig
-from bpm_control.learning.ddpg import DDPG, DDPGConfig
-from bpm_control.learning.evaluation import evaluate
-from bpm_control.learning.pretrained import load_pretrained
-from bpm_control.learning.reach_env import ReachEnv
+"""Learning: the reach task (tasks/), shared pieces (common/), DDPG (+ HER) and π0 (ddpg/), BPM (bpm/),
+the baselines (baselines/: DDPG fine-tune / scratch, IT&E, the fault-aware oracle).
 
-__all__ = ["ReachEnv", "DDPG", "DDPGConfig", "BPM", "BPMConfig", "evaluate", "load_pretrained"]
+Names resolve lazily: `import bpm_control.learning` loads neither torch nor the simulator until
+one of them is used.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {
+    "ReachEnv": "bpm_control.learning.tasks.reach_env",
+    "OBS": "bpm_control.learning.tasks.layout",
+    "ObsLayout": "bpm_control.learning.tasks.layout",
+    "DDPG": "bpm_control.learning.ddpg.ddpg",
+    "DDPGConfig": "bpm_control.learning.ddpg.ddpg",
+    "load_pretrained": "bpm_control.learning.ddpg.shipped",
+    "BPM": "bpm_control.learning.bpm.bpm",
+    "BPMConfig": "bpm_control.learning.bpm.bpm",
+    "evaluate": "bpm_control.learning.common.evaluation",
+}
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'bpm_control.learning' has no attribute {name!r}")

@@ -11,7 +11,7 @@ FRICTION = 1.0
 
 
 def load_arm_skeleton(arm: Arm) -> dart.dynamics.Skeleton:
-    """The arm's URDF in DART with a fixed root and no phantom masses (see notes/libraries.md §1)."""
+    """The arm's URDF in DART with a fixed root and no phantom masses."""
     loader = dart.utils.DartLoader()
     options = dart.utils.DartLoaderOptions()
     options.mDefaultRootJointType = dart.utils.DartLoaderRootJointType.FIXED

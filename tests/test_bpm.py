@@ -6,8 +6,8 @@ import pytest
 import torch
 from torch import nn
 
-from bpm_control.learning.bpm import BPM, BPMConfig
-from bpm_control.learning.ddpg import DDPG, DDPGConfig
+from bpm_control.learning.bpm.bpm import BPM, BPMConfig
+from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from point_mass import PointMassReach
 
 OBS, ACT = 4, 2
@@ -144,7 +144,8 @@ def test_bias_term_pulls_toward_the_ensemble_only_on_accepted_states():
 
 def test_oracle_ik_and_execution_with_a_frozen_joint(arm):
     from bpm_control.learning import ReachEnv
-    from bpm_control.learning.oracle import FaultAwareIK, Oracle
+    from bpm_control.controllers.ik import FaultAwareIK
+    from bpm_control.learning.baselines.oracle import Oracle
     from bpm_control.sim import HOME, FaultSet
 
     target = np.array([0.27, 0.05, 0.05])

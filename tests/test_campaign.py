@@ -7,10 +7,10 @@ import jsonschema
 import pytest
 
 from bpm_control.campaign import plan, run_campaign, spec_config
-from bpm_control.claims import claims_table
+from bpm_control.campaign.claims import claims_table
 from bpm_control.cli import main
-from bpm_control.figures import write_figures
-from bpm_control.report import schema
+from bpm_control.campaign.figures import write_figures
+from bpm_control.campaign.report import schema
 
 TINY = dict(modes=["frozen"], degrees=[1], seeds=2, methods=["oracle", "itae"], episodes=2, eval_episodes=2)
 

@@ -13,6 +13,9 @@ CASES = {
     "bpm_control.hardware": {"dartpy", "torch", "matplotlib"},
     "bpm_control.controllers": {"dartpy", "torch", "matplotlib"},
     "bpm_control.sim": {"torch", "matplotlib"},
+    "bpm_control.learning": {"dartpy", "torch", "matplotlib"},  # names resolve lazily
+    "bpm_control.learning.tasks.success": {"dartpy", "torch", "matplotlib"},
+    "bpm_control.campaign.methods": {"dartpy", "torch", "matplotlib"},
 }
 
 
@@ -28,9 +31,9 @@ def test_import_loads_no_heavier_layer(module):
     assert not loaded_after(module) & CASES[module]
 
 
-def test_sim_loads_dart_and_learning_loads_torch():
+def test_sim_loads_dart_and_learning_loads_torch_when_used():
     assert "dartpy" in loaded_after("bpm_control.sim")
-    assert "torch" in loaded_after("bpm_control.learning")
+    assert "torch" in loaded_after("bpm_control.learning.ddpg")
 
 
 def test_facade_resolves_arm_lazily():

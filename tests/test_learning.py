@@ -9,8 +9,8 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 from bpm_control.learning import ReachEnv
-from bpm_control.learning.ddpg import DDPG, DDPGConfig
-from bpm_control.learning.pretrain import checkpoint_path, pretrain
+from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
+from bpm_control.learning.ddpg.pretraining import checkpoint_path, pretrain
 from point_mass import PointMassReach
 
 TINY = DDPGConfig(hidden=(32, 32), batch_size=32, learning_starts=20, buffer_size=5_000, ensemble_size=2)

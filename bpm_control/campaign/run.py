@@ -1,24 +1,18 @@
-"""One adaptation run (DESIGN §9 run object): a method, a fault, N episodes, then a fresh evaluation."""
+"""One adaptation run (the report's run object): a method, a fault, N episodes, then a fresh evaluation."""
 from __future__ import annotations
 
-import torch
-
-from bpm_control.learning.baselines import ddpg_finetune, ddpg_scratch
-from bpm_control.learning.bpm import BPM, BPMConfig
-from bpm_control.learning.ddpg import DDPG
-from bpm_control.learning.evaluation import evaluate
-from bpm_control.learning.itae import ITAE
-from bpm_control.learning.oracle import Oracle
-from bpm_control.learning.pretrained import load_pretrained
-from bpm_control.learning.reach_env import ReachEnv
+from bpm_control.campaign.methods import check_method
+from bpm_control.learning.baselines.finetune import ddpg_finetune, ddpg_scratch
+from bpm_control.learning.baselines.itae import ITAE
+from bpm_control.learning.baselines.oracle import Oracle
+from bpm_control.learning.bpm.bpm import BPM, BPMConfig
+from bpm_control.learning.common.episodes import summary_records
+from bpm_control.learning.common.evaluation import evaluate
+from bpm_control.learning.common.seeds import ORACLE_TRIAL_OFFSET
+from bpm_control.learning.ddpg.ddpg import DDPG
+from bpm_control.learning.ddpg.shipped import load_pretrained
+from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
-
-METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle")
-
-
-def _episode_records(records: list[dict]) -> list[dict]:
-    keys = ("episode", "return", "success", "position_error_m", "orientation_error_rad")
-    return [{k: r[k] for k in keys} for r in records]
 
 
 def episodes_to_success(records: list[dict]) -> int | None:
@@ -32,15 +26,13 @@ def episodes_to_success(records: list[dict]) -> int | None:
 def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, eval_episodes: int = 20,
                    prior: DDPG | None = None, progress: bool = True, library: list[DDPG] | None = None) -> dict:
     """Adapt `method` to `faults` for `episodes` episodes, then evaluate greedily on fresh targets."""
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    check_method(method)
     if episodes < 0:
         raise ValueError(f"episodes must be ≥ 0, got {episodes}")
-    torch.set_num_threads(1)
     env = ReachEnv(faults=faults, seed=seed)
     if method == "oracle":
         oracle = Oracle(env)
-        trial = evaluate(oracle, env, episodes, seed=seed + 777) if episodes else {"episodes": []}
+        trial = evaluate(oracle, env, episodes, seed=seed + ORACLE_TRIAL_OFFSET) if episodes else {"episodes": []}
         records, policy = trial["episodes"], oracle
     elif method == "itae":
         itae = ITAE(seed=seed)
@@ -70,7 +62,7 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
         "joints": faults.joints,
         "faults": str(faults),
         "seed": seed,
-        "episodes": _episode_records(records),
+        "episodes": summary_records(records),
         "eval_success_rate": final["success_rate"],
         "eval_median_position_error_m": final["median_position_error_m"],
         "eval_self_contacts": final["self_contacts"],

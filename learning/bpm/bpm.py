@@ -1,4 +1,4 @@
-"""Bayesian Policy Morphing (our reading of the paper: ../shared/paper/bpm.md, pieces 1–7).
+"""Bayesian Policy Morphing (our first reading of the paper's Algorithm 1; docs/design.md).
 
     prior π0, fixed critic Q0, behaviour ensemble {(π_k, Q_k)} — all from pretraining, never updated
     β_t(k) ∝ β_{t−1}(k) · p(G | Q_k)^(1/T), mixed with a floor       confidence over members (eq. 2)
@@ -9,7 +9,7 @@
 The learner π_θ, Q start from π0, Q0 and learn from a fresh adaptation buffer (with hindsight goals,
 as in pretraining). `filter=False` accepts every proposal (the paper's ablation).
 
-Multiple representations (bpm.md piece 8, eq. 3): with `library=[prior_a, ...]` (priors pretrained
+Multiple representations (the paper's eq. 3): with `library=[prior_a, ...]` (priors pretrained
 with some joints faulted) their ensembles join the behaviour ensemble, each member evaluated with
 its own prior's observation statistics; β's mass per prior then picks the prior the learner starts
 from again (at most once, within the first `select_until` episodes) — Bayesian Policy Reuse.
@@ -26,10 +26,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from bpm_control.learning.checkpoint import load_checkpoint, save_atomic
-from bpm_control.learning.ddpg import DDPG, DDPGConfig
-from bpm_control.learning.memory import release_free_memory
-from bpm_control.learning.networks import Actor, Critic
+from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
+from bpm_control.learning.common.episodes import episode_record
+from bpm_control.learning.common.memory import release_free_memory
+from bpm_control.learning.common.networks import Actor, Critic
+from bpm_control.learning.common.seeds import training_episode_seed
+from bpm_control.learning.ddpg.ddpg import DDPG
 
 KIND = "bpm_control.bpm"
 
@@ -73,7 +75,6 @@ class BPM:
         self.config = config or BPMConfig()
         self.seed = seed
         self.rng = np.random.default_rng(seed)
-        torch.manual_seed(seed)
         self.priors = priors
         self.learner = self._learner_from(prior)
         self.learner_prior = 0
@@ -98,13 +99,8 @@ class BPM:
 
     def _learner_from(self, prior: DDPG) -> DDPG:
         c = self.config
-        config = DDPGConfig(**{**prior.config.__dict__, "noise_sigma": c.noise_sigma,
-                               "learning_starts": c.learning_starts, "buffer_size": c.buffer_size,
-                               "ensemble_size": 0, "random_warmup": False})
-        learner = DDPG(prior.obs_dim, prior.act_dim, config, self.seed)
-        learner.load_state_dict(prior.state_dict(with_buffer=False))
-        learner.state.episodes, learner.state.steps, learner.state.ensemble = [], 0, []
-        return learner
+        return DDPG.warm_start(prior, self.seed, noise_sigma=c.noise_sigma, learning_starts=c.learning_starts,
+                               buffer_size=c.buffer_size, ensemble_size=0, random_warmup=False)
 
     @property
     def prior_mass(self) -> np.ndarray:
@@ -217,7 +213,7 @@ class BPM:
         gamma = self.learner.config.gamma
         for _ in tqdm(range(episodes), disable=not progress, desc="bpm", unit="ep"):
             episode = len(self.episodes)
-            obs, info = env.reset(seed=self.seed * 1_000_003 + episode)
+            obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
             self.sample_proposer()
             states, actions, rewards, transitions, accepted_flags = [], [], [], [], []
             done = False
@@ -245,12 +241,9 @@ class BPM:
                 returns[t] = g
             self.update_beta(np.array(states), np.array(actions), returns)
             self._maybe_switch_prior()
-            self.episodes.append({
-                "episode": episode, "return": float(sum(rewards)), "success": bool(info["is_success"]),
-                "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
-                "accept_rate": float(np.mean(accepted_flags)), "proposer": self.proposer, "beta": self.beta.tolist(),
-                "prior_mass": self.prior_mass.tolist(), "learner_prior": self.learner_prior,
-            })
+            self.episodes.append(episode_record(
+                episode, sum(rewards), info, accept_rate=float(np.mean(accepted_flags)), proposer=self.proposer,
+                beta=self.beta.tolist(), prior_mass=self.prior_mass.tolist(), learner_prior=self.learner_prior))
             release_free_memory()
             if callback is not None:
                 callback(self)

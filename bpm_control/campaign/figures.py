@@ -3,16 +3,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+
+def _pyplot():
+    """pyplot on the file-only Agg backend, chosen here rather than at import (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def learning_curves(report: dict, path: Path, window: int = 3) -> None:
     """Per mode: success over adaptation episodes for each method (running mean over `window`
-    episodes; median over runs with the interquartile range shaded)."""
+    episodes; mean over runs with the interquartile range shaded)."""
+    plt = _pyplot()
     modes = sorted({r["mode"] for r in report["runs"]})
     methods = sorted({r["method"] for r in report["runs"]})
     fig, axes = plt.subplots(1, len(modes), figsize=(5 * len(modes), 3.6), squeeze=False)
@@ -25,7 +32,7 @@ def learning_curves(report: dict, path: Path, window: int = 3) -> None:
                 continue
             n = min(len(c) for c in curves)
             data = np.array([np.convolve(c[:n], kernel, mode="valid") for c in curves])
-            q1, med, q3 = np.percentile(data, [25, 50, 75], axis=0)
+            q1, q3 = np.percentile(data, [25, 75], axis=0)
             mean = data.mean(axis=0)
             x = np.arange(window, n + 1)
             ax.plot(x, mean, color=f"C{i}", label=method)
@@ -42,6 +49,7 @@ def learning_curves(report: dict, path: Path, window: int = 3) -> None:
 
 def success_boxes(report: dict, path: Path) -> None:
     """Per mode: evaluation success per degree, one box per method."""
+    plt = _pyplot()
     modes = sorted({r["mode"] for r in report["runs"]})
     methods = sorted({r["method"] for r in report["runs"]})
     degrees = sorted({r["degree"] for r in report["runs"]})

@@ -1,8 +1,7 @@
 """The reach task as a Gymnasium env: the policy sets joint targets at 20 Hz, the QP layer and DART
-run underneath at the inner rate (DESIGN §2, §7)."""
+run underneath at the inner rate."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -13,10 +12,10 @@ from bpm_control.controllers import QPController
 from bpm_control.models import Arm
 from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
 from bpm_control.models import HOME, FaultSet, Measurement
+from bpm_control.learning.tasks.layout import OBS
+from bpm_control.learning.tasks.success import (GRASP_HEIGHT, ORIENTATION_WEIGHT, SUCCESS_ANGLE_DEG,
+                                                SUCCESS_POSITION_M, is_success, orientation_error, reach_reward)
 from bpm_control.sim import DartPlant
-
-GRASP_HEIGHT = 0.05  # target height of the grasp frame: 1 cm below the top of the 6 cm object
-DOWN = np.array([0.0, 0.0, -1.0])
 
 
 @dataclass
@@ -27,27 +26,20 @@ class ReachConfig:
     policy_dt: float = 0.05
     delta_q_max: float = 0.1  # rad per policy step at |a| = 1 (joints 1..7)
     delta_gripper_max: float = 0.005  # m per policy step for the gripper
-    success_position: float = 0.02  # m
-    success_angle_deg: float = 20.0  # approach axis from straight down
-    orientation_weight: float = 0.05  # w in r = -(position error + w · orientation error)
+    success_position: float = SUCCESS_POSITION_M
+    success_angle_deg: float = SUCCESS_ANGLE_DEG  # approach axis from straight down
+    orientation_weight: float = ORIENTATION_WEIGHT  # w in r = -(position error + w · orientation error)
     terminate_on_success: bool = True
     workspace_x: tuple[float, float] = WORKSPACE_X
     workspace_y: tuple[float, float] = WORKSPACE_Y
-    controller: dict[str, Any] = field(default_factory=lambda: {"hidden_fault_margin": 0.02})
-
-
-def orientation_error(quat_xyzw: np.ndarray) -> float:
-    """Angle (rad) between the gripper's approach axis (its z axis) and straight down."""
-    x, y, z, w = quat_xyzw
-    approach = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
-    return float(math.acos(np.clip(approach @ DOWN, -1.0, 1.0)))
+    controller: dict[str, Any] = field(default_factory=dict)  # QPConfig fields
 
 
 class ReachEnv(gym.Env):
     """Reach a target on the table with the gripper pointing down.
 
-    Observation (21): encoder angles q (8), observed EE position (3) and quaternion xyzw (4), target
-    position (3), target − EE (3). Action (8) in [-1, 1]: joint-angle increments, q* = q + a·Δq_max.
+    Observation (21, laid out by `OBS`): encoder angles q (8), observed EE position (3) and quaternion
+    xyzw (4), target position (3), target − EE (3). Action (8) in [-1, 1]: joint-angle increments, q* = q + a·Δq_max.
     Faults: ``reset(options={"faults": "frozen:2"})`` (a FaultSet or a spec string); they persist
     over later resets until other faults are given (``"none"`` heals the arm).
     """
@@ -68,9 +60,8 @@ class ReachEnv(gym.Env):
         self.faults = _as_faults(faults)
         n = self.arm.nq
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n + 13,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS.size,), np.float32)
         self.action_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
-        self._success_angle = math.radians(self.config.success_angle_deg)
         self.target = np.zeros(3)
         self._m: Measurement | None = None
         self._t = 0
@@ -121,7 +112,7 @@ class ReachEnv(gym.Env):
             recoveries += r.status == "recovery"
         self._t += 1
         info = self._info((self_contacts, table_contacts), fallbacks, recoveries)
-        reward = -(info["position_error_m"] + self.config.orientation_weight * info["orientation_error_rad"])
+        reward = reach_reward(info["position_error_m"], info["orientation_error_rad"], self.config.orientation_weight)
         terminated = bool(info["is_success"] and self.config.terminate_on_success)
         truncated = self._t >= self.config.max_steps
         return self._observation(), float(reward), terminated, truncated, info
@@ -134,7 +125,7 @@ class ReachEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         p, quat = self._m.ee_pose
-        return np.concatenate([self._m.q, p, quat, self.target, self.target - p]).astype(np.float32)
+        return OBS.build(self._m.q, p, quat, self.target)
 
     def _info(self, contacts: tuple[int, int], fallbacks: int, recoveries: int) -> dict:
         p, quat = self._m.ee_pose
@@ -144,7 +135,7 @@ class ReachEnv(gym.Env):
         return {
             "position_error_m": pos_err,
             "orientation_error_rad": ang_err,
-            "is_success": pos_err <= self.config.success_position and ang_err <= self._success_angle,
+            "is_success": self._is_success(pos_err, ang_err),
             "self_contacts": contacts[0],
             "table_contacts": contacts[1],
             "controller_fallbacks": fallbacks,
@@ -154,23 +145,21 @@ class ReachEnv(gym.Env):
             "faults": str(self.faults),
         }
 
+    def _is_success(self, position_error: float, angle_error: float) -> bool:
+        return is_success(position_error, angle_error, self.config.success_position, self.config.success_angle_deg)
+
     def relabel(self, obs: np.ndarray, next_obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
         """The same transition with another target (hindsight relabelling): obs', next_obs', r, terminated."""
-        obs, next_obs = obs.copy(), next_obs.copy()
-        for o in (obs, next_obs):
-            o[15:18] = goal
-            o[18:21] = goal - o[8:11]
-        p, quat = next_obs[8:11].astype(float), next_obs[11:15].astype(float)
-        pos_err = float(np.linalg.norm(p - goal))
-        ang_err = orientation_error(quat)
-        reward = -(pos_err + self.config.orientation_weight * ang_err)
-        success = pos_err <= self.config.success_position and ang_err <= self._success_angle
-        return obs, next_obs, reward, bool(success and self.config.terminate_on_success)
+        obs, next_obs = OBS.with_target(obs, goal), OBS.with_target(next_obs, goal)
+        pos_err = float(np.linalg.norm(OBS.hand_position(next_obs) - goal))
+        ang_err = orientation_error(OBS.hand_quaternion(next_obs))
+        reward = reach_reward(pos_err, ang_err, self.config.orientation_weight)
+        return obs, next_obs, reward, bool(self._is_success(pos_err, ang_err) and self.config.terminate_on_success)
 
     @staticmethod
     def achieved_goal(obs: np.ndarray) -> np.ndarray:
         """The end-effector position in an observation."""
-        return obs[8:11].copy()
+        return obs[OBS.hand].copy()
 
 
 def _as_faults(faults: FaultSet | str | None) -> FaultSet:

@@ -20,10 +20,18 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Matern
 from tqdm import tqdm
 
-from bpm_control.learning.reach_env import GRASP_HEIGHT, ReachEnv, orientation_error
-from bpm_control.models import Arm
+from bpm_control.learning.common.episodes import episode_record
+from bpm_control.learning.common.seeds import training_episode_seed
+from bpm_control.learning.tasks.layout import OBS
+from bpm_control.learning.tasks.reach_env import ReachEnv
+from bpm_control.learning.tasks.success import GRASP_HEIGHT, orientation_error
+from bpm_control.models import GRIPPER, HOME, Arm
 from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
-from bpm_control.models import HOME
+
+HEIGHT_PENALTY = 50.0  # per metre of hand height off the grasp height
+COLLISION_PENALTY = 10.0  # per metre of collision distance below the margin
+KEEP_HEIGHT_TOL = 0.01  # m: an elite is kept if its hand is this close to the grasp height ...
+KEEP_ANGLE_DEG = 15.0  # ... and points down within this angle
 
 
 @dataclass(frozen=True)
@@ -36,7 +44,7 @@ class ITAEConfig:
     noise: float = 0.03
     kappa: float = 0.3
     margin: float = 0.015
-    seed: int = 0
+    map_seed: int = 0  # the map is built once from the healthy model; a run's own seed orders its trials
 
 
 @dataclass
@@ -47,10 +55,10 @@ class BehaviourMap:
 
 
 def _score(arm: Arm, q_arm: np.ndarray, margin: float) -> tuple[float, np.ndarray]:
-    q = np.r_[q_arm, HOME[7]]
+    q = np.r_[q_arm, HOME[GRIPPER]]
     p, quat = arm.ee_pose(q)
-    penalty = 50.0 * abs(p[2] - GRASP_HEIGHT) + orientation_error(quat)
-    penalty += 10.0 * max(0.0, margin - float(arm.collision_distances(q).min()))
+    penalty = HEIGHT_PENALTY * abs(p[2] - GRASP_HEIGHT) + orientation_error(quat)
+    penalty += COLLISION_PENALTY * max(0.0, margin - float(arm.collision_distances(q).min()))
     return -(float(np.var(q_arm)) + penalty), p
 
 
@@ -59,9 +67,9 @@ def build_map(config: ITAEConfig = ITAEConfig()) -> BehaviourMap:
     """Run MAP-Elites on the healthy model (seeded; a few seconds) and keep the feasible elites."""
     arm = Arm.default()
     ranges = [WORKSPACE_X, WORKSPACE_Y]
-    archive = GridArchive(solution_dim=7, dims=list(config.cells), ranges=ranges, seed=config.seed)
+    archive = GridArchive(solution_dim=7, dims=list(config.cells), ranges=ranges, seed=config.map_seed)
     emitter = GaussianEmitter(archive, sigma=config.sigma0, x0=HOME[:7], batch_size=config.batch_size,
-                              bounds=list(zip(arm.lower[:7], arm.upper[:7])), seed=config.seed)
+                              bounds=list(zip(arm.lower[:7], arm.upper[:7])), seed=config.map_seed)
     scheduler = Scheduler(archive, [emitter])
     for _ in range(config.iterations):
         solutions = scheduler.ask()
@@ -70,9 +78,9 @@ def build_map(config: ITAEConfig = ITAEConfig()) -> BehaviourMap:
     data = archive.data()
     keep = []
     for k, q_arm in enumerate(data["solution"]):
-        q = np.r_[q_arm, HOME[7]]
+        q = np.r_[q_arm, HOME[GRIPPER]]
         p, quat = arm.ee_pose(q)
-        if abs(p[2] - GRASP_HEIGHT) < 0.01 and orientation_error(quat) < np.radians(15):
+        if abs(p[2] - GRASP_HEIGHT) < KEEP_HEIGHT_TOL and orientation_error(quat) < np.radians(KEEP_ANGLE_DEG):
             keep.append((q, p))
     joints = np.array([q for q, _ in keep])
     hands = np.array([p for _, p in keep])
@@ -117,7 +125,7 @@ class ITAE:
         q_goal = self.map.joints[elite]
         done, info = False, {}
         while not done:
-            action = np.clip((q_goal - obs[:8]) / env.action_scale, -1.0, 1.0)
+            action = np.clip((q_goal - OBS.joints(obs)) / env.action_scale, -1.0, 1.0)
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
         return info, obs
@@ -126,14 +134,12 @@ class ITAE:
         """`episodes` trials, each on that episode's target (stopping a target's trials at success)."""
         for _ in tqdm(range(episodes), disable=not progress, desc="itae", unit="trial"):
             k = len(self.episodes)
-            obs, _ = env.reset(seed=self.seed * 1_000_003 + k)
+            obs, _ = env.reset(seed=training_episode_seed(self.seed, k))
             elite = self.choose(env.target)
             info, obs = self.run_trial(env, elite, obs)
-            self.tell(elite, obs[8:11].astype(float))
+            self.tell(elite, OBS.hand_position(obs))
             # an IT&E trial is scored by where the hand ends: its "return" is −(final position error)
-            self.episodes.append({"episode": k, "return": -info["position_error_m"], "success": bool(info["is_success"]),
-                                  "position_error_m": info["position_error_m"],
-                                  "orientation_error_rad": info["orientation_error_rad"], "elite": elite})
+            self.episodes.append(episode_record(k, -info["position_error_m"], info, elite=elite))
         return self.episodes
 
     def policy(self, env: ReachEnv):
@@ -141,9 +147,9 @@ class ITAE:
         state = {"target": None, "goal": None}
 
         def act(obs: np.ndarray) -> np.ndarray:
-            target = obs[15:18].astype(float)
+            target = OBS.target_position(obs)
             if state["target"] is None or not np.allclose(state["target"], target):
                 state["target"], state["goal"] = target, self.map.joints[self.choose(target, kappa=0.0)]
-            return np.clip((state["goal"] - obs[:8]) / env.action_scale, -1.0, 1.0)
+            return np.clip((state["goal"] - OBS.joints(obs)) / env.action_scale, -1.0, 1.0)
 
         return act

@@ -6,10 +6,10 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from bpm_control.learning.reach_env import ReachEnv
+from bpm_control.learning.common.episodes import episode_record
+from bpm_control.learning.common.seeds import evaluation_episode_seed
+from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
-
-EVAL_SEED_OFFSET = 10_000_000  # evaluation targets never coincide with training episodes' seeds
 
 
 def evaluate(
@@ -24,7 +24,7 @@ def evaluate(
     records = []
     options = {} if faults is None else {"faults": faults}
     for k in tqdm(range(episodes), disable=not progress, desc="evaluate", unit="ep"):
-        obs, info = env.reset(seed=EVAL_SEED_OFFSET + seed * 100_003 + k, options=options if k == 0 else {})
+        obs, info = env.reset(seed=evaluation_episode_seed(seed, k), options=options if k == 0 else {})
         ret, done = 0.0, False
         self_contacts = table_contacts = 0
         while not done:
@@ -33,10 +33,7 @@ def evaluate(
             self_contacts += info["self_contacts"]
             table_contacts += info["table_contacts"]
             done = terminated or truncated
-        records.append({"episode": k, "return": ret, "success": bool(info["is_success"]),
-                        "position_error_m": info["position_error_m"],
-                        "orientation_error_rad": info["orientation_error_rad"],
-                        "self_contacts": self_contacts, "table_contacts": table_contacts})
+        records.append(episode_record(k, ret, info, self_contacts=self_contacts, table_contacts=table_contacts))
     errors = np.array([r["position_error_m"] for r in records])
     return {
         "faults": str(env.faults),

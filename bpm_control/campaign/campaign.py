@@ -1,4 +1,4 @@
-"""The fault campaign: every method × mode × degree × seed, in parallel, resumable (DESIGN §9)."""
+"""The fault campaign: every method × mode × degree × seed, in parallel, resumable."""
 from __future__ import annotations
 
 import os
@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from bpm_control.report import load_report, make_report, run_key, write_json_atomic
+from bpm_control.campaign.methods import METHODS, check_method
+from bpm_control.campaign.report import load_report, make_report, run_key, write_json_atomic
+from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
 from bpm_control.models import MODES, FaultSet
-
-METHODS = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-scratch", "itae", "oracle")
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,7 @@ def draw_faults(mode: str, degree: int, seed: int) -> FaultSet:
 def plan(modes: list[str], degrees: list[int], seeds: int, methods: list[str], episodes: int,
          eval_episodes: int) -> list[RunSpec]:
     for m in methods:
-        if m not in METHODS:
-            raise ValueError(f"unknown method {m!r}; expected some of {', '.join(METHODS)}")
+        check_method(m)
     for m in modes:
         if m not in MODES:
             raise ValueError(f"unknown fault mode {m!r}; expected some of {', '.join(MODES)}")
@@ -61,11 +60,21 @@ def _prior():
     return load_pretrained()
 
 
+WORKER_TORCH_THREADS = 1  # campaign workers run side by side, one core each
+
+
+def worker_setup() -> None:
+    """Process setup of a campaign worker (pool initializer, Ray task): torch on one thread."""
+    import torch
+
+    torch.set_num_threads(WORKER_TORCH_THREADS)
+
+
 def execute(spec: RunSpec) -> dict:
     """One run; the same function under the process pool and under Ray."""
-    from bpm_control.learning.adaptation import run_adaptation
+    from bpm_control.campaign.run import run_adaptation
 
-    prior = None if spec.method in ("oracle", "itae") else _prior()
+    prior = _prior() if METHODS[spec.method].loads_prior else None
     run = run_adaptation(spec.method, FaultSet.parse(spec.faults), spec.episodes, seed=spec.seed,
                          eval_episodes=spec.eval_episodes, prior=prior, progress=False)
     run["mode"], run["degree"] = spec.mode, spec.degree
@@ -104,7 +113,7 @@ def run_campaign(out: str | Path, specs: list[RunSpec], config: dict, workers: i
         _run_with_ray(todo, finished, address)
     elif executor == "process":
         workers = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=worker_setup) as pool:
             pending = {pool.submit(execute, s) for s in todo}
             while pending:
                 complete, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -126,7 +135,7 @@ def _run_with_ray(todo: list[RunSpec], finished, address: str | None) -> None:
     started_here = not ray.is_initialized()
     if started_here:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(execute)
+    remote = ray.remote(_execute_on_ray)
     pending = [remote.remote(s) for s in todo]
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
@@ -135,10 +144,14 @@ def _run_with_ray(todo: list[RunSpec], finished, address: str | None) -> None:
         ray.shutdown()
 
 
+def _execute_on_ray(spec: RunSpec) -> dict:
+    worker_setup()
+    return execute(spec)
+
+
 def spec_config(modes: list[str], degrees: list[int], seeds: int, methods: list[str], episodes: int,
                 eval_episodes: int) -> dict:
     return {"modes": modes, "degrees": degrees, "seeds": seeds, "methods": methods, "episodes": episodes,
-            "eval_episodes": eval_episodes, "success_position_m": 0.02, "success_angle_deg": 20.0}
+            "eval_episodes": eval_episodes, "success_position_m": SUCCESS_POSITION_M, "success_angle_deg": SUCCESS_ANGLE_DEG}
 
 
-__all__ = ["RunSpec", "plan", "run_campaign", "execute", "draw_faults", "spec_config"]

@@ -4,13 +4,13 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from bpm_control.learning.ddpg import DDPG
+from bpm_control.learning.ddpg.ddpg import DDPG
 
 PRETRAINED_FILE = "pi0.pt"
 
 
 def pretrained_path() -> Path:
-    return Path(str(resources.files("bpm_control.learning") / "data" / PRETRAINED_FILE))
+    return Path(str(resources.files("bpm_control.learning.ddpg") / "data" / PRETRAINED_FILE))
 
 
 def load_pretrained(path: str | Path | None = None) -> DDPG:

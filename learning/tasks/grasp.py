@@ -9,25 +9,30 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-
 import pinocchio as pin
 
-from bpm_control.learning.reach_env import ReachEnv
+from bpm_control.learning.tasks.layout import OBS
+from bpm_control.learning.tasks.reach_env import ReachEnv
+from bpm_control.models import GRIPPER, FaultSet
 from bpm_control.models.scene import OBJECT
-from bpm_control.models import FaultSet
 
 PRE_GRASP_HEIGHT = 0.05  # above the grasp point
 GRASP_DEPTH = 0.04  # hand height when closing: jaws over the object's middle, not only its top
 FIXED_JAW_FACE = -0.020  # inner face of the fixed jaw along the hand's x axis (see the URDF generator)
 CLEARANCE = 0.001
+LINE_UP_STEPS = 6  # policy periods lining up over the object at pre-grasp height
+DESCENT_STEPS = 10  # ... descending straight down
+CLOSE_STEPS = 10  # ... closing the jaws
+LIFT_STEPS = 8  # ... lifting
+HOLD_STEPS = 10  # ... holding the object up
 
 
 def _cartesian_step(env: ReachEnv, obs: np.ndarray, delta: np.ndarray, gripper: float) -> np.ndarray:
     """One policy period moving the hand by `delta` (damped least squares on the movable joints)."""
     arm = env.arm
-    q = obs[:8].astype(float)
+    q = OBS.joints(obs)
     q = q + arm.hand_step(q, delta, locked=[f.joint for f in env.faults.of_mode("frozen")])
-    q[7] = gripper
+    q[GRIPPER] = gripper
     return env.track(np.clip(q, arm.lower, arm.upper))[0]
 
 
@@ -45,32 +50,32 @@ def grasp_and_lift(policy: Callable[[np.ndarray], np.ndarray], faults: FaultSet,
         done = terminated or truncated
     reached = bool(info["is_success"])
     env.controller.gripper_servo = True  # grasping: the gripper servo drives the jaws with its force
-    open_jaws, closed = env.arm.upper[7], 0.0
+    open_jaws, closed = env.arm.upper[GRIPPER], 0.0
     half_width = OBJECT.size[0] / 2
 
     def beside_fixed_jaw(o: np.ndarray) -> np.ndarray:
         """Hand (x, y) that puts the object just inside the fixed jaw: closing then squeezes it
         against that jaw instead of shoving it across (which tips a tall object over)."""
-        x, y, z, w = (float(v) for v in o[11:15])
+        x, y, z, w = OBS.hand_quaternion(o)
         x_axis = pin.Quaternion(w, x, y, z).toRotationMatrix()[:, 0]
         return env.plant.object_position[:2] - (FIXED_JAW_FACE + half_width + CLEARANCE) * x_axis[:2]
 
-    for _ in range(6):  # open and line up over the object, at pre-grasp height
-        hand = obs[8:11].astype(float)
+    for _ in range(LINE_UP_STEPS):  # open and line up over the object, at pre-grasp height
+        hand = OBS.hand_position(obs)
         obs = _cartesian_step(env, obs, np.r_[beside_fixed_jaw(obs), pre[2]] - hand, open_jaws)
-    for k in range(10):  # straight down, staying lined up
-        hand = obs[8:11].astype(float)
-        goal = np.r_[beside_fixed_jaw(obs), max(GRASP_DEPTH, pre[2] - (k + 1) * PRE_GRASP_HEIGHT / 6)]
+    for k in range(DESCENT_STEPS):  # straight down, staying lined up
+        hand = OBS.hand_position(obs)
+        goal = np.r_[beside_fixed_jaw(obs), max(GRASP_DEPTH, pre[2] - (k + 1) * PRE_GRASP_HEIGHT / LINE_UP_STEPS)]
         obs = _cartesian_step(env, obs, goal - hand, open_jaws)
-    q = obs[:8].astype(float).copy()
-    q[7] = closed
-    for _ in range(10):
+    q = OBS.joints(obs)
+    q[GRIPPER] = closed
+    for _ in range(CLOSE_STEPS):
         obs = env.track(q)[0]
-    for _ in range(8):
-        obs = _cartesian_step(env, obs, np.array([0.0, 0.0, lift / 8]), closed)
-    for _ in range(10):
+    for _ in range(LIFT_STEPS):
+        obs = _cartesian_step(env, obs, np.array([0.0, 0.0, lift / LIFT_STEPS]), closed)
+    for _ in range(HOLD_STEPS):
         obs = _cartesian_step(env, obs, np.zeros(3), closed)
     rise = float(env.plant.object_position[2] - start[2])
-    hand = obs[8:11].astype(float)
+    hand = OBS.hand_position(obs)
     return {"reached": reached, "object_rise_m": rise, "lifted": bool(rise > 0.5 * lift),
             "reach_error_m": info["position_error_m"], "final_hand_z_m": float(hand[2])}

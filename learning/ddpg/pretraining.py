@@ -1,12 +1,15 @@
 """Pretraining π0 on the healthy arm: resumable DDPG runs that also keep the behaviour ensemble."""
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 
-import torch
+from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
+from bpm_control.learning.tasks.reach_env import ReachEnv
 
-from bpm_control.learning.ddpg import DDPG, DDPGConfig
-from bpm_control.learning.reach_env import ReachEnv
+
+# a faulted prior starts from π0: no random warm-up, a short start, a small ensemble of its own
+PRIOR_CHANGES = {"learning_starts": 200, "random_warmup": False, "ensemble_size": 3, "noise_sigma": 0.1}
 
 
 def load_library(directory: str | Path) -> list[DDPG]:
@@ -39,11 +42,10 @@ def pretrain(
     The full state is checkpointed every `checkpoint_every` episodes next to `out`; rerunning the
     same command resumes from it. Episode resets are seeded by the episode index, and the agent's
     RNGs are in the checkpoint, so a resumed run repeats exactly what an unbroken one would do.
-    With `faults` the arm is faulted (a prior for BPM's library, bpm.md piece 8); with `init` the run
+    With `faults` the arm is faulted (a prior for BPM's library); with `init` the run
     starts from that policy (e.g. π0) instead of from scratch, without random warm-up.
     """
     out = Path(out)
-    torch.set_num_threads(1)
     env = ReachEnv(faults=faults, **(env_kwargs or {}))
     ckpt = checkpoint_path(out)
     if ckpt.exists():
@@ -51,12 +53,8 @@ def pretrain(
         if agent.seed != seed:
             raise ValueError(f"{str(ckpt)!r} was started with seed {agent.seed}, not {seed}; remove it to restart")
     elif init is not None:
-        start = DDPG.load(init)
-        base = config or DDPGConfig(**{**start.config.__dict__, "learning_starts": 200, "random_warmup": False,
-                                       "ensemble_size": 3, "noise_sigma": 0.1})
-        agent = DDPG(start.obs_dim, start.act_dim, base, seed)
-        agent.load_state_dict(start.state_dict(with_buffer=False))
-        agent.state.steps, agent.state.episodes, agent.state.ensemble = 0, [], []
+        changes = asdict(config) if config is not None else PRIOR_CHANGES
+        agent = DDPG.warm_start(DDPG.load(init), seed, **changes)
     else:
         agent = DDPG(env.observation_space.shape[0], env.action_space.shape[0], config, seed)
 

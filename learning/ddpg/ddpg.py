@@ -16,10 +16,12 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from bpm_control.learning.checkpoint import load_checkpoint, save_atomic
-from bpm_control.learning.memory import release_free_memory
-from bpm_control.learning.networks import Actor, Critic, Normalizer
-from bpm_control.learning.replay_buffer import ReplayBuffer
+from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
+from bpm_control.learning.common.episodes import episode_record
+from bpm_control.learning.common.memory import release_free_memory
+from bpm_control.learning.common.networks import Actor, Critic, Normalizer
+from bpm_control.learning.common.replay_buffer import ReplayBuffer
+from bpm_control.learning.common.seeds import training_episode_seed
 
 KIND = "bpm_control.ddpg"
 
@@ -59,11 +61,12 @@ class DDPG:
     def __init__(self, obs_dim: int, act_dim: int, config: DDPGConfig | None = None, seed: int = 0) -> None:
         self.config = config or DDPGConfig()
         self.obs_dim, self.act_dim, self.seed = obs_dim, act_dim, seed
-        torch.manual_seed(seed)
         c = self.config
         self.normalizer = Normalizer(obs_dim)
-        self.actor = Actor(obs_dim, act_dim, c.hidden, c.batch_norm)
-        self.critic = Critic(obs_dim, act_dim, c.hidden, c.batch_norm)
+        with torch.random.fork_rng(devices=[]):  # seeded initial weights, torch's global stream untouched
+            torch.manual_seed(seed)
+            self.actor = Actor(obs_dim, act_dim, c.hidden, c.batch_norm)
+            self.critic = Critic(obs_dim, act_dim, c.hidden, c.batch_norm)
         self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.critic_lr, weight_decay=c.weight_decay)
@@ -72,6 +75,16 @@ class DDPG:
         self.state = TrainingState()
         self._ou = np.zeros(act_dim)
         self._eval()
+
+    @classmethod
+    def warm_start(cls, prior: "DDPG", seed: int = 0, **config_changes: object) -> "DDPG":
+        """A new learner that starts from `prior`'s networks and normaliser (not its buffer, optimiser
+        state or history), with `config_changes` applied to its configuration."""
+        config = DDPGConfig(**{**asdict(prior.config), **config_changes})
+        agent = cls(prior.obs_dim, prior.act_dim, config, seed)
+        agent.load_state_dict(prior.state_dict(with_buffer=False))
+        agent.state = TrainingState()
+        return agent
 
     # --- acting --------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -150,7 +163,7 @@ class DDPG:
                    disable=not progress, desc="ddpg", unit="step" if total_steps else "ep")
         while (self.state.steps < total_steps) if total_steps else (len(self.state.episodes) < last_episode):
             episode = len(self.state.episodes)
-            obs, info = env.reset(seed=self.seed * 1_000_003 + episode)
+            obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
             self._ou[:] = 0.0
             ret, done, length = 0.0, False, 0
             transitions = []
@@ -175,10 +188,7 @@ class DDPG:
                     snapshot_steps.pop(0)
             if relabel is not None:
                 self.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
-            self.state.episodes.append({
-                "episode": episode, "steps": length, "return": ret, "success": bool(info["is_success"]),
-                "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
-            })
+            self.state.episodes.append(episode_record(episode, ret, info, steps=length))
             if not total_steps:
                 bar.update(1)
             recent = self.state.episodes[-50:]
@@ -234,7 +244,6 @@ class DDPG:
             out["critic_opt"] = self.critic_opt.state_dict()
             out["buffer"] = self.buffer.state_dict()
             out["rng"] = _rng_to_tensors(self.rng.bit_generator.state)
-            out["torch_rng"] = torch.get_rng_state()
             out["ou"] = torch.from_numpy(self._ou.copy())
         return out
 
@@ -264,7 +273,6 @@ class DDPG:
             self.critic_opt.load_state_dict(state["critic_opt"])
             self.buffer.load_state_dict(state["buffer"])
             self.rng.bit_generator.state = _rng_from_tensors(state["rng"])
-            torch.set_rng_state(state["torch_rng"])
             self._ou = state["ou"].numpy().copy()
         self._eval()
 

@@ -1,18 +1,14 @@
-"""The fault-aware oracle: told the faults, it solves the reach IK with casadi/IPOPT and drives the
-arm there through the same env (and so the same QP layer). The upper bound for any learner.
-
-IK in servo angles q_s (what the encoders read and the controller tracks); the links sit at
-q_s + δ for offset joints, frozen joints are fixed at their true angle, and an imprecise joint's
-error ε is unknown at solve time: the oracle aims at the nominal pose and, each step, corrects
-with the pose it observes (closed loop), which is the best a bounded, redrawn disturbance allows.
-"""
+"""Fault-aware inverse kinematics with casadi/IPOPT: servo angles that put the hand on a target when
+some joints are offset (the link sits q_s + δ) or frozen (fixed at their true angle)."""
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
 
-from bpm_control.models import Arm
-from bpm_control.models import HOME, FaultSet
+from bpm_control.models import HOME, Arm, FaultSet
+
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+                 "ipopt.max_iter": 200}
 
 
 def symbolic_fk(arm: Arm) -> ca.Function:
@@ -56,9 +52,7 @@ class FaultAwareIK:
         approach_down = 1 + R[2, 2]  # 0 when the approach axis (z) points straight down
         f = ca.sumsqr(p - target) + orientation_weight * approach_down + regularization * ca.sumsqr(qs - q_ref)
         nlp = {"x": qs, "p": ca.vertcat(delta, target, q_ref), "f": f, "g": qs + delta}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-                "ipopt.max_iter": 200}
-        self.solver = ca.nlpsol("fault_aware_ik", "ipopt", nlp, opts)
+        self.solver = ca.nlpsol("fault_aware_ik", "ipopt", nlp, IPOPT_OPTIONS)
         self.fk = fk
 
     def solve(self, target: np.ndarray, faults: FaultSet, q_start: np.ndarray,
@@ -82,39 +76,3 @@ class FaultAwareIK:
             if err < best_err:
                 best_q, best_err = q, err
         return best_q, best_err
-
-
-class Oracle:
-    """A policy for ReachEnv that knows the faults: IK once per episode, then closed-loop steps."""
-
-    def __init__(self, env, faults: FaultSet | None = None, correction_gain: float = 1.0) -> None:
-        self.env = env.unwrapped
-        self.ik = FaultAwareIK(self.env.arm)
-        self.faults = faults
-        self.gain = correction_gain
-        self._goal: np.ndarray | None = None
-        self._q_goal: np.ndarray | None = None
-
-    def reset(self) -> None:
-        self._goal = None
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        env = self.env
-        faults = env.faults if self.faults is None else self.faults
-        q = obs[:8].astype(float)
-        target = obs[15:18].astype(float)
-        if self._goal is None or not np.allclose(self._goal, target):
-            env.controller.declare_frozen([f.joint for f in faults.of_mode("frozen")])
-            frozen_at = {f.joint: env.plant.link_positions[f.index] for f in faults.of_mode("frozen")}
-            self._q_goal, _ = self.ik.solve(target, faults, q, frozen_at)
-            self._goal = target.copy()
-        q_goal = self._q_goal.copy()
-        # closed loop on the observed hand: a Jacobian step for what the IK model still misses
-        observed = obs[8:11].astype(float)
-        delta = np.zeros(8)
-        for f in faults.of_mode("offset"):
-            delta[f.index] = f.magnitude
-        model_hand = np.array(self.ik.fk(q + delta)[0]).reshape(-1)
-        frozen = [f.joint for f in faults.of_mode("frozen")]
-        q_goal += self.gain * self.env.arm.hand_step(q + delta, model_hand - observed, locked=frozen)
-        return np.clip((q_goal - q) / env.action_scale, -1.0, 1.0)

@@ -1,4 +1,4 @@
-"""The campaign report (DESIGN §9): report.json written atomically, with its JSON Schema."""
+"""The campaign report: report.json written atomically, with its JSON Schema."""
 from __future__ import annotations
 
 import json
@@ -7,13 +7,20 @@ from pathlib import Path
 
 import numpy as np
 
-from bpm_control.learning.checkpoint import atomic_write
+from bpm_control.campaign.methods import METHOD_NAMES
+from bpm_control.learning.common.files import atomic_write
+from bpm_control.models.faults import MODES
 
 REPORT_VERSION = 1
 
 
 def schema() -> dict:
-    return json.loads((resources.files("bpm_control") / "report.schema.json").read_text())
+    """The report's JSON Schema, its method and mode enums from the registries."""
+    out = json.loads((resources.files("bpm_control.campaign") / "report.schema.json").read_text())
+    run = out["properties"]["runs"]["items"]["properties"]
+    run["method"] = {"enum": list(METHOD_NAMES)}
+    run["mode"] = {"enum": [*MODES, "none"]}
+    return out
 
 
 def write_json_atomic(obj: dict, path: Path) -> None:
