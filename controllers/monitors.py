@@ -67,7 +67,8 @@ class MismatchMonitor:
         self.threshold = threshold
         self._frame = arm.model.getFrameId(arm.ee_frame)
 
-    def residual(self, observed_position: np.ndarray) -> float:
-        """Call after a forward-kinematics pass of `arm.data` at the measured q."""
+    def residual(self, q: np.ndarray, observed_position: np.ndarray) -> float:
+        """|FK(q) − observed| of the hand position (m)."""
+        pin.forwardKinematics(self.arm.model, self.arm.data, q)
         model_position = pin.updateFramePlacement(self.arm.model, self.arm.data, self._frame).translation
         return float(np.linalg.norm(model_position - observed_position))

@@ -6,7 +6,15 @@ Each inner step solves, in joint accelerations q̈ (nv = 8),
     s.t. v_lo ≤ q̇ + q̈·dt ≤ v_up           (position limits with braking, velocity limits: limits.py)
          −τ_max ≤ M(q) q̈ + h(q, q̇) ≤ τ_max  (torque limits, locked joints' rows dropped: torque.py)
          J_d (q̇ + q̈·dt) ≥ −min(√(2a_d(d − d_s)), (d − d_s)/τ_d)   (self / table margins: margins.py)
-         q̈_i = 0 for locked joints          (declared, or found by the stall detector: monitors.py)
+         q̈_i = 0 for locked joints          (declared, or believed frozen)
+
+It plans with the fault belief (fault_estimator.py): kinematics, distances, dynamics and the physical
+joint limits at encoder + estimated offset; margins and limits widened by how far the true link
+angles may be from that model (|J_d|·u: the offset's uncertainty, an imprecise joint's bound once it
+moved); frozen joints locked with hysteresis and re-probed only with a small motion that is safe
+whether they are frozen or free; while the belief does not explain the camera, wider margins and
+lower speed. `estimator=None` plans with the encoders as they read (stall detector and mismatch
+monitor only), for comparison.
 
 If the torque limits cannot honour a margin in one step (after a model error, say), a recovery QP
 minimises the margin violation first and tracking second; if that fails too, a defined brake
@@ -16,12 +24,15 @@ q_des / dq_des (one step ahead) for position-servo plants.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any, Iterable
 
 import numpy as np
 import pinocchio as pin
 
 from bpm_control.controllers.config import QPConfig, per_joint
+from bpm_control.controllers.fault_belief import FaultBelief
+from bpm_control.controllers.fault_estimator import FaultEstimator
 from bpm_control.controllers.fallback import brake_acceleration, recovery_solve
 from bpm_control.controllers.hidden_fault import HiddenFaultResponse
 from bpm_control.controllers.limits import acceleration_bounds
@@ -35,14 +46,36 @@ from bpm_control.models.arm import Arm
 from bpm_control.models.plant import DEFAULT_DT, GRIPPER, Command, Measurement
 
 
+PROBE_SPEED = 0.2  # rad/s: the most a probed joint moves (0.7° over a 60 ms probe)
+LEVER_ARM = 0.6  # m: the longest lever from a joint to the hand; how far a joint's uncertainty reaches
+
+
+@dataclass
+class PlanningModel:
+    """What one step plans with: joint angles, locked and probed joints, per-joint uncertainty (rad),
+    the extra detection distance it needs, and the unexplained residual (m) with its flag."""
+
+    q: np.ndarray
+    locked: np.ndarray
+    probing: np.ndarray
+    u: np.ndarray
+    reach: float
+    residual: float
+    hidden: bool
+
+
 class QPController:
     """Joint-space tracking on Pinocchio dynamics under limits, torque bounds and distance margins.
 
     `config` holds every setting (QPConfig); any QPConfig field may also be given as a keyword.
+    `estimator`: the fault estimator the QP plans with ("default": a FaultEstimator with the default
+    camera; any object with `update(measurement, command) -> FaultBelief`, `reset()` and
+    `declare_frozen(mask)`; None: plan blind with the encoders).
     """
 
     def __init__(self, arm: Arm, dt: float = DEFAULT_DT, solver: str = DEFAULT_SOLVER,
-                 config: QPConfig | None = None, frozen_joints: Iterable[int] = (), **settings: Any) -> None:
+                 config: QPConfig | None = None, frozen_joints: Iterable[int] = (),
+                 estimator: Any = "default", **settings: Any) -> None:
         self.config = c = QPConfig.with_overrides(config, settings)
         c.check(dt)
         self.arm, self.dt = arm, float(dt)
@@ -52,6 +85,9 @@ class QPController:
         self.kp = per_joint(c.kp, nv, "kp")
         self.kd = 2.0 * np.sqrt(self.kp) if c.kd is None else per_joint(c.kd, nv, "kd")
         self.a_brake = per_joint(c.a_brake, nv, "a_brake")
+        self.estimator = FaultEstimator(arm, self.dt) if isinstance(estimator, str) and estimator == "default" \
+            else estimator
+        self.belief: FaultBelief | None = None
         self.declared_frozen = np.zeros(nv, dtype=bool)
         self.declare_frozen(frozen_joints)
         self.stall = StallDetector(nv, self.dt)
@@ -60,6 +96,7 @@ class QPController:
         self._tau_max = arm.effort_limit * c.torque_scale
         self._damping = arm.model.damping.copy()
         self._lower_triangle = np.tril_indices(nv, -1)
+        self._last_command: Command | None = None
         self.last_result: ControlResult | None = None
 
     # --- public --------------------------------------------------------------------------------
@@ -69,10 +106,16 @@ class QPController:
             if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 1 <= j <= 7:
                 raise ValueError(f"frozen joint must be 1..7, got {j!r}")
             self.declared_frozen[j - 1] = True
+        if self.estimator is not None:
+            self.estimator.declare_frozen(self.declared_frozen)
 
     def reset(self) -> None:
-        """Forget the stall history and the warm start (a new episode); declared joints stay."""
+        """Forget the fault evidence and the warm start (a new episode); declared joints stay."""
         self.stall.reset()
+        if self.estimator is not None:
+            self.estimator.reset()
+            self.estimator.declare_frozen(self.declared_frozen)
+        self._last_command = None
         self.hidden_response.reset()
         self.qp.warm_start = None
         self.last_result = None
@@ -85,29 +128,30 @@ class QPController:
         """One inner step: assemble the QP from its constraint families, solve, fall back if need be."""
         c, dt, t0 = self.config, self.dt, time.perf_counter()
         q_star = self.arm.check_q(q_target, "q_target")
-        q, dq = measurement.q, measurement.dq
-        locked = self.declared_frozen | (self.stall.observe(q) if c.stall_detection else False)
+        dq = measurement.dq
+        plan = self._planning_model(measurement)
+        q, locked = plan.q, plan.locked
+        t_est = time.perf_counter()
         M, h = self._dynamics(q, dq)
         t_dyn = time.perf_counter()
-        rows = self.arm.distance_rows(q, c.detection_distance)  # also FK at q for the monitor
+        rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)  # also FK at q for the monitor
         t_dist = time.perf_counter()
-        residual = self._residual(measurement)
-        hidden = residual > c.mismatch_threshold
-        margin, speed = self.hidden_response.update(hidden, residual)
+        margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         velocity_cap = self.arm.velocity_limit * speed
-        lb, ub, v_lo, v_up = acceleration_bounds(q, dq, self.arm.lower, self.arm.upper, velocity_cap,
-                                                 self.a_brake, dt, locked)
-        P, cost = tracking_objective(reference_acceleration(q, dq, q_star, self.kp, self.kd, locked), c.regularization)
-        G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked)
-        G_d, h_d = damper_rows(rows, dq, margin, c.damper_time, c.approach_brake, dt)
+        lb, ub, v_lo, v_up = acceleration_bounds(q, dq, self.arm.lower + plan.u, self.arm.upper - plan.u,
+                                                 velocity_cap, self.a_brake, dt, locked)
+        lb, ub = self._probe_bounds(lb, ub, v_lo, v_up, dq, q_star - measurement.q, plan.probing)
+        q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)  # encoders
+        P, cost = tracking_objective(q_ref, c.regularization)
+        G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
+        G_d, h_d = damper_rows(rows, dq, margin + np.abs(rows.jacobian) @ plan.u, c.damper_time, c.approach_brake, dt)
         t_build = time.perf_counter()
         x, slack, status = self._solve_or_recover(P, cost, G_tau, h_tau, G_d, h_d, lb, ub)
         t_solve = time.perf_counter()
         if x is None:
             x, status = brake_acceleration(M, h, dq, locked, self._tau_max, dt), "brake"
-        command = self._command(x, M, h, q, dq, q_star, status == "brake")
-        if c.stall_detection:
-            self.stall.commanded(dq + x * dt)
+        command = self._command(x, M, h, measurement.q, dq, q_star, status == "brake")
+        self._record_command(command, dq + x * dt)
         active = active_sets(x, status == "brake", lb, ub, v_lo, v_up, velocity_cap, command.tau,
                              self._tau_max, locked, rows, G_d, h_d, slack)
         self.last_result = ControlResult(
@@ -115,9 +159,9 @@ class QPController:
             active_position=active.position, active_velocity=active.velocity, active_torque=active.torque,
             active_pairs=active.pairs, frozen=locked,
             min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),
-            max_slack=float(slack.max()) if len(slack) else 0.0, residual=residual, hidden_fault=hidden,
-            timings={"dynamics": t_dyn - t0, "distances": t_dist - t_dyn, "build": t_build - t_dist,
-                     "solve": t_solve - t_build})
+            max_slack=float(slack.max()) if len(slack) else 0.0, residual=plan.residual, hidden_fault=plan.hidden,
+            timings={"estimator": t_est - t0, "dynamics": t_dyn - t_est, "distances": t_dist - t_dyn,
+                     "build": t_build - t_dist, "solve": t_solve - t_build}, belief=self.belief)
         return self.last_result
 
     # --- the pieces of a step ----------------------------------------------------------------------
@@ -128,10 +172,44 @@ class QPController:
         M[self._lower_triangle] = M.T[self._lower_triangle]  # CRBA fills the upper triangle only
         return M, pin.nonLinearEffects(model, data, q, dq) + self._damping * dq
 
-    def _residual(self, measurement: Measurement) -> float:
+    def _planning_model(self, measurement: Measurement) -> PlanningModel:
+        """The joint angles the QP plans with, which joints it locks, and how wrong that may be."""
+        c, q = self.config, measurement.q
+        nv = len(q)
+        if self.estimator is None:  # blind: the encoders as they read, stall detector, mismatch monitor
+            locked = self.declared_frozen | (self.stall.observe(q) if c.stall_detection else False)
+            residual = self._blind_residual(measurement, q)
+            return PlanningModel(q, locked, np.zeros(nv, dtype=bool), np.zeros(nv), 0.0, residual,
+                                 residual > c.mismatch_threshold)
+        self.belief = b = self.estimator.update(measurement, self._last_command)
+        inferred = c.stall_detection  # stall evidence may lock joints (declared ones are locked anyway)
+        probing = np.r_[b.probing, False] & inferred
+        locked = self.declared_frozen | (np.r_[b.locked, False] & inferred)
+        u = b.uncertainty() + np.where(probing, PROBE_SPEED * self.estimator.frozen.probe_for * self.dt, 0.0)
+        residual = 0.0 if b.converged else b.unexplained_m
+        return PlanningModel(q + b.model_offset(), locked, probing & ~self.declared_frozen, u,
+                             LEVER_ARM * float(u.sum()), residual, not b.converged)
+
+    def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
         if measurement.ee_pose is None or not self.config.mismatch_monitor:
             return 0.0
-        return self.monitor.residual(measurement.ee_pose[0])
+        return self.monitor.residual(q, measurement.ee_pose[0])
+
+    def _probe_bounds(self, lb, ub, v_lo, v_up, dq, error, probing):
+        """A probed joint may move toward its target at PROBE_SPEED at most (from rest)."""
+        if not probing.any():
+            return lb, ub
+        lb, ub = lb.copy(), ub.copy()
+        v = np.clip(np.sign(error) * PROBE_SPEED, v_lo, v_up)
+        lo, hi = np.minimum(v, 0.0), np.maximum(v, 0.0)
+        lb[probing] = ((lo - dq) / self.dt)[probing]
+        ub[probing] = ((hi - dq) / self.dt)[probing]
+        return lb, ub
+
+    def _record_command(self, command: Command, v_next: np.ndarray) -> None:
+        self._last_command = command
+        if self.estimator is None and self.config.stall_detection:
+            self.stall.commanded(v_next)
 
     def _solve_or_recover(self, P, cost, G_tau, h_tau, G_d, h_d, lb, ub):
         """The hard QP; if infeasible, the recovery QP; (q̈ or None, slack, status)."""

@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bpm_control.models.arm import DistanceRows
 from bpm_control.models.plant import Command
+
+if TYPE_CHECKING:
+    from bpm_control.controllers.fault_belief import FaultBelief
 
 ACTIVE_TOLERANCE = 1e-6  # a bound or row this close to tight counts as active
 SLACK_TOLERANCE = 1e-9  # a recovery slack above this means its margin row was violated
@@ -33,7 +37,8 @@ class ControlResult:
     max_slack: float
     residual: float
     hidden_fault: bool
-    timings: dict[str, float]  # seconds: dynamics (CRBA, RNEA), distances (coal + rows), build, solve
+    timings: dict[str, float]  # seconds: estimator, dynamics (CRBA, RNEA), distances (coal + rows), build, solve
+    belief: "FaultBelief | None" = None  # what the step planned with (None: blind)
 
     @property
     def active_constraints(self) -> list[str]:

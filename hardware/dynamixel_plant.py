@@ -18,7 +18,7 @@ import numpy as np
 from bpm_control.hardware.config import BusConfig, ServoConfig, load_config
 from bpm_control.hardware.servos import decode_error
 from bpm_control.models.arm import Arm
-from bpm_control.models.fault_schedule import FaultSchedule
+from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import FaultSet
 from bpm_control.models.plant import NQ, Command, Measurement
 
@@ -37,10 +37,10 @@ class DynamixelPlant:
 
     def __init__(self, port: str, baudrate: int | None = None, config: BusConfig | str | None = None,
                  arm: Arm | None = None, dt: float = 0.02, seed: int = 0, realtime: bool = True,
-                 command_period: float = 0.05, pose_source: Callable[[], tuple] | None = None) -> None:
+                 deadband: float = DEFAULT_DEADBAND, pose_source: Callable[[], tuple] | None = None) -> None:
         self.config = config if isinstance(config, BusConfig) else load_config(config)
         self.arm = arm if arm is not None else Arm.default()
-        self.dt, self.realtime, self.command_period = float(dt), realtime, float(command_period)
+        self.dt, self.realtime = float(dt), realtime
         self.pose_source = pose_source
         self._rng = np.random.default_rng(seed)
         self.port = sdk.PortHandler(port)
@@ -62,10 +62,11 @@ class DynamixelPlant:
         self._goal = np.zeros(NQ)
         self._speed = np.zeros(NQ)
         self._present = np.zeros(NQ)
+        self._commanded = np.zeros(NQ)  # the last commanded q_des (encoder frame)
         self._periods = 0
         self._q_prev: np.ndarray | None = None
         self.servo_errors: dict[int, list[str]] = {}
-        self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, self.command_period)
+        self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
 
     # --- Plant protocol ----------------------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None) -> Measurement:
@@ -75,6 +76,7 @@ class DynamixelPlant:
         self._torque_on = True
         q = self._read_positions()
         self._goal = q.copy() if q0 is None else self._safe_goal(self.arm.check_q(q0, "q0"))
+        self._commanded = self._goal.copy()
         self._speed = np.full(NQ, RESET_SPEED)
         self._q_prev = None
         self._t0 = time.monotonic()
@@ -84,6 +86,7 @@ class DynamixelPlant:
     def apply(self, command: Command) -> None:
         if not isinstance(command, Command):
             raise ValueError(f"apply() takes a Command, got {type(command).__name__}")
+        self._commanded = command.q_des.copy()
         self._update_faults()
         schedule = self._schedule
         goal = command.q_des + schedule.hidden  # offset / imprecise: the link sits δ from the reading
@@ -143,7 +146,7 @@ class DynamixelPlant:
         return self._periods * self.dt
 
     def _update_faults(self) -> None:
-        self._schedule.advance(self._fault_clock(), self._present)
+        self._schedule.advance(self._fault_clock(), self._present, self._commanded)
 
     # --- bus I/O ---------------------------------------------------------------------------------
     def _safe_goal(self, q: np.ndarray) -> np.ndarray:

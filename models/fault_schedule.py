@@ -1,8 +1,9 @@
 """The fault timeline both plants share: onsets, the active faults and the hidden link − servo angles.
 
-A plant owns one FaultSchedule and calls `advance(now, positions)` with its own clock; the schedule
-says which faults became active (the plant then applies their physics: DART locks a joint, the bus
-driver holds the servo) and keeps the hidden angle of every offset or imprecise joint.
+A plant owns one FaultSchedule and calls `advance(now, positions, goals)` with its own clock and the
+servo goals it was commanded; the schedule says which faults became active (the plant then applies
+their physics: DART locks a joint, the bus driver holds the servo) and keeps the hidden angle of every
+offset or imprecise joint.
 """
 from __future__ import annotations
 
@@ -11,25 +12,26 @@ import math
 import numpy as np
 
 from bpm_control.models.faults import Fault, FaultSet
-from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD
 
-TIME_TOLERANCE = 1e-9  # s: an onset or a redraw boundary this close counts as reached
+TIME_TOLERANCE = 1e-9  # s: an onset this close counts as reached
+DEFAULT_DEADBAND = math.radians(0.5)  # a servo goal move smaller than this is no new goal
 
 
 class FaultSchedule:
     """Pending and active faults of one plant, with the imprecise joints' redraws.
 
-    An imprecise joint's error ε ~ U(−m, m) is drawn when it fails and again at every command period
-    boundary (`command_period`, the policy period). `rng` is the plant's random stream.
+    An imprecise joint's error ε ~ U(−m, m) is drawn when it fails and again whenever its servo goal
+    moves by more than `deadband` from the goal it last landed on: a joint held still stays where it
+    landed. `rng` is the plant's random stream.
     """
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
-                 command_period: float = DEFAULT_COMMAND_PERIOD) -> None:
-        if not command_period > 0:
-            raise ValueError(f"command_period must be > 0, got {command_period}")
+                 deadband: float = DEFAULT_DEADBAND) -> None:
+        if not (math.isfinite(deadband) and deadband >= 0):
+            raise ValueError(f"deadband must be a finite angle ≥ 0 rad, got {deadband!r}")
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
         self.rng = rng
-        self.command_period = float(command_period)
+        self.deadband = float(deadband)
         self.clear()
 
     def clear(self) -> None:
@@ -41,7 +43,7 @@ class FaultSchedule:
         self.frozen = np.zeros(n, dtype=bool)
         self.frozen_at = np.zeros(n)
         self.hidden = np.zeros(n)  # link angle minus servo angle per joint
-        self._draw_index = -1
+        self._landed_goal = np.full(n, np.nan)  # imprecise joints: the goal of the last draw
 
     @property
     def busy(self) -> bool:
@@ -68,20 +70,21 @@ class FaultSchedule:
         self.faults = self.check(faults)
         self.pending.extend((now + f.onset, f) for f in faults)
 
-    def advance(self, now: float, positions: np.ndarray) -> list[Fault]:
+    def advance(self, now: float, positions: np.ndarray, goals: np.ndarray) -> list[Fault]:
         """Activate the faults due by `now` (a frozen joint sticks at `positions` unless told an
-        angle) and redraw imprecise errors at a new command period; returns the newly active faults."""
+        angle) and redraw the error of an imprecise joint whose goal moved past the deadband (or
+        that just failed); returns the newly active faults."""
         due = [item for item in self.pending if item[0] <= now + TIME_TOLERANCE]
         for item in due:
             self.pending.remove(item)
             self._activate(item[1], positions)
-        imprecise = [f for f in self.active if f.mode == "imprecise"]
-        if imprecise:
-            k = math.floor(now / self.command_period + TIME_TOLERANCE)
-            if k != self._draw_index or due:
-                self._draw_index = k
-                for f in imprecise:
-                    self.hidden[f.index] = self.rng.uniform(-f.magnitude, f.magnitude)
+        for f in self.active:
+            if f.mode != "imprecise":
+                continue
+            i = f.index
+            if not abs(goals[i] - self._landed_goal[i]) <= self.deadband:  # NaN: just failed
+                self._landed_goal[i] = goals[i]
+                self.hidden[i] = self.rng.uniform(-f.magnitude, f.magnitude)
         return [f for _, f in due]
 
     def _activate(self, fault: Fault, positions: np.ndarray) -> None:

@@ -7,9 +7,9 @@ import numpy as np
 import pinocchio as pin
 
 from bpm_control.models.arm import Arm
-from bpm_control.models.fault_schedule import FaultSchedule
+from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import Fault, FaultSet
-from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, DEFAULT_DT, Command, Measurement
+from bpm_control.models.plant import DEFAULT_DT, Command, Measurement
 from bpm_control.models.scene import HOME, OBJECT
 from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
 
@@ -31,7 +31,7 @@ class DartPlant:
         seed: int = 0,
         sim_dt: float = DEFAULT_SIM_DT,
         with_object: bool = True,
-        command_period: float = DEFAULT_COMMAND_PERIOD,
+        deadband: float = DEFAULT_DEADBAND,
         encoder_resolution: np.ndarray | None = None,
         encoder_noise: float = 0.0,
     ) -> None:
@@ -41,7 +41,6 @@ class DartPlant:
         self.arm = arm if arm is not None else Arm.default()
         self.dt = float(dt)
         self.substeps = int(round(substeps))
-        self.command_period = float(command_period)
         self.encoder_resolution = None if encoder_resolution is None else np.asarray(encoder_resolution, float)
         self.encoder_noise = float(encoder_noise)
         self._rng = np.random.default_rng(seed)
@@ -59,7 +58,7 @@ class DartPlant:
         self._ee_body = self.skeleton.getBodyNode(self.arm.ee_frame)
         self._arm_bodies = {self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())}
         self._effort = self.arm.effort_limit
-        self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, command_period)
+        self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
         self.reset()
 
     # --- Plant protocol ----------------------------------------------------------------------
@@ -77,7 +76,7 @@ class DartPlant:
         if self.object is not None:
             self.object.setPositions(np.r_[np.zeros(3), np.array(OBJECT.center)])
             self.object.setVelocities(np.zeros(6))
-        self._command = Command(tau=self.skeleton.getGravityForces())  # hold until told otherwise
+        self._command = Command(q_des=q, tau=self.skeleton.getGravityForces())  # hold until told otherwise
         return self._measure(0, 0, 0)
 
     def reseed(self, seed: int) -> None:
@@ -147,7 +146,8 @@ class DartPlant:
         self._schedule.clear()
 
     def _update_faults(self) -> None:
-        for fault in self._schedule.advance(self.world.getTime(), self.skeleton.getPositions()):
+        now, links = self.world.getTime(), self.skeleton.getPositions()
+        for fault in self._schedule.advance(now, links, self._command.q_des):
             if fault.mode == "frozen":
                 self._lock(fault)
 

@@ -98,27 +98,55 @@ def test_offset_is_clamped_by_the_hard_stop(arm):
     assert plant.link_positions[3] - m.q[3] == pytest.approx(math.radians(45), abs=1e-6)
 
 
-def test_imprecise_error_is_bounded_redrawn_and_uniform(arm):
+def test_imprecise_error_is_bounded_redrawn_per_goal_and_uniform(arm):
     plant = DartPlant(arm, with_object=False, seed=3)
     plant.reset()
     plant.inject(FaultSet.parse("imprecise:4@10"))
     bound = math.radians(10)
-    per_period = {}
     m = plant.step()
-    for k in range(int(40.0 / plant.dt)):
+    held = set()
+    for _ in range(int(2.0 / plant.dt)):  # a joint held still stays where it landed
         plant.apply(computed_torque(arm, m, HOME))
         m = plant.step()
-        eps = plant.link_positions[3] - m.q[3]
-        assert abs(eps) <= bound + 1e-12
-        per_period.setdefault(math.floor(m.t / plant.command_period - 1e-9), set()).add(round(eps, 12))
-    values = [next(iter(v)) for v in per_period.values() if len(v) == 1]
-    assert len(values) >= 0.95 * len(per_period)  # one draw per command period
-    eps = np.array(values)
-    assert len(np.unique(np.round(eps, 9))) > 0.95 * len(eps)  # a new draw each period
+        held.add(round(plant.link_positions[3] - m.q[3], 12))
+    assert len(held) == 1
+    per_goal = []
+    target = HOME.copy()
+    for k in range(800):  # a new goal 1° on (past the 0.5° deadband) every 50 ms: a new draw each
+        target[3] = HOME[3] + math.radians(1.0) * (k % 20 - 10)
+        draws = set()
+        for _ in range(10):
+            plant.apply(computed_torque(arm, m, target))
+            m = plant.step()
+            eps = plant.link_positions[3] - m.q[3]
+            assert abs(eps) <= bound + 1e-12
+            draws.add(round(eps, 12))
+        assert len(draws) == 1  # one draw per goal
+        per_goal.append(draws.pop())
+    eps = np.array(per_goal)
+    assert len(np.unique(np.round(eps, 9))) > 0.95 * len(eps)
     counts, _ = np.histogram(eps, bins=10, range=(-bound, bound))
     expected = len(eps) / 10
     chi2 = ((counts - expected) ** 2 / expected).sum()
     assert chi2 < 27.9  # χ²(9) at p = 0.001
+
+
+def test_imprecise_goal_within_the_deadband_keeps_the_draw(arm):
+    plant = DartPlant(arm, with_object=False, seed=4)
+    plant.reset()
+    plant.inject(FaultSet.parse("imprecise:2@10"))
+    m = plant.step()
+    first = plant.hidden_offset[1]
+    target = HOME.copy()
+    target[1] += math.radians(0.4)  # inside the 0.5° deadband
+    for _ in range(20):
+        plant.apply(computed_torque(arm, m, target))
+        m = plant.step()
+    assert plant.hidden_offset[1] == first
+    target[1] += math.radians(0.2)  # 0.6° from the landed goal
+    plant.apply(computed_torque(arm, m, target))
+    plant.step()
+    assert plant.hidden_offset[1] != first
 
 
 def test_fault_onset_mid_episode(arm):

@@ -140,7 +140,7 @@ def test_servo_error_bits_surface_and_stop_that_servo(bus):
 
 
 def test_emulated_faults_follow_the_design(bus):
-    plant = DynamixelPlant(bus.port, dt=0.01, realtime=True, command_period=0.05)
+    plant = DynamixelPlant(bus.port, dt=0.01, realtime=True)
     plant.reset()
     plant.inject(FaultSet.parse("frozen:2+offset:4@30+imprecise:6@10"))
     frozen_goal = bus.servos[2].goal()
@@ -151,10 +151,11 @@ def test_emulated_faults_follow_the_design(bus):
     assert bus.servos[4].goal() == AX12A.rad_to_ticks(0.2 + math.radians(30))  # offset: goal shifted by δ
     assert abs(m.q[3] - 0.2) < 0.01  # ... while the reading is the unshifted angle
     errors = set()
-    for _ in range(30):
+    for k in range(30):  # a new goal 1° on each period: a new draw each
+        q[5] = 0.3 + math.radians(1.0) * (k % 2)
         plant.apply(Command(q_des=q))
         plant.step()
-        errors.add(round(AX12A.ticks_to_rad(bus.servos[6].goal()) - 0.3, 4))
+        errors.add(round(AX12A.ticks_to_rad(bus.servos[6].goal()) - q[5], 4))
     assert len(errors) > 2 and max(abs(e) for e in errors) <= math.radians(10) + 0.006
     plant.close()
 
@@ -192,8 +193,8 @@ def test_mixed_bus_with_protocol_2_shoulder(tmp_path):
 def test_one_fault_schedule_drives_both_plants(bus, arm):
     """The same fault string and command stream give the same hidden angles and draws (same seed)."""
     spec = "offset:4@30+imprecise:6@10+imprecise:2@5:t=0.07"
-    hw = DynamixelPlant(bus.port, dt=0.01, realtime=False, command_period=0.05, seed=11)
-    sim = DartPlant(arm, dt=0.01, seed=11, command_period=0.05, with_object=False)
+    hw = DynamixelPlant(bus.port, dt=0.01, realtime=False, seed=11)
+    sim = DartPlant(arm, dt=0.01, seed=11, with_object=False)
     hw.reset()
     sim.reset()
     hw.inject(FaultSet.parse(spec))
@@ -202,6 +203,7 @@ def test_one_fault_schedule_drives_both_plants(bus, arm):
     sim_hidden, hw_hidden = [], []
     for k in range(30):
         q[3] = HOME[3] + 0.01 * k
+        q[5] = HOME[5] + 0.02 * (k // 5)  # joint 6's goal moves every 5th period: 6 goals
         command = Command(q_des=q, dq_des=np.full(8, 0.5), tau=sim.skeleton.getGravityForces())
         for plant, record in ((sim, sim_hidden), (hw, hw_hidden)):
             plant.apply(command)
@@ -210,8 +212,8 @@ def test_one_fault_schedule_drives_both_plants(bus, arm):
     sim_hidden, hw_hidden = np.array(sim_hidden), np.array(hw_hidden)
     assert np.allclose(sim_hidden, hw_hidden, atol=1e-12)
     assert np.allclose(sim_hidden[:, 3], math.radians(30))
-    # drawn at injection, at every 50 ms boundary (0.05 … 0.25 s) and when joint 2 fails at 0.07 s
-    assert len(np.unique(sim_hidden[:, 5])) == 7
+    assert len(np.unique(sim_hidden[:, 5])) == 6  # one draw per goal
+    assert len(np.unique(sim_hidden[7:, 1])) == 1  # joint 2 is held still: it stays where it landed
     assert np.all(sim_hidden[:6, 1] == 0) and np.all(sim_hidden[7:, 1] != 0)  # onset at 0.07 s
     link_minus_encoder = sim.link_positions - sim._measure(0, 0, 0).q
     assert np.allclose(link_minus_encoder, sim_hidden[-1], atol=1e-9)

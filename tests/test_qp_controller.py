@@ -28,12 +28,12 @@ def run_closed_loop(arm, plant, controller, targets, steps, hold=HOLD):
     return stats, m
 
 
-def adversarial_run(arm, faults, seed, monitor=True):
+def adversarial_run(arm, faults, seed, monitor=True, estimator="default"):
     rng = np.random.default_rng(seed)
     plant = DartPlant(arm, with_object=False, seed=seed)
     plant.reset()
     plant.inject(faults)
-    controller = QPController(arm, mismatch_monitor=monitor)
+    controller = QPController(arm, mismatch_monitor=monitor, estimator=estimator)
     targets = adversarial_targets(arm, rng, STEPS // HOLD + 1)
     stats, _ = run_closed_loop(arm, plant, controller, targets, STEPS)
     return stats
@@ -60,13 +60,19 @@ def test_adversarial_targets_are_made_safe(arm, case):
 
 
 @pytest.mark.parametrize("spec", ["offset:3@45", "imprecise:5@10"])
-def test_mismatch_monitor_does_not_add_contacts(arm, spec):
+def test_contacts_blind_monitor_estimator(arm, spec):
+    """Three ways to plan under a hidden fault: blind, with the mismatch monitor, with the estimator."""
     faults = FaultSet.parse(spec)
-    off = adversarial_run(arm, faults, seed=3, monitor=False)
-    on = adversarial_run(arm, faults, seed=3, monitor=True)
-    print(f"{spec}: contacts monitor off {off['self']}+{off['table']}, on {on['self']}+{on['table']}")
-    assert on["self"] + on["table"] <= off["self"] + off["table"]
-    assert not on["nan"] and on["tau_ratio"] <= 1.0
+    blind = adversarial_run(arm, faults, seed=3, monitor=False, estimator=None)
+    monitor = adversarial_run(arm, faults, seed=3, monitor=True, estimator=None)
+    estimated = adversarial_run(arm, faults, seed=3)
+    count = {name: r["self"] + r["table"] for name, r in (("blind", blind), ("monitor", monitor),
+                                                           ("estimator", estimated))}
+    print(f"{spec}: contacts {count}")
+    assert count["monitor"] <= count["blind"]
+    assert count["estimator"] == 0
+    for r in (monitor, estimated):
+        assert not r["nan"] and r["tau_ratio"] <= 1.0
 
 
 def test_start_outside_a_limit_is_feasible_and_comes_back(arm):
@@ -77,7 +83,7 @@ def test_start_outside_a_limit_is_feasible_and_comes_back(arm):
     plant.inject(FaultSet.parse("offset:4@45"))  # the encoder now reads 35° past the lower limit
     m = plant.step()
     assert m.q[3] < arm.lower[3] - math.radians(30)
-    controller = QPController(arm, stall_detection=False)
+    controller = QPController(arm, stall_detection=False, estimator=None)  # plans with the encoder as it reads
     worst = m.q[3]
     target = q0.copy()
     target[3] = arm.lower[3] - 1.0  # even asked to go further out
@@ -94,6 +100,28 @@ def test_start_outside_a_limit_is_feasible_and_comes_back(arm):
         plant.apply(r.command)
         m = plant.step()
     assert m.q[3] >= arm.lower[3]
+
+
+def test_a_link_the_encoder_shows_past_its_limit_stays_inside_it(arm):
+    """With the estimator the QP plans with the physical angle: the link never passes its stop."""
+    plant = DartPlant(arm, with_object=False)
+    q0 = HOME.copy()
+    q0[3] = arm.lower[3] + math.radians(10)
+    plant.reset(q0)
+    plant.inject(FaultSet.parse("offset:4@45"))
+    m = plant.step()
+    controller = QPController(arm)
+    target = q0.copy()
+    target[3] = arm.lower[3] - 1.0  # asked to go far out
+    lowest = np.inf
+    for _ in range(400):
+        r = controller.solve(m, target)
+        assert r.status == "ok"
+        plant.apply(r.command)
+        m = plant.step()
+        lowest = min(lowest, plant.link_positions[3])
+    assert lowest >= arm.lower[3] - 1e-3
+    assert controller.belief.offset_rad[3] == pytest.approx(math.radians(45), abs=math.radians(0.5))
 
 
 def test_forced_infeasible_problem_brakes(arm):
@@ -141,7 +169,7 @@ def test_declared_frozen_joint_gets_zero_acceleration(arm):
 def test_mismatch_monitor_flags_a_hidden_offset(arm):
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
-    controller = QPController(arm)
+    controller = QPController(arm, estimator=None)  # the monitor alone
     assert not controller.solve(m, HOME).hidden_fault
     plant.inject(FaultSet.parse("offset:2@30"))
     m = plant.step()

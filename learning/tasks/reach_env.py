@@ -50,8 +50,7 @@ class ReachEnv(gym.Env):
                  with_object: bool = False, **config: Any) -> None:
         self.config = ReachConfig(**config)
         self.arm = arm if arm is not None else Arm.default()
-        self.plant = DartPlant(self.arm, with_object=with_object, seed=0 if seed is None else seed,
-                               command_period=self.config.policy_dt)
+        self.plant = DartPlant(self.arm, with_object=with_object, seed=0 if seed is None else seed)
         inner = self.config.policy_dt / self.plant.dt
         if abs(inner - round(inner)) > 1e-9:
             raise ValueError(f"policy_dt={self.config.policy_dt} is not a multiple of the plant's dt={self.plant.dt}")

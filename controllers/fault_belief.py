@@ -1,0 +1,74 @@
+"""What the controller believes about the arm's faults: the fault estimator's output, the QP's input."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bpm_control.models.faults import Fault, FaultSet
+from bpm_control.models.plant import NQ
+
+FAULTABLE = NQ - 1  # joints 1..7; the gripper cannot fail
+UNCERTAINTY_SIGMAS = 3.0  # an offset estimate's uncertainty, in standard deviations, for the margins
+REPORT_OFFSET = math.radians(1.0)  # `faults()` names an offset only above this
+
+
+def _zeros() -> np.ndarray:
+    return np.zeros(FAULTABLE)
+
+
+@dataclass
+class FaultBelief:
+    """Per joint 1..7 (index 0..6): the probability that it is frozen, the estimate of its hidden
+    link − encoder angle with its standard deviation, and its imprecision bound (0: precise).
+
+    `locked` is what the QP plans as frozen (the frozen probability with hysteresis), `probing` a
+    locked joint the QP may move a little to test it, `stale` an imprecise joint that moved since the
+    last camera frame (its current error is unknown within ±imprecision). `unexplained_m` is the hand
+    position residual the fit leaves at the last frame; `converged` says it is within the noise.
+    """
+
+    frozen_probability: np.ndarray = field(default_factory=_zeros)
+    offset_rad: np.ndarray = field(default_factory=_zeros)
+    offset_std_rad: np.ndarray = field(default_factory=_zeros)
+    imprecision_rad: np.ndarray = field(default_factory=_zeros)
+    locked: np.ndarray = field(default_factory=lambda: np.zeros(FAULTABLE, dtype=bool))
+    probing: np.ndarray = field(default_factory=lambda: np.zeros(FAULTABLE, dtype=bool))
+    stale: np.ndarray = field(default_factory=lambda: np.zeros(FAULTABLE, dtype=bool))
+    unexplained_m: float = 0.0
+    converged: bool = True
+
+    def model_offset(self) -> np.ndarray:
+        """The angle to add to the encoders (8 entries, gripper 0) for the model the QP plans with."""
+        offset = np.where(self.stale, 0.0, self.offset_rad)  # a redrawn error is centred on 0
+        return np.r_[offset, 0.0]
+
+    def uncertainty(self) -> np.ndarray:
+        """How far (rad, 8 entries) the true link angle may be from the planning model's."""
+        u = UNCERTAINTY_SIGMAS * self.offset_std_rad + np.where(self.stale, self.imprecision_rad, 0.0)
+        return np.r_[u, 0.0]
+
+    def faults(self) -> FaultSet:
+        """The best-guess fault set (frozen angle and onset unknown: reported as plain `frozen`)."""
+        out = []
+        for i in range(FAULTABLE):
+            if self.frozen_probability[i] > 0.5:
+                out.append(Fault("frozen", i + 1))
+            elif self.imprecision_rad[i] > 0:
+                out.append(Fault("imprecise", i + 1, float(self.imprecision_rad[i])))
+            elif abs(self.offset_rad[i]) > REPORT_OFFSET:
+                out.append(Fault("offset", i + 1, float(self.offset_rad[i])))
+        return FaultSet(out)
+
+    def summary(self) -> dict:
+        """JSON-friendly view (degrees), as the reach env puts it in `info`."""
+        return {
+            "frozen_probability": [round(float(p), 4) for p in self.frozen_probability],
+            "offset_deg": [round(math.degrees(v), 3) for v in self.offset_rad],
+            "offset_std_deg": [round(math.degrees(v), 3) for v in self.offset_std_rad],
+            "imprecision_deg": [round(math.degrees(v), 3) for v in self.imprecision_rad],
+            "unexplained_m": float(self.unexplained_m),
+            "converged": bool(self.converged),
+            "faults": str(self.faults()),
+        }

@@ -1,0 +1,92 @@
+"""Stall evidence: which joints are frozen, from commanded motion against encoder motion.
+
+Over a sliding window, a joint that was commanded to move (Σ|v⁺|·dt above `min_commanded`) but whose
+encoder moved less than `follow_ratio` of it is evidence of a freeze; one that followed by more than
+`free_ratio` is evidence against. The evidence moves a log-odds per joint; the QP plans a joint as
+locked above `lock_probability` and releases it only below `release_probability` (hysteresis). A
+locked joint gets no command, hence no evidence: every `probe_every` s it is probed — the QP may move
+it slowly for `probe_for` s, a motion small enough to be safe whether the joint is frozen or free.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _logit(p: float) -> float:
+    return math.log(p / (1.0 - p))
+
+
+class FrozenEvidence:
+    """Per-joint frozen probability with hysteresis and probing."""
+
+    def __init__(self, n: int, dt: float, window: float = 0.03, min_commanded: float = 0.005,
+                 follow_ratio: float = 0.1, free_ratio: float = 0.5, evidence_step: float = 4.0,
+                 log_odds_bound: float = 6.0, lock_probability: float = 0.5, release_probability: float = 0.1,
+                 probe_every: float = 0.5, probe_for: float = 0.06) -> None:
+        self.n, self.dt = n, dt
+        self.size = max(2, int(round(window / dt)))
+        self.min_commanded, self.follow_ratio, self.free_ratio = min_commanded, follow_ratio, free_ratio
+        self.evidence_step, self.bound = evidence_step, log_odds_bound
+        self.lock_at, self.release_at = _logit(lock_probability), _logit(release_probability)
+        self.probe_every = max(1, int(round(probe_every / dt)))
+        self.probe_for = max(self.size + 1, int(round(probe_for / dt)))
+        self.reset()
+
+    def reset(self) -> None:
+        self.log_odds = np.full(self.n, -self.bound)
+        self.locked = np.zeros(self.n, dtype=bool)
+        self.declared = np.zeros(self.n, dtype=bool)
+        self._commanded = np.zeros((self.size, self.n))
+        self._moved = np.zeros((self.size, self.n))
+        self._count = 0
+        self._last_q: np.ndarray | None = None
+        self._since_probe = np.zeros(self.n, dtype=int)
+        self._probe_left = np.zeros(self.n, dtype=int)
+
+    @property
+    def probability(self) -> np.ndarray:
+        return 1.0 / (1.0 + np.exp(-self.log_odds))
+
+    @property
+    def probing(self) -> np.ndarray:
+        return self._probe_left > 0
+
+    def declare(self, joints: np.ndarray) -> None:
+        """Joints known to be frozen (told, not inferred): locked for good."""
+        self.declared |= joints
+        self.log_odds[self.declared] = self.bound
+        self.locked |= self.declared
+
+    def observe(self, q: np.ndarray, commanded_velocity: np.ndarray | None) -> None:
+        """The encoders at the start of a period and the next-step velocity commanded one period ago."""
+        if self._last_q is not None and commanded_velocity is not None:
+            slot = self._count % self.size
+            self._commanded[slot] = np.abs(commanded_velocity) * self.dt
+            self._moved[slot] = np.abs(q - self._last_q)
+            self._count += 1
+            if self._count >= self.size:
+                self._weigh(self._commanded.sum(axis=0), self._moved.sum(axis=0))
+        self._last_q = q.copy()
+        self._schedule_probes()
+
+    def _weigh(self, commanded: np.ndarray, moved: np.ndarray) -> None:
+        asked = commanded > self.min_commanded
+        stalled = asked & (moved < self.follow_ratio * commanded)
+        followed = asked & (moved > self.free_ratio * commanded)
+        self.log_odds = np.clip(self.log_odds + self.evidence_step * (stalled.astype(float) - followed),
+                                -self.bound, self.bound)
+        self.log_odds[self.declared] = self.bound
+        newly = (self.log_odds > self.lock_at) & ~self.locked
+        self.locked |= newly
+        self.locked &= ~(self.log_odds < self.release_at)
+        self._since_probe[newly] = 0
+        self._probe_left[~self.locked] = 0
+
+    def _schedule_probes(self) -> None:
+        self._probe_left = np.maximum(self._probe_left - 1, 0)
+        self._since_probe[self.locked] += 1
+        due = self.locked & ~self.declared & (self._since_probe >= self.probe_every) & (self._probe_left == 0)
+        self._probe_left[due] = self.probe_for
+        self._since_probe[due] = 0

@@ -1,0 +1,153 @@
+"""Hidden joint offsets from the observed hand pose: a sparse Gauss–Newton fit over a window of frames.
+
+Each camera frame pairs the encoder angles q with the observed hand pose (p, R). The residual of a
+frame under offsets δ is (p(q + δ) − p, log₃(Rᵀ R(q + δ))), each part divided by its noise σ, with
+exact Jacobians from Pinocchio (frame Jacobian, Jlog₃). Most joints are healthy, so δ is sparse:
+joints enter the fit by a score test (the cost drop a joint would give, χ²₁ against `add_threshold`,
+the best of the top candidates chosen by a real fit) and leave it by a Wald test (δ_j² / var_j below
+`drop_threshold`). A frame the current estimate cannot explain (χ²₆ above `change_threshold`) starts a
+new window: the fault changed (an onset, or an imprecise joint's new draw).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from bpm_control.models.arm import Arm
+from bpm_control.models.camera import PoseFrame
+
+MAX_STEP = 0.5  # rad: one Gauss–Newton step moves an offset at most this far
+DAMPING = 1e-9  # Levenberg–Marquardt damping of the normal equations
+CONVERGED_STEP = 1e-7  # rad: a step this small ends the iterations
+CANDIDATES = 3  # joints tried by a real fit when the score test says one should enter
+
+
+class OffsetFit:
+    """Sparse offsets δ (one per revolute joint) that explain the observed hand poses."""
+
+    def __init__(self, arm: Arm, position_sigma: float = 1e-3, orientation_sigma: float = 1e-2,
+                 window: int = 8, max_faults: int = 4, iterations: int = 8, add_threshold: float = 30.0,
+                 drop_threshold: float = 9.0, change_threshold: float = 60.0) -> None:
+        self.arm, self.model = arm, arm.model
+        self.data = arm.model.createData()  # its own: the controller's data holds the step's kinematics
+        self.frame = arm.model.getFrameId(arm.ee_frame)
+        self.n = arm.nq - 1
+        self.sigma = np.r_[np.full(3, position_sigma), np.full(3, orientation_sigma)]
+        self.window, self.max_faults, self.iterations = window, max_faults, iterations
+        self.add_threshold, self.drop_threshold = add_threshold, drop_threshold
+        self.change_threshold = change_threshold
+        self.reset()
+
+    def reset(self) -> None:
+        self.samples: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.delta = np.zeros(self.n)
+        self.active: list[int] = []
+        self.std = np.zeros(self.n)
+        self.cost = 0.0
+        self.position_residual = 0.0
+
+    # --- residuals ---------------------------------------------------------------------------------
+    def _linearize(self, samples: list, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Whitened residuals r (6N) and their Jacobian J (6N × n) with respect to δ."""
+        r = np.empty(6 * len(samples))
+        J = np.empty((6 * len(samples), self.n))
+        for k, (q, p_obs, R_obs) in enumerate(samples):
+            qm = q.copy()
+            qm[: self.n] += delta
+            pin.computeJointJacobians(self.model, self.data, qm)  # forward kinematics too
+            M = pin.updateFramePlacement(self.model, self.data, self.frame)
+            Jf = pin.getFrameJacobian(self.model, self.data, self.frame, pin.LOCAL)
+            R_err = R_obs.T @ M.rotation
+            rows = slice(6 * k, 6 * k + 6)
+            r[rows] = np.r_[M.translation - p_obs, pin.log3(R_err)] / self.sigma
+            J[6 * k:6 * k + 3] = M.rotation @ Jf[:3, : self.n] / self.sigma[:3, None]
+            J[6 * k + 3:6 * k + 6] = pin.Jlog3(R_err) @ Jf[3:, : self.n] / self.sigma[3:, None]
+        return r, J
+
+    def _gauss_newton(self, active: list[int], delta: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        """Fit δ on `active` (others fixed at 0) from `delta`: (δ, cost, r, J) at the result."""
+        delta = delta.copy()
+        r, J = self._linearize(self.samples, delta)
+        for _ in range(self.iterations if active else 0):
+            JA = J[:, active]
+            step = -np.linalg.solve(JA.T @ JA + DAMPING * np.eye(len(active)), JA.T @ r)
+            step = np.clip(step, -MAX_STEP, MAX_STEP)
+            delta[active] = np.angle(np.exp(1j * (delta[active] + step)))  # wrapped to (−π, π]
+            r, J = self._linearize(self.samples, delta)
+            if np.abs(step).max() < CONVERGED_STEP:
+                break
+        return delta, float(r @ r), r, J
+
+    def shift(self, joint: int, change: float) -> None:
+        """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer
+        fit, the window restarts from the next frame."""
+        self.delta[joint] = float(np.angle(np.exp(1j * (self.delta[joint] + change))))
+        if joint not in self.active:
+            self.active = sorted([*self.active, joint])
+        self.samples = []
+
+    # --- one frame -----------------------------------------------------------------------------------
+    def explains(self, q: np.ndarray, frame: PoseFrame) -> bool:
+        """Whether the current estimate explains this frame within the noise (χ²₆ test)."""
+        r, _ = self._linearize([(q, frame.position, frame.rotation)], self.delta)
+        return float(r @ r) <= self.change_threshold
+
+    def update(self, q: np.ndarray, frame: PoseFrame, excluded: np.ndarray) -> bool:
+        """Add a frame and refit; `excluded` joints (locked as frozen) carry no offset. Returns
+        whether the frame started a new window (the fault changed)."""
+        changed = bool(self.samples) and not self.explains(q, frame)
+        if changed:
+            self.samples = []
+        self.samples.append((np.array(q, float), frame.position, frame.rotation))
+        del self.samples[: -self.window]
+        for j in [j for j in self.active if excluded[j]]:
+            self.active.remove(j)
+            self.delta[j] = 0.0
+        delta, cost, r, J = self._gauss_newton(self.active, self.delta)
+        delta, cost, r, J = self._add_joints(delta, cost, r, J, excluded)
+        delta, cost, r, J = self._drop_joints(delta, cost, r, J)
+        self.delta, self.cost = delta, cost
+        self.position_residual = float(np.linalg.norm(r[-6:-3] * self.sigma[:3]))
+        self._update_std(J)
+        return changed
+
+    def _add_joints(self, delta, cost, r, J, excluded):
+        while len(self.active) < self.max_faults:
+            free = [j for j in range(self.n) if j not in self.active and not excluded[j]]
+            if not free:
+                break
+            g, h = J[:, free].T @ r, np.maximum((J[:, free] ** 2).sum(axis=0), 1e-12)
+            score = g * g / h
+            if score.max() < self.add_threshold:
+                break
+            best = None
+            for idx in np.argsort(score)[::-1][:CANDIDATES]:
+                trial = [*self.active, free[idx]]
+                fit = self._gauss_newton(trial, delta)
+                if best is None or fit[1] < best[1][1]:
+                    best = (trial, fit)
+            if cost - best[1][1] < self.add_threshold:
+                break
+            self.active = sorted(best[0])
+            delta, cost, r, J = best[1]
+        return delta, cost, r, J
+
+    def _drop_joints(self, delta, cost, r, J):
+        while self.active:
+            JA = J[:, self.active]
+            variance = np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(self.active))))
+            wald = delta[self.active] ** 2 / variance
+            weakest = int(np.argmin(wald))
+            if wald[weakest] >= self.drop_threshold:
+                break
+            delta = delta.copy()
+            delta[self.active[weakest]] = 0.0
+            del self.active[weakest]
+            delta, cost, r, J = self._gauss_newton(self.active, delta)
+        return delta, cost, r, J
+
+    def _update_std(self, J: np.ndarray) -> None:
+        self.std = np.zeros(self.n)
+        if self.active:
+            JA = J[:, self.active]
+            self.std[self.active] = np.sqrt(np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(self.active)))))

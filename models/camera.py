@@ -1,0 +1,62 @@
+"""The camera that observes the hand: frames at its own rate, with optional Gaussian noise.
+
+The plant's Measurement carries the true hand pose every control period; a Camera turns that into
+what a real camera gives the fault estimator — a frame every `period` seconds (default the policy
+rate, 20 Hz), its position and orientation perturbed by noise (seeded).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, Measurement
+
+TIME_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class PoseFrame:
+    """One camera frame: time, hand position (m) and rotation matrix."""
+
+    t: float
+    position: np.ndarray
+    rotation: np.ndarray
+
+
+class Camera:
+    """Frames of the observed hand pose at `period` s with noise std `position_noise` (m) and
+    `orientation_noise` (rad, a random rotation vector)."""
+
+    def __init__(self, period: float = DEFAULT_COMMAND_PERIOD, position_noise: float = 0.0,
+                 orientation_noise: float = 0.0, seed: int = 0) -> None:
+        for name, value in (("period", period), ("position_noise", position_noise),
+                            ("orientation_noise", orientation_noise)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"camera {name} must be a finite number ≥ 0, got {value!r}")
+        self.period = float(period)
+        self.position_noise, self.orientation_noise = float(position_noise), float(orientation_noise)
+        self.seed = seed
+        self.reset()
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._next = -math.inf
+
+    def observe(self, measurement: Measurement) -> PoseFrame | None:
+        """The frame taken at this measurement, or None between frames (or without a pose)."""
+        if measurement.ee_pose is None or measurement.t < self._next - TIME_TOLERANCE:
+            return None
+        self._next = measurement.t + self.period if self._next == -math.inf else self._next + self.period
+        while self._next <= measurement.t - TIME_TOLERANCE:  # a long gap: the next frame is still ahead
+            self._next += self.period
+        position, quat = measurement.ee_pose
+        x, y, z, w = quat
+        rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
+        if self.position_noise > 0:
+            position = position + self._rng.normal(0.0, self.position_noise, 3)
+        if self.orientation_noise > 0:
+            rotation = rotation @ pin.exp3(self._rng.normal(0.0, self.orientation_noise, 3))
+        return PoseFrame(measurement.t, np.array(position, float), rotation)
