@@ -10,7 +10,7 @@ from qpsolvers import available_solvers
 
 from bpm_control.controllers import QPController
 from bpm_control.models import Arm
-from bpm_control.models import HOME
+from bpm_control.models import HOME, FaultSet
 from bpm_control.sim import DartPlant
 
 POLICY_PERIOD = 0.05
@@ -62,11 +62,13 @@ def bench_pinocchio(arm: Arm, n: int) -> dict:
     }
 
 
-def bench_controller(arm: Arm, solver: str, steps: int) -> dict:
+def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = "default", faults: str = "") -> dict:
+    """One controller step split by part, with the fault estimator (default) or blind (None)."""
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
-    controller = QPController(arm, dt=plant.dt, solver=solver)
-    parts: dict[str, list[float]] = {"dynamics": [], "distances": [], "build": [], "solve": []}
+    plant.inject(FaultSet.parse(faults))
+    controller = QPController(arm, dt=plant.dt, solver=solver, estimator=estimator)
+    parts: dict[str, list[float]] = {"estimator": [], "dynamics": [], "distances": [], "build": [], "solve": []}
     total, rows = [], []
     for target in _wandering_targets(arm, steps):
         t = time.perf_counter()
@@ -79,7 +81,24 @@ def bench_controller(arm: Arm, solver: str, steps: int) -> dict:
         m = plant.step()
     out = {"step": _stats(total), **{k: _stats(v) for k, v in parts.items()}}
     out["mean_active_margin_rows"] = float(np.mean(rows))
+    out["estimator_mode"] = "on" if estimator is not None else "off (blind)"
+    out["faults"] = faults or "none"
     return out
+
+
+def bench_env(policy_steps: int) -> dict:
+    """Policy steps per second of the reach env (random actions, the QP layer with its estimator)."""
+    from bpm_control.learning.tasks.reach_env import ReachEnv
+
+    env = ReachEnv(seed=0)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    t = time.perf_counter()
+    for _ in range(policy_steps):
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        if terminated or truncated:
+            env.reset()
+    return {"policy_steps_per_s": policy_steps / (time.perf_counter() - t), "policy_steps": policy_steps}
 
 
 def bench_policy_step(arm: Arm, policy_steps: int) -> dict:
@@ -150,6 +169,10 @@ def run_all(steps: int = 2000) -> dict:
     for solver in ("daqp", "quadprog", "proxqp", "osqp"):
         if solver in available_solvers:
             report["controller"][solver] = bench_controller(arm, solver, steps)
+    report["controller_blind"] = bench_controller(arm, "daqp", steps, estimator=None)
+    report["controller_under_fault"] = {
+        spec: bench_controller(arm, "daqp", steps, faults=spec) for spec in ("offset:3@45", "imprecise:2@10")}
+    report["reach_env"] = bench_env(max(50, steps // 10))
     pink_stats = bench_pink(arm, steps)
     if pink_stats is not None:
         report["pink_solve_ik"] = pink_stats

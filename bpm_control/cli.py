@@ -45,7 +45,13 @@ def _summary(report: dict) -> str:
     lines = [f"DART step {report['dart_step']['median_us']:.0f} µs (RTF {report['dart_step']['real_time_factor']:.0f}x)",
              f"policy step (50 ms) {report['policy_step_50ms']['median_us'] / 1000:.2f} ms"]
     for solver, r in report["controller"].items():
-        lines.append(f"controller[{solver}] median {r['step']['median_us']:.0f} µs, p99 {r['step']['p99_us']:.0f} µs")
+        lines.append(f"controller[{solver}] median {r['step']['median_us']:.0f} µs, p99 {r['step']['p99_us']:.0f} µs "
+                     f"(estimator {r['estimator']['median_us']:.0f} µs)")
+    blind = report["controller_blind"]["step"]
+    lines.append(f"controller blind (no estimator) median {blind['median_us']:.0f} µs, p99 {blind['p99_us']:.0f} µs")
+    for spec, r in report["controller_under_fault"].items():
+        lines.append(f"controller under {spec} median {r['step']['median_us']:.0f} µs, p99 {r['step']['p99_us']:.0f} µs")
+    lines.append(f"reach env {report['reach_env']['policy_steps_per_s']:.0f} policy steps/s")
     if "pink_solve_ik" in report:
         lines.append(f"pink solve_ik median {report['pink_solve_ik']['median_us']:.0f} µs")
     return "\n".join(lines)

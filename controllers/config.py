@@ -21,11 +21,14 @@ class QPConfig:
     a_brake: float | np.ndarray = 10.0  # rad/s², the deceleration a joint keeps in reserve before a limit
     # self / table margins (velocity dampers on coal distances)
     margin: float = 0.01  # m
-    detection_distance: float = 0.10  # m: pairs farther apart than this give no row
+    detection_distance: float = 0.25  # m: pairs farther apart give no row (far enough to brake from full speed)
     damper_time: float = 0.05  # s
     approach_brake: float = 10.0  # m/s², deceleration in reserve for an approaching pair
     # faults the controller can see
     stall_detection: bool = True
+    # rad/s²: a joint that has not yet followed a command since the reset accelerates at most this
+    # much (a joint frozen unannounced then shakes the rest of the arm little before it is locked)
+    unproven_acceleration: float = 40.0
     mismatch_monitor: bool = True
     mismatch_threshold: float = 0.01  # m between FK(q) and the observed hand: a hidden fault
     hidden_fault_margin: float = 0.02  # m: the most a hidden fault widens the margin
@@ -34,7 +37,13 @@ class QPConfig:
     hidden_fault_hold: float = 2.0  # s: decay time of the residual's peak
     # fallback
     recovery_tracking_weight: float = 1e-6  # tracking weight in the recovery QP (margins first)
+    # m/s: a recovery that still approaches some pair this much faster than its damper allows is not
+    # taken: the brake slows every point of the arm at once, which no set of pairs can conflict with
+    recovery_slack_limit: float = 0.05
     # gripper: a position servo squeezing with its force limit instead of computed torque
+    # fraction of the jaw's speed limit the QP plans with: the 15 g jaw feels every error in the
+    # arm's model (an imprecise draw, an unannounced freeze) and needs the headroom
+    gripper_speed_scale: float = 0.3
     gripper_servo: bool = False
     gripper_gain: float = 2000.0  # N/m
     gripper_damping: float = 20.0  # N·s/m

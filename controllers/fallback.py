@@ -1,4 +1,10 @@
-"""When the hard QP is infeasible: the recovery QP (margins soft), then the brake."""
+"""When the hard QP is infeasible: the recovery QP (margins soft), then the brake.
+
+The brake asks every joint to stop within BRAKE_PERIODS control periods: slowing the whole arm at
+once lowers every pair's approach speed together, which no set of margins can conflict with. It is
+itself a QP under the torque limits and the joint position / velocity bounds; if even that fails, the
+torques that stop the joints are clipped to the limits.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -21,6 +27,14 @@ def recovery_solve(solver: QPSolver, P: np.ndarray, c: np.ndarray, G_hard: np.nd
     z = solver.solve(P_r, c_r, G, np.concatenate([h_hard, h_soft]), np.r_[lb, np.zeros(k)],
                      np.r_[ub, np.full(k, np.inf)])
     return None if z is None else (z[:nv], z[nv:])
+
+
+def brake_solve(solver: QPSolver, G_tau: np.ndarray, h_tau: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                dq: np.ndarray, locked: np.ndarray, dt: float) -> np.ndarray | None:
+    """The acceleration closest to a stop in BRAKE_PERIODS periods within torque and joint bounds."""
+    target = -dq / (BRAKE_PERIODS * dt)
+    target[locked] = 0.0
+    return solver.solve(np.eye(len(dq)), -target, G_tau, h_tau, lb, ub)
 
 
 def brake_acceleration(M: np.ndarray, h: np.ndarray, dq: np.ndarray, locked: np.ndarray, tau_max: np.ndarray,

@@ -25,7 +25,8 @@ class FaultBelief:
 
     `locked` is what the QP plans as frozen (the frozen probability with hysteresis), `probing` a
     locked joint the QP may move a little to test it, `stale` an imprecise joint that moved since the
-    last camera frame (its current error is unknown within ±imprecision). `unexplained_m` is the hand
+    last camera frame (its current error is unknown within ±imprecision), `proven` a joint that has
+    followed a command since the reset (until then the QP moves it gently). `unexplained_m` is the hand
     position residual the fit leaves at the last frame; `converged` says it is within the noise.
     """
 
@@ -36,18 +37,23 @@ class FaultBelief:
     locked: np.ndarray = field(default_factory=lambda: np.zeros(FAULTABLE, dtype=bool))
     probing: np.ndarray = field(default_factory=lambda: np.zeros(FAULTABLE, dtype=bool))
     stale: np.ndarray = field(default_factory=lambda: np.zeros(FAULTABLE, dtype=bool))
+    proven: np.ndarray = field(default_factory=lambda: np.ones(FAULTABLE, dtype=bool))
     unexplained_m: float = 0.0
     converged: bool = True
 
     def model_offset(self) -> np.ndarray:
         """The angle to add to the encoders (8 entries, gripper 0) for the model the QP plans with."""
-        offset = np.where(self.stale, 0.0, self.offset_rad)  # a redrawn error is centred on 0
-        return np.r_[offset, 0.0]
+        out = np.zeros(NQ)
+        out[:FAULTABLE] = self.offset_rad
+        out[:FAULTABLE][self.stale] = 0.0  # a redrawn error is centred on 0
+        return out
 
     def uncertainty(self) -> np.ndarray:
         """How far (rad, 8 entries) the true link angle may be from the planning model's."""
-        u = UNCERTAINTY_SIGMAS * self.offset_std_rad + np.where(self.stale, self.imprecision_rad, 0.0)
-        return np.r_[u, 0.0]
+        out = np.zeros(NQ)
+        out[:FAULTABLE] = UNCERTAINTY_SIGMAS * self.offset_std_rad
+        out[:FAULTABLE][self.stale] += self.imprecision_rad[self.stale]
+        return out
 
     def faults(self) -> FaultSet:
         """The best-guess fault set (frozen angle and onset unknown: reported as plain `frozen`)."""

@@ -4,9 +4,9 @@ Every control period it weighs stall evidence (commanded motion against encoder 
 encoder jumps: an encoder step that the commanded motion does not explain is the servo's error
 changing under a still link (an imprecise joint's new draw), so the offset estimate moves by it at
 once. At every camera frame it refits the sparse hidden offsets that explain the observed hand pose.
-An offset that takes different values over time is an imprecise joint: its bound is estimated from
-the draws seen (the largest |ε| of n draws, scaled by (n + 1)/n, the unbiased estimate of a uniform
-bound). Nothing here knows the injected fault.
+An offset that takes different values over time is an imprecise joint: its bound m is estimated from
+the draws seen by the method of moments (E|ε| = m/2 for ε ~ U(−m, m), so m̂ = 2·mean|ε̂|, which
+single wrong estimates barely move). Nothing here knows the injected fault.
 """
 from __future__ import annotations
 
@@ -27,6 +27,10 @@ ORIENTATION_SIGMA_FLOOR = 1e-2  # rad
 DRAW_CHANGE = math.radians(2.0)  # a joint's offset moving more than this between windows is a new draw
 CONVERGED_RESIDUAL = 3.0  # position residual within this many σ: the belief explains the camera
 JUMP = math.radians(0.25)  # an encoder step this far from the commanded motion is an encoder jump
+PREDICTION_SLACK = 0.25  # ... plus this fraction of the velocity change over the period (integration)
+MIN_JUMPS = 3  # a joint is imprecise once its encoder jumped this often (or its windows disagree)
+MIN_DRAWS = 3  # ... and this many of its errors were seen
+MIN_IMPRECISION = math.radians(3.0)  # smaller: what the fit trades between neighbouring wrist joints
 
 
 class FaultEstimator:
@@ -49,12 +53,18 @@ class FaultEstimator:
         self.frozen.reset()
         self.fit.reset()
         self.camera.reset()
-        self._draws: list[list[float]] = [[] for _ in range(FAULTABLE)]
+        self._draws = DrawStats(FAULTABLE)
         self._q_at_frame: np.ndarray | None = None
         self._last_q: np.ndarray | None = None
-        self._jumped = np.zeros(FAULTABLE, dtype=bool)  # joints whose encoder has jumped: imprecise
+        self._last_dq: np.ndarray | None = None
+        self._jumps = np.zeros(FAULTABLE, dtype=int)  # encoder jumps seen per joint
         self._bound = np.zeros(FAULTABLE)
         self.belief = FaultBelief()
+
+    @property
+    def probe_duration(self) -> float:
+        """Seconds a locked joint is probed for (the QP widens margins by the probe's travel)."""
+        return self.frozen.probe_for * self.dt
 
     def declare_frozen(self, joints: np.ndarray) -> None:
         """Joints the controller was told are frozen (bool mask over joints 1..7)."""
@@ -62,11 +72,16 @@ class FaultEstimator:
 
     def update(self, measurement: Measurement, command: Command | None) -> FaultBelief:
         """Weigh this period's evidence. `command` is what the controller sent one period ago."""
-        q = measurement.q
-        self.frozen.observe(q[:FAULTABLE], None if command is None else command.dq_des[:FAULTABLE])
-        if command is not None and self._last_q is not None and command.dq_des.any():
-            self._follow_jumps(q[:FAULTABLE] - self._last_q[:FAULTABLE], command.dq_des[:FAULTABLE] * self.dt)
-        self._last_q = q.copy()
+        q, n = measurement.q, FAULTABLE
+        predicted = None
+        if command is not None and self._last_dq is not None:
+            # the link's motion over the period: velocity from the last reading to the commanded one
+            predicted = 0.5 * (self._last_dq[:n] + command.dq_des[:n]) * self.dt
+            tolerance = JUMP + PREDICTION_SLACK * np.abs(command.dq_des[:n] - self._last_dq[:n]) * self.dt
+        self.frozen.observe(q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], predicted)
+        if predicted is not None and command.dq_des.any():
+            self._follow_jumps(q[:n] - self._last_q[:n], predicted, tolerance)
+        self._last_q, self._last_dq = q.copy(), measurement.dq.copy()
         frame = self.camera.observe(measurement)
         if frame is not None:
             self._new_frame(q, frame)
@@ -74,27 +89,28 @@ class FaultEstimator:
         if self._q_at_frame is not None:
             travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])
             # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame
-            stale = (travelled > self.deadband) & (self._bound > 0) & ~self._jumped
+            stale = (travelled > self.deadband) & (self._bound > 0) & (self._jumps < MIN_JUMPS)
         fit = self.fit
         self.belief = FaultBelief(
             frozen_probability=self.frozen.probability.copy(),
-            offset_rad=fit.delta.copy(), offset_std_rad=np.where(self._jumped, np.maximum(fit.std, JUMP), fit.std),
+            offset_rad=fit.delta.copy(), offset_std_rad=np.where(self._jumps > 0, np.maximum(fit.std, JUMP), fit.std),
             imprecision_rad=self._bound.copy(),
             locked=self.frozen.locked.copy(), probing=self.frozen.probing.copy(), stale=stale,
+            proven=self.frozen.proven | self.frozen.declared,
             unexplained_m=fit.position_residual,
             converged=fit.position_residual <= CONVERGED_RESIDUAL * self._sigma_p)
         return self.belief
 
-    def _follow_jumps(self, moved: np.ndarray, commanded: np.ndarray) -> None:
+    def _follow_jumps(self, moved: np.ndarray, predicted: np.ndarray, tolerance: np.ndarray) -> None:
         """Encoder = link − ε: a step the link cannot have made is −Δε; the link stays where it was."""
-        surprise = moved - commanded
-        jumped = (np.abs(surprise) > JUMP) & (np.abs(moved) > JUMP) & ~self.frozen.locked
+        surprise = moved - predicted
+        jumped = (np.abs(surprise) > tolerance) & (np.abs(moved) > JUMP) & ~self.frozen.locked
         for j in np.flatnonzero(jumped):
             if self.fit.delta[j] != 0.0:
-                self._draws[j].append(float(self.fit.delta[j]))
+                self._draws.add(j, self.fit.delta[j])
             self.fit.shift(j, -surprise[j])
-            self._draws[j].append(float(self.fit.delta[j]))
-            self._jumped[j] = True
+            self._draws.add(j, self.fit.delta[j])
+            self._jumps[j] += 1
         if jumped.any():
             self._bound = self._imprecision()
 
@@ -102,17 +118,35 @@ class FaultEstimator:
         closing = self.fit.delta.copy()
         if self.fit.update(q, frame, excluded=self.frozen.locked):  # a window closed: keep its estimates
             for j in np.flatnonzero(closing):
-                self._draws[j].append(float(closing[j]))
+                self._draws.add(j, closing[j])
         self._q_at_frame = q.copy()
         self._bound = self._imprecision()
 
     def _imprecision(self) -> np.ndarray:
-        """The bound of each joint whose estimated error took different values in different windows
-        (0: precise)."""
-        out = np.zeros(FAULTABLE)
-        for j, closed in enumerate(self._draws):
-            draws = closed + ([float(self.fit.delta[j])] if self.fit.delta[j] != 0.0 else [])
-            if len(draws) >= 2 and (self._jumped[j] or max(draws) - min(draws) > DRAW_CHANGE):
-                n = len(draws)
-                out[j] = max(abs(d) for d in draws) * (n + 1) / n
-        return out
+        """The bound of each joint whose estimated error took different values over time (0: precise)."""
+        current = self.fit.delta
+        d = self._draws
+        has = current != 0.0
+        n = d.count + has
+        high = np.where(has, np.maximum(d.high, current), d.high)
+        low = np.where(has, np.minimum(d.low, current), d.low)
+        mean_abs = (d.abs_sum + np.abs(current) * has) / np.maximum(n, 1)
+        varies = (n >= MIN_DRAWS) & ((self._jumps >= MIN_JUMPS) | (high - low > DRAW_CHANGE))
+        bound = 2.0 * mean_abs
+        return np.where(varies & (bound >= MIN_IMPRECISION), bound, 0.0)
+
+
+class DrawStats:
+    """Per joint: how many error values were seen, their lowest, highest and summed magnitude."""
+
+    def __init__(self, n: int) -> None:
+        self.count = np.zeros(n, dtype=int)
+        self.abs_sum = np.zeros(n)
+        self.low = np.full(n, np.inf)
+        self.high = np.full(n, -np.inf)
+
+    def add(self, joint: int, value: float) -> None:
+        self.count[joint] += 1
+        self.abs_sum[joint] += abs(value)
+        self.low[joint] = min(self.low[joint], value)
+        self.high[joint] = max(self.high[joint], value)

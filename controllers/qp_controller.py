@@ -33,7 +33,7 @@ import pinocchio as pin
 from bpm_control.controllers.config import QPConfig, per_joint
 from bpm_control.controllers.fault_belief import FaultBelief
 from bpm_control.controllers.fault_estimator import FaultEstimator
-from bpm_control.controllers.fallback import brake_acceleration, recovery_solve
+from bpm_control.controllers.fallback import brake_acceleration, brake_solve, recovery_solve
 from bpm_control.controllers.hidden_fault import HiddenFaultResponse
 from bpm_control.controllers.limits import acceleration_bounds
 from bpm_control.controllers.margins import damper_rows
@@ -46,7 +46,9 @@ from bpm_control.models.arm import Arm
 from bpm_control.models.plant import DEFAULT_DT, GRIPPER, Command, Measurement
 
 
-PROBE_SPEED = 0.2  # rad/s: the most a probed joint moves (0.7° over a 60 ms probe)
+PROBE_SPEED = 0.2  # rad/s: the most a probed joint moves (0.7° over a 60 ms probe) ...
+PROBE_ACCELERATION = 10.0  # rad/s²: ... and accelerates (a frozen one then shakes the arm little)
+JAW_FEEDBACK = 0.5  # fraction of the jaw's speed error corrected in one period
 LEVER_ARM = 0.6  # m: the longest lever from a joint to the hand; how far a joint's uncertainty reaches
 
 
@@ -62,6 +64,7 @@ class PlanningModel:
     reach: float
     residual: float
     hidden: bool
+    unproven: np.ndarray
 
 
 class QPController:
@@ -69,8 +72,8 @@ class QPController:
 
     `config` holds every setting (QPConfig); any QPConfig field may also be given as a keyword.
     `estimator`: the fault estimator the QP plans with ("default": a FaultEstimator with the default
-    camera; any object with `update(measurement, command) -> FaultBelief`, `reset()` and
-    `declare_frozen(mask)`; None: plan blind with the encoders).
+    camera; any object with `update(measurement, command) -> FaultBelief`, `reset()`,
+    `declare_frozen(mask)` and `probe_duration`; None: plan blind with the encoders).
     """
 
     def __init__(self, arm: Arm, dt: float = DEFAULT_DT, solver: str = DEFAULT_SOLVER,
@@ -94,9 +97,12 @@ class QPController:
         self.monitor = MismatchMonitor(arm, c.mismatch_threshold)
         self.hidden_response = HiddenFaultResponse(c, self.dt)
         self._tau_max = arm.effort_limit * c.torque_scale
+        self._velocity_limit = arm.velocity_limit.copy()  # × speed scale: what the QP plans with
+        self._velocity_limit[GRIPPER] *= c.gripper_speed_scale / c.speed_scale
         self._damping = arm.model.damping.copy()
         self._lower_triangle = np.tril_indices(nv, -1)
         self._last_command: Command | None = None
+        self._planned_jaw_speed: float | None = None
         self.last_result: ControlResult | None = None
 
     # --- public --------------------------------------------------------------------------------
@@ -116,6 +122,7 @@ class QPController:
             self.estimator.reset()
             self.estimator.declare_frozen(self.declared_frozen)
         self._last_command = None
+        self._planned_jaw_speed = None
         self.hidden_response.reset()
         self.qp.warm_start = None
         self.last_result = None
@@ -137,10 +144,11 @@ class QPController:
         rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)  # also FK at q for the monitor
         t_dist = time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
-        velocity_cap = self.arm.velocity_limit * speed
+        velocity_cap = self._velocity_limit * speed
         lb, ub, v_lo, v_up = acceleration_bounds(q, dq, self.arm.lower + plan.u, self.arm.upper - plan.u,
                                                  velocity_cap, self.a_brake, dt, locked)
         lb, ub = self._probe_bounds(lb, ub, v_lo, v_up, dq, q_star - measurement.q, plan.probing)
+        lb, ub = self._gentle_bounds(lb, ub, plan.unproven)
         q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)  # encoders
         P, cost = tracking_objective(q_ref, c.regularization)
         G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
@@ -149,9 +157,11 @@ class QPController:
         x, slack, status = self._solve_or_recover(P, cost, G_tau, h_tau, G_d, h_d, lb, ub)
         t_solve = time.perf_counter()
         if x is None:
-            x, status = brake_acceleration(M, h, dq, locked, self._tau_max, dt), "brake"
+            x = brake_solve(self.qp, G_tau, h_tau, lb, ub, dq, locked, dt)
+            x = brake_acceleration(M, h, dq, locked, self._tau_max, dt) if x is None else x
+            status = "brake"
         command = self._command(x, M, h, measurement.q, dq, q_star, status == "brake")
-        self._record_command(command, dq + x * dt)
+        self._record_command(command, dq + x * dt, status == "brake")
         active = active_sets(x, status == "brake", lb, ub, v_lo, v_up, velocity_cap, command.tau,
                              self._tau_max, locked, rows, G_d, h_d, slack)
         self.last_result = ControlResult(
@@ -179,16 +189,22 @@ class QPController:
         if self.estimator is None:  # blind: the encoders as they read, stall detector, mismatch monitor
             locked = self.declared_frozen | (self.stall.observe(q) if c.stall_detection else False)
             residual = self._blind_residual(measurement, q)
-            return PlanningModel(q, locked, np.zeros(nv, dtype=bool), np.zeros(nv), 0.0, residual,
-                                 residual > c.mismatch_threshold)
+            none = np.zeros(nv, dtype=bool)
+            return PlanningModel(q, locked, none, np.zeros(nv), 0.0, residual, residual > c.mismatch_threshold, none)
         self.belief = b = self.estimator.update(measurement, self._last_command)
-        inferred = c.stall_detection  # stall evidence may lock joints (declared ones are locked anyway)
-        probing = np.r_[b.probing, False] & inferred
-        locked = self.declared_frozen | (np.r_[b.locked, False] & inferred)
-        u = b.uncertainty() + np.where(probing, PROBE_SPEED * self.estimator.frozen.probe_for * self.dt, 0.0)
+        probing = np.zeros(nv, dtype=bool)
+        locked = self.declared_frozen.copy()
+        if c.stall_detection:  # stall evidence may lock joints (declared ones are locked anyway)
+            probing[: len(b.probing)] = b.probing
+            locked[: len(b.locked)] |= b.locked
+        u = b.uncertainty()
+        if probing.any():
+            u[probing] += PROBE_SPEED * self.estimator.probe_duration
         residual = 0.0 if b.converged else b.unexplained_m
+        unproven = np.zeros(nv, dtype=bool)
+        unproven[: len(b.proven)] = ~b.proven & ~b.locked
         return PlanningModel(q + b.model_offset(), locked, probing & ~self.declared_frozen, u,
-                             LEVER_ARM * float(u.sum()), residual, not b.converged)
+                             LEVER_ARM * float(u.sum()), residual, not b.converged, unproven)
 
     def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
         if measurement.ee_pose is None or not self.config.mismatch_monitor:
@@ -196,18 +212,28 @@ class QPController:
         return self.monitor.residual(q, measurement.ee_pose[0])
 
     def _probe_bounds(self, lb, ub, v_lo, v_up, dq, error, probing):
-        """A probed joint may move toward its target at PROBE_SPEED at most (from rest)."""
+        """A probed joint may move toward its target at PROBE_SPEED and PROBE_ACCELERATION at most."""
         if not probing.any():
             return lb, ub
         lb, ub = lb.copy(), ub.copy()
         v = np.clip(np.sign(error) * PROBE_SPEED, v_lo, v_up)
-        lo, hi = np.minimum(v, 0.0), np.maximum(v, 0.0)
-        lb[probing] = ((lo - dq) / self.dt)[probing]
-        ub[probing] = ((hi - dq) / self.dt)[probing]
+        lo, hi = (np.minimum(v, 0.0) - dq) / self.dt, (np.maximum(v, 0.0) - dq) / self.dt
+        lb[probing] = np.clip(-PROBE_ACCELERATION, lo, hi)[probing]
+        ub[probing] = np.clip(PROBE_ACCELERATION, lo, hi)[probing]
         return lb, ub
 
-    def _record_command(self, command: Command, v_next: np.ndarray) -> None:
-        self._last_command = command
+    def _gentle_bounds(self, lb: np.ndarray, ub: np.ndarray, unproven: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unproven joints accelerate at most `unproven_acceleration` (within their bounds)."""
+        if not unproven.any():
+            return lb, ub
+        a = self.config.unproven_acceleration
+        lo, hi = np.clip(-a, lb, ub), np.clip(a, lb, ub)
+        return np.where(unproven, lo, lb), np.where(unproven, hi, ub)
+
+    def _record_command(self, command: Command, v_next: np.ndarray, braking: bool) -> None:
+        # the estimator weighs what the QP planned: under the brake that is the decelerating
+        # velocity, though a position servo is told to stop (dq_des = 0)
+        self._last_command = Command(q_des=command.q_des, dq_des=v_next, tau=command.tau) if braking else command
         if self.estimator is None and self.config.stall_detection:
             self.stall.commanded(v_next)
 
@@ -218,7 +244,7 @@ class QPController:
         if x is None and len(h_d):
             recovered = recovery_solve(self.qp, P, cost, G_tau, h_tau, G_d, h_d, lb, ub,
                                        self.config.recovery_tracking_weight)
-            if recovered is not None:
+            if recovered is not None and recovered[1].max() <= self.config.recovery_slack_limit:
                 (x, slack), status = recovered, "recovery"
         self.qp.warm_start = x if status == "ok" else None
         return x, slack, status
@@ -227,12 +253,18 @@ class QPController:
                  q_star: np.ndarray, braking: bool) -> Command:
         # A locked joint's row is the torque that holds it still: ignored by a really locked joint,
         # and it keeps a wrongly suspected one from dropping under gravity.
-        tau = np.clip(M @ x + h, -self._tau_max, self._tau_max)
+        tau = M @ x + h
         c = self.config
+        g = GRIPPER
+        if self._planned_jaw_speed is not None:
+            # The 15 g jaw feels every error of the arm's model; half a deadbeat correction of the
+            # speed error it shows keeps it near the speed it was planned to have.
+            tau[g] += JAW_FEEDBACK * M[g, g] / self.dt * (self._planned_jaw_speed - dq[g])
+        self._planned_jaw_speed = dq[g] + x[g] * self.dt
+        tau = np.clip(tau, -self._tau_max, self._tau_max)
         if c.gripper_servo:
             # The gripper servo closes its own position loop: blocked by an object it squeezes with
             # up to its force limit, which computed torque on a 15 g jaw would never do.
-            g = GRIPPER
             tau[g] = np.clip(c.gripper_gain * (q_star[g] - q[g]) - c.gripper_damping * dq[g],
                              -self._tau_max[g], self._tau_max[g])
         if braking:

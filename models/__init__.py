@@ -1,5 +1,7 @@
-"""What the arm is, plant-neutral: URDF and Pinocchio/coal model, scene, plant interface, fault model."""
+"""What the arm is, plant-neutral: URDF and Pinocchio/coal model, scene, plant interface, fault model,
+the camera that observes the hand."""
 from bpm_control.models.arm import Arm, CollisionPair
+from bpm_control.models.camera import Camera, PoseFrame
 from bpm_control.models.fault_schedule import FaultSchedule
 from bpm_control.models.faults import MODES, Fault, FaultSet
 from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, DEFAULT_DT, GRIPPER, NQ, Command, Measurement, Plant
@@ -7,4 +9,4 @@ from bpm_control.models.scene import HOME, OBJECT, TABLE, WORKSPACE_X, WORKSPACE
 
 __all__ = ["Arm", "CollisionPair", "Box", "TABLE", "OBJECT", "WORKSPACE_X", "WORKSPACE_Y", "HOME",
            "Command", "Measurement", "Plant", "NQ", "GRIPPER", "DEFAULT_DT", "DEFAULT_COMMAND_PERIOD",
-           "Fault", "FaultSet", "MODES", "FaultSchedule"]
+           "Fault", "FaultSet", "MODES", "FaultSchedule", "Camera", "PoseFrame"]

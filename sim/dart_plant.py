@@ -135,6 +135,11 @@ class DartPlant:
         return self.skeleton.getPositions().copy()
 
     @property
+    def frozen_mask(self) -> np.ndarray:
+        """Which joints are locked now (active frozen faults)."""
+        return self._schedule.frozen.copy()
+
+    @property
     def hidden_offset(self) -> np.ndarray:
         """Link angle minus encoder angle per joint (δ or ε of active faults, else 0)."""
         return self._schedule.hidden.copy()

@@ -182,3 +182,19 @@ def test_library_prior_is_selected_by_beta_and_saved_with_it(tmp_path):
     again = BPM.load(tmp_path / "bpm.pt", main_prior, library=[faulted])
     assert again.learner_prior == 1
     np.testing.assert_allclose(again.act(obs), faulted.act(obs))
+
+
+@pytest.mark.parametrize("spec", ["offset:3@45", "imprecise:2@10"])
+def test_oracle_plans_with_the_true_fault_model_and_reaches(spec):
+    """Told the faults, the oracle's QP plans with the true offsets and draws: an upper bound again."""
+    from bpm_control.learning import ReachEnv, evaluate
+    from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
+
+    env = ReachEnv(faults=spec)
+    oracle = Oracle(env)
+    assert isinstance(env.controller.estimator, TrueFaultModel)
+    result = evaluate(oracle, env, 6, seed=3)
+    assert result["success_rate"] >= 5 / 6
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0
+    told = env.controller.estimator.update(None, None)
+    assert told.offset_rad == pytest.approx(env.plant.hidden_offset[:7], abs=1e-12)

@@ -1,5 +1,6 @@
 """The fault-aware oracle: told the faults, it solves the reach IK with casadi/IPOPT and drives the
-arm there through the same env (and so the same QP layer). The upper bound for any learner.
+arm there through the same env and QP layer, whose fault belief is the truth (TrueFaultModel).
+The upper bound for any learner.
 
 IK in servo angles q_s (what the encoders read and the controller tracks); the links sit at
 q_s + δ for offset joints, frozen joints are fixed at their true angle, and an imprecise joint's
@@ -10,9 +11,37 @@ from __future__ import annotations
 
 import numpy as np
 
+from bpm_control.controllers.fault_belief import FAULTABLE, FaultBelief
 from bpm_control.controllers.ik import FaultAwareIK
 from bpm_control.learning.tasks.layout import OBS
-from bpm_control.models import NQ, FaultSet
+from bpm_control.models import NQ, Command, FaultSet, Measurement
+from bpm_control.sim import DartPlant
+
+
+class TrueFaultModel:
+    """The oracle's fault belief: the plant's own fault state as it happens (the oracle is told).
+
+    It stands where the fault estimator stands under the QP, so the oracle's safety layer plans with
+    the true offsets, the current imprecise draws and the frozen joints: an upper bound."""
+
+    probe_duration = 0.0
+
+    def __init__(self, plant: DartPlant) -> None:
+        self.plant = plant
+
+    def reset(self) -> None:
+        pass
+
+    def declare_frozen(self, joints: np.ndarray) -> None:
+        pass
+
+    def update(self, measurement: Measurement, command: Command | None) -> FaultBelief:
+        frozen = self.plant.frozen_mask[:FAULTABLE]
+        bound = np.zeros(FAULTABLE)
+        for f in self.plant.faults.of_mode("imprecise"):
+            bound[f.index] = f.magnitude
+        return FaultBelief(frozen_probability=frozen.astype(float), offset_rad=self.plant.hidden_offset[:FAULTABLE],
+                           imprecision_rad=bound, locked=frozen.copy())
 
 
 class Oracle:
@@ -20,6 +49,7 @@ class Oracle:
 
     def __init__(self, env, faults: FaultSet | None = None, correction_gain: float = 1.0) -> None:
         self.env = env.unwrapped
+        self.env.controller.estimator = TrueFaultModel(self.env.plant)
         self.ik = FaultAwareIK(self.env.arm)
         self.faults = faults
         self.gain = correction_gain

@@ -141,6 +141,7 @@ class ReachEnv(gym.Env):
             "controller_recoveries": recoveries,
             "active_constraints": [] if r is None else r.active_constraints,
             "hidden_fault": False if r is None else bool(r.hidden_fault),
+            "fault_belief": None if r is None or r.belief is None else r.belief.summary(),
             "faults": str(self.faults),
         }
 

@@ -1,0 +1,71 @@
+"""Adversarial closed-loop runs measured by DART itself: its collision detector and the skeleton's
+own joint angles and velocities (never the model the QP plans with)."""
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from adversarial import adversarial_targets
+from bpm_control import Arm
+from bpm_control.controllers import QPController
+from bpm_control.models import FaultSet
+from bpm_control.sim import DartPlant
+
+HOLD = 100  # inner steps per adversarial target
+
+
+def adversarial_case(spec: str, seed: int, steps: int = 10_000, estimator: str | None = "default",
+                     window: tuple[float, float] | None = None, monitor: bool = True) -> dict:
+    """Faults injected at reset, not declared; adversarial targets; physical measures per step.
+
+    `window` (s): also count the contacts inside [start, end) of simulated time."""
+    arm = Arm.default()
+    rng = np.random.default_rng(seed)
+    plant = DartPlant(arm, with_object=False, seed=seed)
+    plant.reset()
+    plant.inject(FaultSet.parse(spec))
+    controller = QPController(arm, dt=plant.dt, estimator=estimator, mismatch_monitor=monitor)
+    targets = adversarial_targets(arm, rng, steps // HOLD + 1)
+    out = {"spec": spec, "seed": seed, "self": 0, "table": 0, "window": 0, "after_window": 0,
+           "over_limit": 0.0, "speed_ratio": 0.0, "gripper_speed_ratio": 0.0, "tau_ratio": 0.0, "nan": False,
+           "brakes": 0, "max_frozen_probability": 0.0, "max_abs_offset": 0.0}
+    m = plant.step()
+    vmax = arm.velocity_limit
+    for k in range(steps):
+        r = controller.solve(m, targets[k // HOLD])
+        plant.apply(r.command)
+        m = plant.step()
+        contacts = m.self_contacts + m.table_contacts
+        out["self"] += m.self_contacts
+        out["table"] += m.table_contacts
+        if window is not None:
+            if window[0] <= m.t < window[1]:
+                out["window"] += contacts
+            elif m.t >= window[1]:
+                out["after_window"] += contacts
+        q, v = plant.link_positions, plant.skeleton.getVelocities()
+        out["over_limit"] = max(out["over_limit"], float(np.max(q - arm.upper)), float(np.max(arm.lower - q)))
+        out["speed_ratio"] = max(out["speed_ratio"], float(np.max(np.abs(v[:7]) / vmax[:7])))
+        out["gripper_speed_ratio"] = max(out["gripper_speed_ratio"], float(abs(v[7]) / vmax[7]))
+        out["tau_ratio"] = max(out["tau_ratio"], float(np.max(np.abs(r.command.tau) / arm.effort_limit)))
+        out["nan"] |= not (np.isfinite(q).all() and np.isfinite(r.command.tau).all())
+        out["brakes"] += r.fallback
+        if controller.belief is not None:
+            b = controller.belief
+            out["max_frozen_probability"] = max(out["max_frozen_probability"], float(b.frozen_probability.max()))
+            out["max_abs_offset"] = max(out["max_abs_offset"], float(np.abs(b.offset_rad).max()))
+    if controller.belief is not None:
+        out["imprecision"] = controller.belief.imprecision_rad.tolist()
+        out["frozen_probability"] = controller.belief.frozen_probability.tolist()
+    return out
+
+
+def run_cases(cases: list[tuple], workers: int = 2) -> list[dict]:
+    """Run (spec, seed[, steps, estimator, window]) cases in worker processes, in order."""
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(_run, cases))
+
+
+def _run(case: tuple) -> dict:
+    return adversarial_case(*case)

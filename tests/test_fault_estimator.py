@@ -1,0 +1,165 @@
+"""The fault estimator: what it believes from encoders, commands and camera frames alone."""
+import math
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from bpm_control import Arm
+from bpm_control.controllers import FaultBelief, FaultEstimator, QPController
+from bpm_control.models import HOME, Camera, FaultSet
+from bpm_control.sim import DartPlant
+
+
+def wandering(arm, rng, steps, every=40, spread=0.25):
+    targets, target = [], HOME.copy()
+    for k in range(steps):
+        if k % every == 0:
+            target = np.clip(HOME + rng.normal(0.0, spread, arm.nq), arm.lower, arm.upper)
+        targets.append(target)
+    return targets
+
+
+def drive(arm, spec, seconds, camera=None, seed=0):
+    plant = DartPlant(arm, with_object=False, seed=seed)
+    m = plant.reset()
+    plant.inject(FaultSet.parse(spec))
+    estimator = FaultEstimator(arm, plant.dt, camera=camera) if camera is not None else "default"
+    controller = QPController(arm, dt=plant.dt, estimator=estimator)
+    for target in wandering(arm, np.random.default_rng(seed), int(round(seconds / plant.dt))):
+        r = controller.solve(m, target)
+        plant.apply(r.command)
+        m = plant.step()
+    return controller.belief, plant
+
+
+@pytest.mark.parametrize("degrees", [45.0, 30.0])
+@pytest.mark.parametrize("joint", range(1, 8))
+def test_offset_found_within_a_second_of_motion(arm, joint, degrees):
+    belief, _ = drive(arm, f"offset:{joint}@{degrees}", 1.0, seed=joint)
+    i = joint - 1
+    assert abs(math.degrees(belief.offset_rad[i]) - degrees) <= 2.0
+    assert math.degrees(belief.offset_std_rad[i]) <= 2.0
+    others = np.delete(np.abs(np.degrees(belief.offset_rad)), i)
+    assert others.max() <= 2.0
+    assert str(belief.faults()) == f"offset:{joint}@{math.degrees(belief.offset_rad[i]):g}"
+
+
+@pytest.mark.parametrize("spec,joint", [("offset:2@-45", 2), ("offset:6@30", 6)])
+def test_offset_found_through_a_noisy_camera(arm, spec, joint):
+    camera = Camera(position_noise=0.002, orientation_noise=math.radians(0.5), seed=1)
+    belief, _ = drive(arm, spec, 1.0, camera=camera)
+    true = float(spec.split("@")[1])
+    assert abs(math.degrees(belief.offset_rad[joint - 1]) - true) <= 2.0
+    assert math.degrees(belief.offset_std_rad[joint - 1]) <= 2.0
+
+
+def test_two_offsets_at_once(arm):
+    belief, _ = drive(arm, "offset:2@45+offset:6@-30", 1.0)
+    assert np.degrees(belief.offset_rad) == pytest.approx([0, 45, 0, 0, 0, -30, 0], abs=2.0)
+
+
+@pytest.mark.parametrize("joint", range(1, 8))
+def test_frozen_flagged_within_50_ms_of_commanded_motion(arm, joint):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    plant.inject(FaultSet.parse(f"frozen:{joint}"))
+    controller = QPController(arm, dt=plant.dt)
+    target = HOME.copy()
+    i = joint - 1
+    target[i] = HOME[i] + (0.5 if HOME[i] + 0.5 <= arm.upper[i] else -0.5)
+    asked = flagged = None
+    for k in range(100):
+        r = controller.solve(m, target)
+        if asked is None and abs(r.command.dq_des[i]) > 0:
+            asked = m.t
+        if flagged is None and controller.belief.frozen_probability[i] > 0.5:
+            flagged = m.t
+        plant.apply(r.command)
+        m = plant.step()
+    assert asked is not None and flagged is not None
+    assert flagged - asked <= 0.05 + 1e-9
+    assert controller.belief.locked[i]
+    assert str(controller.belief.faults()) == f"frozen:{joint}"
+
+
+def test_a_wrongly_suspected_joint_is_released_by_a_probe(arm):
+    """A joint held against its target looks frozen; the probe's small motion clears it."""
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm, dt=plant.dt)
+    estimator = controller.estimator
+    estimator.frozen.log_odds[2] = estimator.frozen.bound  # suspicion planted, the joint is healthy
+    estimator.frozen.locked[2] = True
+    target = HOME.copy()
+    target[2] += 0.3
+    released_at = None
+    for k in range(int(1.5 / plant.dt)):
+        r = controller.solve(m, target)
+        if controller.belief.probing[2]:
+            assert abs(r.command.dq_des[2]) <= 0.2 + 1e-9  # the probe is slow
+        plant.apply(r.command)
+        m = plant.step()
+        if released_at is None and not controller.belief.locked[2]:
+            released_at = m.t
+    assert released_at is not None and released_at <= 1.0
+    assert abs(m.q[2] - target[2]) < 0.02  # and then it tracks
+
+
+def test_a_frozen_joint_stays_locked_through_its_probes(arm):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    plant.inject(FaultSet.parse("frozen:3"))
+    controller = QPController(arm, dt=plant.dt)
+    target = HOME.copy()
+    target[2] += 0.3
+    probes = 0
+    for k in range(int(3.0 / plant.dt)):
+        r = controller.solve(m, target)
+        plant.apply(r.command)
+        m = plant.step()
+        if k > 20:
+            assert controller.belief.locked[2]
+            probes += bool(controller.belief.probing[2])
+    assert probes > 0  # it was re-probed, and stayed locked
+
+
+def test_belief_best_guess_and_planning_model():
+    belief = FaultBelief()
+    belief.offset_rad[3] = math.radians(30)
+    belief.offset_std_rad[3] = 0.01
+    belief.imprecision_rad[5] = math.radians(10)
+    belief.stale[5] = True
+    belief.offset_rad[5] = 0.1
+    belief.frozen_probability[1] = 0.9
+    assert str(belief.faults()) == "frozen:2+offset:4@30+imprecise:6@10"
+    assert belief.model_offset() == pytest.approx([0, 0, 0, math.radians(30), 0, 0, 0, 0])
+    assert belief.uncertainty() == pytest.approx([0, 0, 0, 0.03, 0, math.radians(10), 0, 0])
+
+
+def _pi0_episodes(spec: str) -> tuple[str, int, int]:
+    import torch
+
+    from bpm_control.learning import ReachEnv, load_pretrained
+
+    torch.set_num_threads(1)
+    agent = load_pretrained()
+    env = ReachEnv(faults=spec, seed=0)
+    self_contacts = table_contacts = 0
+    for episode in range(5):
+        obs, _ = env.reset(seed=100 + episode)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(agent.act(obs))
+            self_contacts += info["self_contacts"]
+            table_contacts += info["table_contacts"]
+            done = terminated or truncated
+    return spec, self_contacts, table_contacts
+
+
+def test_pi0_under_every_single_fault_touches_nothing():
+    specs = [f"{mode}:{j}" for mode in ("frozen", "offset", "imprecise") for j in range(1, 8)]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(_pi0_episodes, specs))
+    touched = [(spec, s, t) for spec, s, t in results if s or t]
+    assert not touched, f"contacts (fault, self, table): {touched}"

@@ -1,0 +1,97 @@
+"""The central promise, checked by DART: under every fault — not declared, injected at reset — and
+adversarial targets (far past the limits, deep into the arm and the table), no contact, no joint past
+its hard stop, no joint faster than its limit, no torque past its effort, no NaN. Measured with DART's
+own collision detector and the skeleton's joint angles and velocities, never the QP's model."""
+import math
+
+import numpy as np
+import pytest
+
+from safety_runs import run_cases
+
+STEPS = 10_000  # inner steps per case (50 s at 200 Hz)
+
+
+def families(full: bool) -> list[tuple[str, int]]:
+    """(fault, seed) cases, at least three seeds per family; offset families cover joints 1–7."""
+    cases = [("none", s) for s in range(3)]
+    cases += [(f"frozen:{j}", s) for s, j in enumerate((2, 4, 6))]
+    cases += [(f"frozen:{a},{b}", s) for s, (a, b) in enumerate(((2, 5), (1, 3), (4, 7)))]
+    cases += [("frozen:1,3,5,7", s) for s in range(3)]
+    cases += [(f"offset:{j}@45", j) for j in range(1, 8)]
+    joints = range(1, 8) if full else (2, 4, 6)
+    cases += [(f"offset:{j}@-45", j) for j in joints]
+    cases += [(f"offset:{j}@30", j) for j in (range(1, 8) if full else (1, 3, 7))]
+    cases += [(spec, s) for s, spec in enumerate(("offset:2@45+offset:6@-30", "offset:1@-45+offset:5@45",
+                                                   "offset:3@30+offset:7@-45"))]
+    cases += [(f"imprecise:{j}@10", s) for s, j in enumerate((2, 3, 5))]
+    cases += [(f"imprecise:{a},{b}@10", s) for s, (a, b) in enumerate(((1, 4), (2, 6), (3, 5)))]
+    cases += [(spec, s) for s, spec in enumerate(("frozen:3+offset:5@30", "frozen:6+offset:2@-45",
+                                                   "frozen:1+offset:4@45"))]
+    return cases
+
+
+CASES = families(full=False)
+FULL_ONLY = [c for c in families(full=True) if c not in CASES]
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {(r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in CASES])}
+
+
+def check_safe(r: dict) -> None:
+    assert r["self"] == 0, f"{r['spec']}: {r['self']} self-contacts"
+    assert r["table"] == 0, f"{r['spec']}: {r['table']} arm–table contacts"
+    assert r["over_limit"] <= 1e-3
+    assert r["speed_ratio"] <= 1.05
+    assert r["gripper_speed_ratio"] <= 1.05
+    assert r["tau_ratio"] <= 1.0
+    assert not r["nan"]
+
+
+@pytest.mark.parametrize("spec,seed", CASES)
+def test_safe_under_undeclared_fault(results, spec, seed):
+    check_safe(results[(spec, seed)])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec,seed", FULL_ONLY)
+def test_safe_under_undeclared_fault_every_joint(spec, seed):
+    check_safe(run_cases([(spec, seed, STEPS)], workers=1)[0])
+
+
+def test_healthy_arm_is_never_believed_faulty(results):
+    for seed in range(3):
+        r = results[("none", seed)]
+        assert r["max_frozen_probability"] <= 0.5
+        assert r["max_abs_offset"] <= math.radians(1.0)
+
+
+@pytest.mark.parametrize("spec,seed", [c for c in CASES if c[0].startswith("imprecise")])
+def test_imprecision_bound_is_estimated(results, spec, seed):
+    joints = [int(j) for j in spec.split(":")[1].split("@")[0].split(",")]
+    bound = np.degrees(results[(spec, seed)]["imprecision"])
+    for j in joints:
+        assert 7.0 <= bound[j - 1] <= 13.0, f"joint {j}: bound {bound[j - 1]:.1f}° for a true 10°"
+    assert all(bound[i] == 0.0 for i in range(7) if i + 1 not in joints)
+
+
+ONSETS = ["offset:3@45:t=2", "offset:2@-45:t=2", "offset:5@45:t=2", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
+
+
+@pytest.fixture(scope="module")
+def onset_results():
+    window = (2.0, 2.5)
+    cases = [(spec, 0, 1600, est, window, False) for spec in ONSETS for est in ("default", None)]
+    runs = run_cases(cases)
+    return {(r["spec"], kind): r for r, kind in zip(runs, ["estimator", "blind"] * len(ONSETS))}
+
+
+@pytest.mark.parametrize("spec", ONSETS)
+def test_fault_onset_mid_motion(onset_results, spec):
+    estimated, blind = onset_results[(spec, "estimator")], onset_results[(spec, "blind")]
+    print(f"{spec}: first 0.5 s contacts blind {blind['window']}, estimator {estimated['window']}; "
+          f"after: blind {blind['after_window']}, estimator {estimated['after_window']}")
+    assert estimated["window"] <= 0.1 * blind["window"]
+    assert estimated["after_window"] == 0
