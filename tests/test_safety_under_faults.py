@@ -77,15 +77,25 @@ def test_imprecision_bound_is_estimated(results, spec, seed):
     assert all(bound[i] == 0.0 for i in range(7) if i + 1 not in joints)
 
 
-ONSETS = ["offset:3@45:t=2", "offset:2@-45:t=2", "offset:5@45:t=2", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
+# onsets chosen where the blind controller does collide within the first 0.5 s (seed 0)
+ONSETS = ["offset:3@45:t=4.6", "offset:5@45:t=4.6", "offset:5@45:t=4.1", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
+AFTER = 2.0  # s simulated after the onset
+
+
+def onset_of(spec: str) -> float:
+    return float(spec.rsplit("t=", 1)[1])
 
 
 @pytest.fixture(scope="module")
 def onset_results():
-    window = (2.0, 2.5)
-    cases = [(spec, 0, 1600, est, window, False) for spec in ONSETS for est in ("default", None)]
+    cases = [(spec, 0, int(round((onset_of(spec) + AFTER) / 0.005)), est, (onset_of(spec), onset_of(spec) + 0.5), False)
+             for spec in ONSETS for est in ("default", None)]
     runs = run_cases(cases)
     return {(r["spec"], kind): r for r, kind in zip(runs, ["estimator", "blind"] * len(ONSETS))}
+
+
+def test_onset_cases_are_not_vacuous(onset_results):
+    assert sum(onset_results[(spec, "blind")]["window"] > 0 for spec in ONSETS) >= 3
 
 
 @pytest.mark.parametrize("spec", ONSETS)
