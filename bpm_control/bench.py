@@ -62,7 +62,7 @@ def bench_pinocchio(arm: Arm, n: int) -> dict:
     }
 
 
-def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = "default", faults: str = "") -> dict:
+def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = "default", faults: str = "none") -> dict:
     """One controller step split by part, with the fault estimator (default) or blind (None)."""
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
@@ -82,7 +82,7 @@ def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = 
     out = {"step": _stats(total), **{k: _stats(v) for k, v in parts.items()}}
     out["mean_active_margin_rows"] = float(np.mean(rows))
     out["estimator_mode"] = "on" if estimator is not None else "off (blind)"
-    out["faults"] = faults or "none"
+    out["faults"] = faults
     return out
 
 

@@ -50,8 +50,21 @@ class QPConfig:
 
     def check(self, dt: float) -> None:
         """One clear error for a setting that cannot work."""
-        if not dt > 0:
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be > 0, got {dt}")
+        for name in ("kp", "a_brake") + (("kd",) if self.kd is not None else ()):
+            values = np.asarray(getattr(self, name), float)
+            if not (np.isfinite(values).all() and (values > 0).all()):
+                raise ValueError(f"QP setting {name} must be finite and > 0, got {getattr(self, name)!r}")
+        for name in ("speed_scale", "torque_scale", "gripper_speed_scale", "hidden_fault_speed_scale"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0 < value <= 1):
+                raise ValueError(f"QP setting {name} must be in (0, 1], got {value!r}")
+        for name in ("margin", "regularization", "hidden_fault_margin", "recovery_slack_limit",
+                     "unproven_acceleration", "approach_brake", "detection_distance"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"QP setting {name} must be finite and ≥ 0, got {value!r}")
         if self.damper_time <= dt:
             raise ValueError(f"damper_time={self.damper_time} must exceed dt={dt} for the margin to hold")
 

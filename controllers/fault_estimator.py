@@ -26,6 +26,7 @@ POSITION_SIGMA_FLOOR = 1e-3  # m: the fit's position noise when the camera is no
 ORIENTATION_SIGMA_FLOOR = 1e-2  # rad
 DRAW_CHANGE = math.radians(2.0)  # a joint's offset moving more than this between windows is a new draw
 CONVERGED_RESIDUAL = 3.0  # position residual within this many σ: the belief explains the camera
+LOST_CAMERA_RESIDUAL = 0.02  # m: what an unreadable frame counts as (the most the margins widen)
 JUMP = math.radians(0.25)  # an encoder step this far from the commanded motion is an encoder jump
 PREDICTION_SLACK = 0.25  # ... plus this fraction of the velocity change over the period (integration)
 MIN_JUMPS = 3  # a joint is imprecise once its encoder jumped this often (or its windows disagree)
@@ -91,14 +92,16 @@ class FaultEstimator:
             # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame
             stale = (travelled > self.deadband) & (self._bound > 0) & (self._jumps < MIN_JUMPS)
         fit = self.fit
+        unexplained = fit.position_residual
+        if measurement.ee_pose is not None and not all(np.isfinite(v).all() for v in measurement.ee_pose):
+            unexplained = max(unexplained, LOST_CAMERA_RESIDUAL)  # a blind camera is no evidence of health
         self.belief = FaultBelief(
             frozen_probability=self.frozen.probability.copy(),
             offset_rad=fit.delta.copy(), offset_std_rad=np.where(self._jumps > 0, np.maximum(fit.std, JUMP), fit.std),
             imprecision_rad=self._bound.copy(),
             locked=self.frozen.locked.copy(), probing=self.frozen.probing.copy(), stale=stale,
             proven=self.frozen.proven | self.frozen.declared,
-            unexplained_m=fit.position_residual,
-            converged=fit.position_residual <= CONVERGED_RESIDUAL * self._sigma_p)
+            unexplained_m=unexplained, converged=unexplained <= CONVERGED_RESIDUAL * self._sigma_p)
         return self.belief
 
     def _follow_jumps(self, moved: np.ndarray, predicted: np.ndarray, tolerance: np.ndarray) -> None:

@@ -102,6 +102,7 @@ class QPController:
         self._damping = arm.model.damping.copy()
         self._lower_triangle = np.tril_indices(nv, -1)
         self._last_command: Command | None = None
+        self._last_good_q: np.ndarray | None = None
         self._planned_jaw_speed: float | None = None
         self.last_result: ControlResult | None = None
 
@@ -135,7 +136,10 @@ class QPController:
         """One inner step: assemble the QP from its constraint families, solve, fall back if need be."""
         c, dt, t0 = self.config, self.dt, time.perf_counter()
         q_star = self.arm.check_q(q_target, "q_target")
+        if not (np.isfinite(measurement.q).all() and np.isfinite(measurement.dq).all()):
+            return self._bad_measurement()
         dq = measurement.dq
+        self._last_good_q = measurement.q.copy()
         plan = self._planning_model(measurement)
         q, locked = plan.q, plan.locked
         t_est = time.perf_counter()
@@ -174,6 +178,19 @@ class QPController:
                      "build": t_build - t_dist, "solve": t_solve - t_build}, belief=self.belief)
         return self.last_result
 
+    def _bad_measurement(self) -> ControlResult:
+        """Non-finite encoders or velocities: hold where the arm last was, learn nothing from it."""
+        nv = self.arm.model.nv
+        q = self._last_good_q if self._last_good_q is not None else np.zeros(nv)
+        tau = np.clip(pin.computeGeneralizedGravity(self.arm.model, self.arm.data, q), -self._tau_max, self._tau_max)
+        none = np.zeros(nv, dtype=bool)
+        self.last_result = ControlResult(
+            command=Command(q_des=q, dq_des=np.zeros(nv), tau=tau), qdd=np.zeros(nv), fallback=True,
+            status="bad_measurement", active_position=none, active_velocity=none, active_torque=none.copy(),
+            active_pairs=np.zeros(0, dtype=int), frozen=self.declared_frozen.copy(), min_distance=float("inf"),
+            max_slack=0.0, residual=0.0, hidden_fault=False, timings={}, belief=self.belief)
+        return self.last_result
+
     # --- the pieces of a step ----------------------------------------------------------------------
     def _dynamics(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M(q) (symmetric) and h(q, q̇) with the URDF joint damping."""
@@ -209,7 +226,10 @@ class QPController:
     def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
         if measurement.ee_pose is None or not self.config.mismatch_monitor:
             return 0.0
-        return self.monitor.residual(q, measurement.ee_pose[0])
+        observed = measurement.ee_pose[0]
+        if not np.isfinite(observed).all():  # a camera that cannot see is no evidence of health
+            return max(self.config.hidden_fault_margin, 2 * self.config.mismatch_threshold)
+        return self.monitor.residual(q, observed)
 
     def _probe_bounds(self, lb, ub, v_lo, v_up, dq, error, probing):
         """A probed joint may move toward its target at PROBE_SPEED and PROBE_ACCELERATION at most."""

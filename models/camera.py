@@ -49,10 +49,12 @@ class Camera:
         """The frame taken at this measurement, or None between frames (or without a pose)."""
         if measurement.ee_pose is None or measurement.t < self._next - TIME_TOLERANCE:
             return None
+        position, quat = measurement.ee_pose
+        if not (np.isfinite(position).all() and np.isfinite(quat).all()):
+            return None  # a frame the camera could not resolve
         self._next = measurement.t + self.period if self._next == -math.inf else self._next + self.period
         while self._next <= measurement.t - TIME_TOLERANCE:  # a long gap: the next frame is still ahead
             self._next += self.period
-        position, quat = measurement.ee_pose
         x, y, z, w = quat
         rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
         if self.position_noise > 0:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from bpm_control.models.faults import Fault, FaultSet
+from bpm_control.models.faults import LIMIT_TOLERANCE, Fault, FaultSet
 
 TIME_TOLERANCE = 1e-9  # s: an onset this close counts as reached
 DEFAULT_DEADBAND = math.radians(0.5)  # a servo goal move smaller than this is no new goal
@@ -58,7 +58,7 @@ class FaultSchedule:
         for f in faults.of_mode("frozen"):
             if f.magnitude is not None:
                 lo, hi = self.lower[f.index], self.upper[f.index]
-                if not lo <= f.magnitude <= hi:
+                if not lo - LIMIT_TOLERANCE <= f.magnitude <= hi + LIMIT_TOLERANCE:
                     raise ValueError(
                         f"frozen angle {math.degrees(f.magnitude):.1f}° of joint {f.joint} outside its limits "
                         f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"

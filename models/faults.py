@@ -6,7 +6,10 @@ e.g. ``frozen:2,5``, ``frozen:3@45``, ``offset:3@-30``, ``imprecise:1,4@10:t=0.5
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
 from typing import Iterable, Iterator, Literal
 
 import numpy as np
@@ -15,6 +18,20 @@ Mode = Literal["frozen", "offset", "imprecise"]
 MODES: tuple[str, ...] = ("frozen", "offset", "imprecise")
 FAULTABLE_JOINTS = range(1, 8)  # joints 1..7; joint 8 is the gripper
 DEFAULT_MAGNITUDE_DEG = {"offset": 45.0, "imprecise": 10.0}
+MAX_IMPRECISION_DEG = 45.0  # a larger "imprecision" is no servo error but a broken joint
+LIMIT_TOLERANCE = 1e-6  # rad: the URDF writes limits to 6 decimals
+MAX_ONSET_S = 3600.0  # an onset later than an hour never fires in any run: a typo
+
+
+@lru_cache(maxsize=1)
+def joint_limits() -> dict[int, tuple[float, float]]:
+    """(lower, upper) rad of joints 1..7 from the shipped URDF (read as XML: no model is built)."""
+    root = ET.fromstring((resources.files("bpm_control.models") / "arm.urdf").read_text())
+    limits = {}
+    for k in FAULTABLE_JOINTS:
+        limit = root.find(f"joint[@name='joint{k}']/limit")
+        limits[k] = (float(limit.get("lower")), float(limit.get("upper")))
+    return limits
 
 
 @dataclass(frozen=True)
@@ -53,8 +70,17 @@ class Fault:
                 raise ValueError("imprecise fault needs a bound m")
             if m <= 0:
                 raise ValueError(f"imprecision bound must be > 0, got {math.degrees(m):.1f}°")
+            if m > math.radians(MAX_IMPRECISION_DEG) + 1e-12:
+                raise ValueError(f"imprecision bound {math.degrees(m):g}° above {MAX_IMPRECISION_DEG:g}°")
+        if self.mode == "frozen" and m is not None:
+            lo, hi = joint_limits()[self.joint]
+            if not lo - LIMIT_TOLERANCE <= m <= hi + LIMIT_TOLERANCE:
+                raise ValueError(f"frozen angle {math.degrees(m):.1f}° of joint {self.joint} outside its limits "
+                                 f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]")
         if not math.isfinite(self.onset) or self.onset < 0:
             raise ValueError(f"fault onset must be a time ≥ 0 s, got {self.onset!r}")
+        if self.onset > MAX_ONSET_S:
+            raise ValueError(f"fault onset {self.onset:g} s is later than {MAX_ONSET_S:g} s: it would never fire")
 
     @property
     def index(self) -> int:
@@ -87,11 +113,15 @@ class FaultSet:
     # --- construction ------------------------------------------------------------------------
     @classmethod
     def parse(cls, spec: str) -> "FaultSet":
-        """Parse ``frozen:2,5+offset:3@30``; '' or 'none' is the healthy arm."""
+        """Parse ``frozen:2,5+offset:3@30``; 'none' (or 'healthy') is the healthy arm."""
         if not isinstance(spec, str):
             raise ValueError(f"fault spec must be a string, got {spec!r}")
         text = spec.strip()
-        if text in ("", "none", "healthy"):
+        if not text:
+            raise ValueError("empty fault spec; write 'none' for the healthy arm")
+        if not text.isascii():
+            raise ValueError(f"fault spec {spec!r} has non-ASCII characters (joints and angles are ASCII digits)")
+        if text in ("none", "healthy"):
             return cls()
         faults: list[Fault] = []
         for part in text.split("+"):

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 
+import math
+
 import dartpy as dart
 import numpy as np
 import pinocchio as pin
@@ -38,6 +40,12 @@ class DartPlant:
         substeps = dt / sim_dt
         if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
             raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
+        if not (isinstance(encoder_noise, (int, float)) and math.isfinite(encoder_noise) and encoder_noise >= 0):
+            raise ValueError(f"encoder_noise must be a finite std ≥ 0 rad, got {encoder_noise!r}")
+        if encoder_resolution is not None:
+            resolution = np.asarray(encoder_resolution, float)
+            if not (np.isfinite(resolution).all() and (resolution > 0).all()):
+                raise ValueError(f"encoder_resolution must be finite and > 0, got {encoder_resolution!r}")
         self.arm = arm if arm is not None else Arm.default()
         self.dt = float(dt)
         self.substeps = int(round(substeps))

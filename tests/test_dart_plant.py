@@ -217,3 +217,11 @@ def test_contacts_are_counted_by_dart(arm):
         if m.table_contacts or m.self_contacts:
             break
     assert m.table_contacts + m.self_contacts > 0
+
+
+@pytest.mark.parametrize("kwargs, message", [({"encoder_noise": float("nan")}, "encoder_noise"),
+                                             ({"encoder_noise": -1.0}, "encoder_noise"),
+                                             ({"encoder_resolution": np.zeros(8)}, "encoder_resolution")])
+def test_bad_sensor_settings_are_refused(arm, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        DartPlant(arm, **kwargs)

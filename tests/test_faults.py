@@ -45,6 +45,15 @@ def test_sample_is_seeded_and_distinct():
         ("offset:x", "bad joint 'x'"),
         ("offset:3@nan", "bad magnitude"),
         ("frozen:", "names no joints"),
+        ("frozen:3@400", "frozen angle 400.0° of joint 3 outside its limits"),
+        ("frozen:5@-151", "outside its limits"),
+        ("imprecise:2@1e6", "imprecision bound 1e\\+06° above 45°"),
+        ("imprecise:2@46", "above 45°"),
+        ("frozen:٣", "non-ASCII"),
+        ("offset:3@٣٠", "non-ASCII"),
+        ("frozen:2:t=1e9", "later than 3600 s"),
+        ("", "empty fault spec"),
+        ("   ", "empty fault spec"),
     ],
 )
 def test_bad_specs(spec, message):
@@ -61,6 +70,17 @@ def test_bad_degree(degree):
 def test_bad_mode_in_sample():
     with pytest.raises(ValueError, match="unknown fault mode 'stuck'"):
         FaultSet.sample("stuck", 1, np.random.default_rng(0))
+
+
+def test_parse_and_inject_accept_the_same_set(arm):
+    """What parses injects: the frozen-angle check no longer waits for a plant."""
+    from bpm_control.sim import DartPlant
+
+    plant = DartPlant(arm, with_object=False)
+    for spec in ("frozen:3@170", "frozen:4@-150", "imprecise:2@45", "offset:1@-179", "frozen:2:t=3600"):
+        plant.reset()
+        plant.inject(FaultSet.parse(spec))
+    assert Fault("frozen", 3, math.radians(175)).magnitude == pytest.approx(math.radians(175))
 
 
 def test_explicit_sets_up_to_seven():

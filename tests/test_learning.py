@@ -128,3 +128,10 @@ def test_pretrain_resumes_after_a_kill_without_losing_episodes(tmp_path):
     assert [e["episode"] for e in resumed.state.episodes] == list(range(len(whole.state.episodes)))
     assert [e["return"] for e in resumed.state.episodes] == [e["return"] for e in whole.state.episodes]
     assert len(resumed.state.ensemble) == 2
+
+
+@pytest.mark.parametrize("target", [[np.nan, 0.0, 0.05], [0.2, 0.0], "here"])
+def test_reset_refuses_a_bad_target(target):
+    env = ReachEnv()
+    with pytest.raises(ValueError, match="target"):
+        env.reset(seed=0, options={"target": target})

@@ -201,3 +201,42 @@ def test_bad_target(arm):
         controller.solve(m, np.full(8, np.nan))
     with pytest.raises(ValueError, match="not installed"):
         QPController(arm, solver="gurobi")
+
+
+def test_non_finite_measurement_holds_and_leaves_the_evidence_untouched(arm):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm)
+    for _ in range(20):
+        seen = m
+        r = controller.solve(m, HOME + 0.1)
+        plant.apply(r.command)
+        m = plant.step()
+    evidence = controller.estimator.frozen.log_odds.copy(), controller.estimator.frozen._count
+    for bad in ({"dq": np.full(8, np.inf)}, {"q": np.full(8, np.nan)}):
+        fields = {"t": m.t, "q": m.q, "dq": m.dq, "ee_pose": m.ee_pose, **bad}
+        r = controller.solve(Measurement(**fields), HOME + 0.1)
+        assert r.status == "bad_measurement" and r.fallback
+        assert np.isfinite(r.command.tau).all() and np.abs(r.command.tau).max() <= arm.effort_limit.max()
+        np.testing.assert_allclose(r.command.q_des, seen.q)  # hold where the arm was last seen
+    assert np.array_equal(controller.estimator.frozen.log_odds, evidence[0])
+    assert controller.estimator.frozen._count == evidence[1]
+    assert controller.solve(m, HOME + 0.1).status == "ok"  # and goes on with the next good one
+
+
+@pytest.mark.parametrize("estimator", ["default", None])
+def test_an_unreadable_camera_frame_is_no_evidence_of_health(arm, estimator):
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm, estimator=estimator)
+    assert not controller.solve(m, HOME).hidden_fault
+    blind_pose = (np.full(3, np.nan), m.ee_pose[1])
+    r = controller.solve(Measurement(t=m.t + plant.dt, q=m.q, dq=m.dq, ee_pose=blind_pose), HOME)
+    assert r.status == "ok" and r.hidden_fault  # wider margins, lower speed
+
+
+@pytest.mark.parametrize("setting, value", [("kp", float("nan")), ("kp", -1.0), ("kd", -2.0), ("a_brake", 0.0),
+                                            ("speed_scale", 1.5), ("margin", float("inf"))])
+def test_bad_settings_are_refused_at_construction(arm, setting, value):
+    with pytest.raises(ValueError, match=setting):
+        QPController(arm, **{setting: value})

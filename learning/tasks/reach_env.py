@@ -75,8 +75,13 @@ class ReachEnv(gym.Env):
             self.faults = _as_faults(options["faults"])
         if seed is not None:
             self.plant.reseed(seed)
-        self.target = options.get("target", self.sample_target())
-        self.target = np.asarray(self.target, float)
+        try:
+            target = np.asarray(options["target"], float) if "target" in options else self.sample_target()
+        except (TypeError, ValueError):
+            target = np.full(0, np.nan)
+        if target.shape != (3,) or not np.isfinite(target).all():
+            raise ValueError(f"reset option target must be 3 finite coordinates (m), got {options.get('target')!r}")
+        self.target = target
         self._m = self.plant.reset(options.get("q0", HOME))
         if self.plant.object is not None:  # the object to grasp stands where the target is
             self.plant.place_object(self.target[:2])

@@ -1,0 +1,66 @@
+"""Argument types of the command line: each refuses a bad value before any work, naming it."""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Callable, NoReturn
+
+MAX_SEED = 2**32 - 1  # numpy's SeedSequence takes more, torch's manual_seed does not
+MAX_SEEDS = 1000  # campaign seeds: more is a typo (each is a full set of runs)
+MAX_DEGREE = 7
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one error line, `bpm-control: error: ...`, and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"bpm-control: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """An integer in [minimum, maximum]."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            bound = f"≥ {minimum}" if maximum is None else f"in {minimum}..{maximum}"
+            raise argparse.ArgumentTypeError(f"must be {bound}, got {text}")
+        return value
+
+    return parse
+
+
+seed = count(0, MAX_SEED)
+
+
+def fault_spec(text: str) -> str:
+    """A fault string that parses (e.g. frozen:2 or offset:3@45; 'none' for the healthy arm)."""
+    from bpm_control.models.faults import FaultSet
+
+    try:
+        FaultSet.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def degrees(text: str) -> list[int]:
+    """'1-4' or '1,2': fault degrees in 1..7, a range low to high."""
+    try:
+        if "-" in text:
+            lo, hi = (int(t) for t in text.split("-", 1))
+            values = list(range(lo, hi + 1))
+            if lo > hi:
+                raise argparse.ArgumentTypeError(f"range {text!r} runs backwards (write {hi}-{lo})")
+        else:
+            values = [int(t) for t in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected e.g. 1-4 or 1,2, got {text!r}") from None
+    bad = [d for d in values if not 1 <= d <= MAX_DEGREE]
+    if bad or not values:
+        raise argparse.ArgumentTypeError(f"degrees are 1..{MAX_DEGREE}, got {text!r}")
+    return values
