@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from bpm_control.campaign.methods import METHOD_NAMES
+from bpm_control.cli_types import MAX_SEEDS, Parser, count, degrees, fault_spec, seed
 
 TORCH_THREADS = 1  # one core per process: campaign workers run side by side
 
@@ -21,8 +22,12 @@ def _demo(args: argparse.Namespace) -> int:
         result = hardware_reach(args.port, seed=args.seed)
         print(json.dumps(result) if args.json else f"reach on {args.port}: final error {100 * result['error_m']:.1f} cm")
         return 0
+    from pathlib import Path
+
+    from bpm_control.campaign import check_writable
     from bpm_control.demo import bpm_demo, print_demo
 
+    check_writable(Path(args.out))  # before the work, not after it
     report = bpm_demo(fault=args.fault, episodes=args.episodes, eval_episodes=args.eval_episodes, seed=args.seed,
                       out=args.out, progress=not args.json)
     if args.json:
@@ -60,8 +65,14 @@ def _summary(report: dict) -> str:
 def _pretrain(args: argparse.Namespace) -> int:
     import time
 
+    from pathlib import Path
+
+    from bpm_control.campaign import check_writable
     from bpm_control.learning.ddpg.pretraining import pretrain
 
+    check_writable(Path(args.out).parent)  # before the work, not after it
+    if args.init is not None and not Path(args.init).is_file():
+        raise ValueError(f"--init {args.init!r}: no such policy file")
     t = time.perf_counter()
     agent = pretrain(args.out, args.steps, seed=args.seed, checkpoint_every=args.checkpoint_every,
                      faults=args.faults, init=args.init)
@@ -98,16 +109,6 @@ def _adapt(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_degrees(text: str) -> list[int]:
-    try:
-        if "-" in text:
-            lo, hi = text.split("-", 1)
-            return list(range(int(lo), int(hi) + 1))
-        return [int(t) for t in text.split(",")]
-    except ValueError:
-        raise ValueError(f"bad --degrees {text!r}; expected e.g. 1-4 or 1,2") from None
-
-
 def _evaluate(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
@@ -118,7 +119,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    degrees = _parse_degrees(args.degrees)
+    degrees = args.degrees
     specs = plan(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes)  # validates first
     out = Path(args.out)
     check_writable(out)
@@ -135,14 +136,14 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bpm-control", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = Parser(prog="bpm-control", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     demo = sub.add_parser("demo", help="a sudden fault, π0 before, BPM adapting, after, and a grasp (DART)")
-    demo.add_argument("--fault", default=None, help="fault spec, e.g. 'frozen:2' or 'offset:3@45' (default: one drawn at random)")
-    demo.add_argument("--episodes", type=int, default=5, help="BPM adaptation episodes")
-    demo.add_argument("--eval-episodes", type=int, default=10, help="fresh targets before and after")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--fault", type=fault_spec, default=None, help="fault spec, e.g. 'frozen:2' or 'offset:3@45' (default: one drawn at random)")
+    demo.add_argument("--episodes", type=count(0), default=5, help="BPM adaptation episodes")
+    demo.add_argument("--eval-episodes", type=count(1), default=10, help="fresh targets before and after")
+    demo.add_argument("--seed", type=seed, default=0)
     demo.add_argument("--out", default="bpm_demo", help="where demo.json and demo.png go")
     demo.add_argument("--plant", choices=["dart", "dynamixel"], default="dart")
     demo.add_argument("--port", default=None, help="serial port of the Dynamixel bus (with --plant dynamixel)")
@@ -150,21 +151,21 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
 
     pre = sub.add_parser("pretrain", help="train the healthy-arm reach policy π0 with DDPG (resumable)")
-    pre.add_argument("--steps", type=int, required=True, help="env steps in all")
-    pre.add_argument("--seed", type=int, default=0)
+    pre.add_argument("--steps", type=count(1), required=True, help="env steps in all")
+    pre.add_argument("--seed", type=seed, default=0)
     pre.add_argument("--out", required=True, help="policy file; the training checkpoint sits next to it")
-    pre.add_argument("--checkpoint-every", type=int, default=25, help="episodes between checkpoints")
-    pre.add_argument("--faults", default=None, help="train on a faulted arm (a prior for BPM's library)")
+    pre.add_argument("--checkpoint-every", type=count(1), default=25, help="episodes between checkpoints")
+    pre.add_argument("--faults", type=fault_spec, default=None, help="train on a faulted arm (a prior for BPM's library)")
     pre.add_argument("--init", default=None, help="start from this policy file (e.g. π0) instead of scratch")
     pre.add_argument("--json", action="store_true")
     pre.set_defaults(func=_pretrain)
 
     adapt = sub.add_parser("adapt", help="adapt a method to a fault for N episodes, then evaluate on fresh targets")
-    adapt.add_argument("--fault", required=True, help="fault spec, e.g. frozen:2 or offset:3@45")
+    adapt.add_argument("--fault", type=fault_spec, required=True, help="fault spec, e.g. frozen:2 or offset:3@45")
     adapt.add_argument("--method", required=True, choices=METHOD_NAMES)
-    adapt.add_argument("--episodes", type=int, default=20)
-    adapt.add_argument("--eval-episodes", type=int, default=20)
-    adapt.add_argument("--seed", type=int, default=0)
+    adapt.add_argument("--episodes", type=count(0), default=20)
+    adapt.add_argument("--eval-episodes", type=count(1), default=20)
+    adapt.add_argument("--seed", type=seed, default=0)
     adapt.add_argument("--prior", choices=["healthy", "library"], default="healthy",
                        help="BPM's priors: π0 alone (the paper) or π0 plus a library of faulted-arm priors")
     adapt.add_argument("--library", default=None, help="directory of library priors (with --prior library)")
@@ -173,21 +174,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="the fault campaign: methods × modes × degrees × seeds → report.json + figures")
     ev.add_argument("--modes", default="frozen,offset,imprecise")
-    ev.add_argument("--degrees", default="1-4")
-    ev.add_argument("--seeds", type=int, default=3)
+    ev.add_argument("--degrees", type=degrees, default=[1, 2, 3, 4], help="e.g. 1-4 or 1,2")
+    ev.add_argument("--seeds", type=count(1, MAX_SEEDS), default=3)
     ev.add_argument("--methods", default="bpm,bpm-nofilter,ddpg-finetune,itae,oracle",
                     help=f"comma-separated, from {', '.join(METHOD_NAMES)}")
-    ev.add_argument("--episodes", type=int, default=20, help="adaptation episodes per run")
-    ev.add_argument("--eval-episodes", type=int, default=20, help="fresh targets per final evaluation")
+    ev.add_argument("--episodes", type=count(0), default=20, help="adaptation episodes per run")
+    ev.add_argument("--eval-episodes", type=count(1), default=20, help="fresh targets per final evaluation")
     ev.add_argument("--out", required=True)
-    ev.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    ev.add_argument("--workers", type=count(1), default=None, help="worker processes (default: cores)")
     ev.add_argument("--executor", choices=["process", "ray"], default="process")
     ev.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=_evaluate)
 
     bench = sub.add_parser("bench", help="timings of DART, Pinocchio, the QP step per backend, and pink (peer)")
-    bench.add_argument("--steps", type=int, default=2000)
+    bench.add_argument("--steps", type=count(10), default=2000)
     bench.add_argument("--json", action="store_true")
     bench.set_defaults(func=_bench)
     return parser
@@ -201,7 +202,10 @@ def _limit_torch_threads() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # a bad argument (status 2) or --help (0): already printed
+        return int(exc.code or 0)
     if args.command in ("demo", "pretrain", "adapt", "evaluate"):
         _limit_torch_threads()
     try:

@@ -61,6 +61,6 @@ def degrees(text: str) -> list[int]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected e.g. 1-4 or 1,2, got {text!r}") from None
     bad = [d for d in values if not 1 <= d <= MAX_DEGREE]
-    if bad or not values:
-        raise argparse.ArgumentTypeError(f"degrees are 1..{MAX_DEGREE}, got {text!r}")
+    if bad:
+        raise argparse.ArgumentTypeError(f"fault degree must be 1..{MAX_DEGREE}, got {bad[0]} (in {text!r})")
     return values

@@ -1,0 +1,34 @@
+"""Bad command-line input: one `bpm-control: error:` line naming the option and value, before any work."""
+import subprocess
+import sys
+
+import pytest
+
+CASES = [
+    (["pretrain", "--steps", "0", "--out", "{tmp}/p.pt"], "--steps", "0"),
+    (["pretrain", "--steps", "-5", "--out", "{tmp}/p.pt"], "--steps", "-5"),
+    (["pretrain", "--steps", "10", "--checkpoint-every", "0", "--out", "{tmp}/p.pt"], "--checkpoint-every", "0"),
+    (["pretrain", "--steps", "10", "--seed", str(2**70), "--out", "{tmp}/p.pt"], "--seed", str(2**70)),
+    (["pretrain", "--steps", "10", "--out", "/proc/no/p.pt"], "--out", "/proc/no"),
+    (["adapt", "--fault", "frozen:2", "--method", "bpm", "--eval-episodes", "0"], "--eval-episodes", "0"),
+    (["adapt", "--fault", "", "--method", "bpm"], "--fault", "empty fault spec"),
+    (["adapt", "--fault", "frozen:2:t=1e9", "--method", "oracle"], "--fault", "3600"),
+    (["adapt", "--fault", "frozen:3@400", "--method", "oracle"], "--fault", "400.0°"),
+    (["evaluate", "--seeds", str(10**12), "--out", "{tmp}/c"], "--seeds", str(10**12)),
+    (["evaluate", "--degrees", "3-1", "--out", "{tmp}/c"], "--degrees", "3-1"),
+    (["evaluate", "--degrees", "0-2", "--out", "{tmp}/c"], "--degrees", "0-2"),
+    (["demo", "--seed", "-1", "--out", "{tmp}/d"], "--seed", "-1"),
+    (["demo", "--out", "/proc/no/demo"], "--out", "/proc/no"),
+]
+
+
+@pytest.mark.parametrize("argv, option, value", CASES, ids=[" ".join(c[0][:3]) for c in CASES])
+def test_bad_input_gives_one_error_line(tmp_path, argv, option, value):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    out = subprocess.run([sys.executable, "-m", "bpm_control.cli", *argv], capture_output=True, text=True,
+                         timeout=120)
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert out.returncode == 2, out.stderr
+    assert len(lines) == 1 and lines[0].startswith("bpm-control: error:"), out.stderr
+    assert option in lines[0] and value in lines[0], lines[0]
+    assert not any(tmp_path.iterdir())  # nothing written
