@@ -135,3 +135,43 @@ def test_reset_refuses_a_bad_target(target):
     env = ReachEnv()
     with pytest.raises(ValueError, match="target"):
         env.reset(seed=0, options={"target": target})
+
+
+def test_a_flipped_byte_in_a_checkpoint_is_refused(tmp_path):
+    from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
+
+    path = tmp_path / "c.pt"
+    save_atomic({"kind": "test", "weights": torch.arange(1000.0)}, path)
+    assert load_checkpoint(path, "test")["weights"][999] == 999.0
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="fails its checksum"):
+        load_checkpoint(path, "test")
+
+
+def test_a_flipped_byte_in_the_shipped_policy_is_refused(tmp_path):
+    from bpm_control.learning import load_pretrained
+    from bpm_control.learning.ddpg.shipped import pretrained_path
+
+    copy = tmp_path / "pi0.pt"
+    data = bytearray(pretrained_path().read_bytes())
+    copy.write_bytes(bytes(data))
+    assert load_pretrained(copy).state.ensemble  # an intact copy loads
+    data[len(data) // 3] ^= 0x10
+    copy.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="fails its checksum"):
+        load_pretrained(copy)
+
+
+def test_checkpoints_respect_the_umask(tmp_path):
+    import os
+
+    from bpm_control.learning.common.checkpoint import save_atomic
+
+    old = os.umask(0o022)
+    try:
+        save_atomic({"kind": "test"}, tmp_path / "c.pt")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "c.pt").stat().st_mode & 0o777 == 0o644

@@ -252,8 +252,9 @@ class DDPG:
         save_atomic(self.state_dict(with_buffer), path)
 
     @classmethod
-    def load(cls, path: str | Path) -> "DDPG":
-        state = load_checkpoint(path, KIND)
+    def load(cls, path: str | Path, sha256: str | None = None) -> "DDPG":
+        """A saved agent; `sha256` is the expected digest of a file written without a checksum header."""
+        state = load_checkpoint(path, KIND, sha256)
         try:
             config = DDPGConfig(**{k: tuple(v) if k == "hidden" else v for k, v in state["config"].items()})
             agent = cls(int(state["obs_dim"]), int(state["act_dim"]), config, int(state["seed"]))

@@ -7,6 +7,8 @@ from pathlib import Path
 from bpm_control.learning.ddpg.ddpg import DDPG
 
 PRETRAINED_FILE = "pi0.pt"
+# pi0.pt predates checksum headers: its digest is recorded here and verified at every load
+PRETRAINED_SHA256 = "cfff01569f6b735099e74324aeb9761e53c8a37c8af44b4c47a401af6706b9c9"
 
 
 def pretrained_path() -> Path:
@@ -15,4 +17,4 @@ def pretrained_path() -> Path:
 
 def load_pretrained(path: str | Path | None = None) -> DDPG:
     """π0 ready to act (`.act(obs)`), its critic Q0, and `.state.ensemble` (K actor/critic snapshots)."""
-    return DDPG.load(pretrained_path() if path is None else path)
+    return DDPG.load(pretrained_path() if path is None else path, sha256=PRETRAINED_SHA256)
