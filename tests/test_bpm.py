@@ -198,3 +198,22 @@ def test_oracle_plans_with_the_true_fault_model_and_reaches(spec):
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0
     told = env.controller.estimator.update(None, None)
     assert told.offset_rad == pytest.approx(env.plant.hidden_offset[:7], abs=1e-12)
+
+
+@pytest.mark.parametrize("damage, message", [("drop:log_beta", "lacks the field 'log_beta'"),
+                                             ("config:wobble", "unknown config field 'wobble'")])
+def test_a_damaged_bpm_checkpoint_names_the_field(tmp_path, damage, message):
+    from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
+
+    prior = DDPG(OBS, ACT, DDPGConfig(hidden=(16, 16), ensemble_size=2), seed=0)
+    prior.state.ensemble = [prior._snapshot() for _ in range(2)]
+    BPM(prior, seed=0).save(tmp_path / "bpm.pt")
+    state = load_checkpoint(tmp_path / "bpm.pt", "bpm_control.bpm")
+    kind, name = damage.split(":")
+    if kind == "drop":
+        del state[name]
+    else:
+        state["config"][name] = 1
+    save_atomic(state, tmp_path / "bpm.pt")
+    with pytest.raises(ValueError, match=message):
+        BPM.load(tmp_path / "bpm.pt", prior)

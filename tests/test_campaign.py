@@ -80,3 +80,24 @@ def test_ray_executor_on_a_local_instance(tmp_path):
         ray.shutdown()
     jsonschema.validate(report, schema())
     assert len(report["runs"]) == 2
+
+
+def _run(method, mode, degree, seed, success, to_success=3):
+    return {"method": method, "mode": mode, "degree": degree, "seed": seed, "eval_success_rate": success,
+            "episodes_to_success": to_success, "episodes": []}
+
+
+def test_claims_say_no_data_where_there_is_none():
+    report = {"config": {"episodes": 20}, "runs": [_run("bpm", "frozen", 1, 0, 0.8), _run("oracle", "frozen", 1, 0, 1.0)]}
+    table = claims_table(report)
+    assert "nan" not in table
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "claim" not in line]
+    assert len(rows) == 4 and all(row.rstrip().endswith("| no data |") for row in rows), table
+
+
+def test_claims_judge_where_there_is_data():
+    runs = [_run(m, mode, d, 0, s) for m, s in (("bpm", 0.9), ("bpm-nofilter", 0.6), ("ddpg-finetune", 0.5))
+            for mode in ("frozen", "imprecise") for d in (1, 4)]
+    table = claims_table({"config": {"episodes": 20}, "runs": runs})
+    assert "| 4. BPM ≥ BPM without filter ≥ DDPG fine-tuning (final success) | bpm 0.90, bpm-nofilter 0.60, " \
+           "ddpg-finetune 0.50 | reproduced |" in table

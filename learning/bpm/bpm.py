@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable
 
 import gymnasium as gym
@@ -258,7 +258,15 @@ class BPM:
 
     @classmethod
     def load(cls, path, prior: DDPG, library: list[DDPG] | tuple[DDPG, ...] = ()) -> "BPM":
+        """A saved adaptation; one ValueError naming a missing or unknown field."""
         state = load_checkpoint(path, KIND)
+        missing = [k for k in ("config", "seed", "learner", "log_beta", "episodes") if k not in state]
+        if missing:
+            raise ValueError(f"BPM checkpoint {str(path)!r} lacks the field {missing[0]!r}")
+        known = {f.name for f in fields(BPMConfig)}
+        unknown = sorted(set(state["config"]) - known)
+        if unknown:
+            raise ValueError(f"BPM checkpoint {str(path)!r} has an unknown config field {unknown[0]!r}")
         agent = cls(prior, BPMConfig(**state["config"]), int(state["seed"]), library)
         agent.learner_prior = int(state.get("learner_prior", 0))
         agent.learner.load_state_dict(state["learner"])
