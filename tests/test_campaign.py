@@ -2,6 +2,7 @@
 import json
 import multiprocessing as mp
 import time
+from pathlib import Path
 
 import jsonschema
 import pytest
@@ -18,6 +19,22 @@ TINY = dict(modes=["frozen"], degrees=[1], seeds=2, methods=["oracle", "itae"], 
 def _campaign(out: str) -> None:
     specs = plan(**TINY)
     run_campaign(out, specs, spec_config(**TINY), workers=1, progress=False)
+
+
+def _children(pid: int) -> list[int]:
+    text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    return [int(p) for p in text.split()]
+
+
+def _all_gone(pids: list[int], wait: float = 10.0) -> bool:
+    deadline = time.time() + wait
+    while time.time() < deadline:
+        alive = [p for p in pids if Path(f"/proc/{p}").exists()
+                 and Path(f"/proc/{p}/stat").read_text().split()[2] != "Z"]
+        if not alive:
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def test_tiny_campaign_end_to_end(tmp_path):
@@ -45,8 +62,10 @@ def test_campaign_resumes_after_a_kill_without_loss_or_duplicates(tmp_path):
         if report_path.exists() and json.loads(report_path.read_text())["runs"]:
             break
         time.sleep(0.1)
+    workers = _children(child.pid)
     child.kill()
     child.join()
+    assert workers and _all_gone(workers)  # the pool's workers died with the campaign
     partial = json.loads(report_path.read_text())["runs"]
     assert 1 <= len(partial) < 4
     _campaign(str(tmp_path))

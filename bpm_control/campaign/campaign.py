@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -60,14 +61,29 @@ def _prior():
     return load_pretrained()
 
 
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process receives when its parent dies
 WORKER_TORCH_THREADS = 1  # campaign workers run side by side, one core each
 
 
 def worker_setup() -> None:
-    """Process setup of a campaign worker (pool initializer, Ray task): torch on one thread."""
+    """Process setup of a campaign worker (pool initializer, Ray task): torch on one thread, and on
+    Linux the worker dies with the campaign process (a killed campaign leaves no workers behind)."""
     import torch
 
     torch.set_num_threads(WORKER_TORCH_THREADS)
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    parent = os.getppid()
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the parent died before the request was in place
+        os._exit(1)
 
 
 def execute(spec: RunSpec) -> dict:
