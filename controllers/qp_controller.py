@@ -145,7 +145,7 @@ class QPController:
         t_est = time.perf_counter()
         M, h = self._dynamics(q, dq)
         t_dyn = time.perf_counter()
-        rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)  # also FK at q for the monitor
+        rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)
         t_dist = time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         velocity_cap = self._velocity_limit * speed

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from bpm_control.models.faults import LIMIT_TOLERANCE, Fault, FaultSet
+from bpm_control.models.faults import Fault, FaultSet, check_frozen_angle
 
 TIME_TOLERANCE = 1e-9  # s: an onset this close counts as reached
 DEFAULT_DEADBAND = math.radians(0.5)  # a servo goal move smaller than this is no new goal
@@ -55,14 +55,8 @@ class FaultSchedule:
         if not isinstance(faults, FaultSet):
             raise ValueError(f"inject() takes a FaultSet, got {type(faults).__name__}")
         merged = FaultSet([*self.faults, *faults])  # refuses a joint that is already faulty
-        for f in faults.of_mode("frozen"):
-            if f.magnitude is not None:
-                lo, hi = self.lower[f.index], self.upper[f.index]
-                if not lo - LIMIT_TOLERANCE <= f.magnitude <= hi + LIMIT_TOLERANCE:
-                    raise ValueError(
-                        f"frozen angle {math.degrees(f.magnitude):.1f}° of joint {f.joint} outside its limits "
-                        f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]"
-                    )
+        for f in faults.of_mode("frozen"):  # this plant's arm, which may not be the shipped one
+            check_frozen_angle(f, self.lower[f.index], self.upper[f.index])
         return merged
 
     def inject(self, faults: FaultSet, now: float) -> None:

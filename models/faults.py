@@ -34,6 +34,13 @@ def joint_limits() -> dict[int, tuple[float, float]]:
     return limits
 
 
+def check_frozen_angle(fault: "Fault", lower: float, upper: float) -> None:
+    """One clear error for a frozen angle outside [lower, upper] (rad)."""
+    if fault.magnitude is not None and not lower - LIMIT_TOLERANCE <= fault.magnitude <= upper + LIMIT_TOLERANCE:
+        raise ValueError(f"frozen angle {math.degrees(fault.magnitude):.1f}° of joint {fault.joint} outside its "
+                         f"limits [{math.degrees(lower):.1f}°, {math.degrees(upper):.1f}°]")
+
+
 @dataclass(frozen=True)
 class Fault:
     """One faulty joint.
@@ -73,10 +80,7 @@ class Fault:
             if m > math.radians(MAX_IMPRECISION_DEG) + 1e-12:
                 raise ValueError(f"imprecision bound {math.degrees(m):g}° above {MAX_IMPRECISION_DEG:g}°")
         if self.mode == "frozen" and m is not None:
-            lo, hi = joint_limits()[self.joint]
-            if not lo - LIMIT_TOLERANCE <= m <= hi + LIMIT_TOLERANCE:
-                raise ValueError(f"frozen angle {math.degrees(m):.1f}° of joint {self.joint} outside its limits "
-                                 f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]")
+            check_frozen_angle(self, *joint_limits()[self.joint])
         if not math.isfinite(self.onset) or self.onset < 0:
             raise ValueError(f"fault onset must be a time ≥ 0 s, got {self.onset!r}")
         if self.onset > MAX_ONSET_S:

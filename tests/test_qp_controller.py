@@ -4,12 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from adversarial import adversarial_targets
+from safety_runs import HOLD, adversarial_case
 from bpm_control.controllers import QPController
 from bpm_control.sim import HOME, DartPlant, FaultSet, Measurement
 
 STEPS = 10_000  # inner steps per adversarial run (50 s of simulated time at 200 Hz)
-HOLD = 100  # inner steps per adversarial target
 
 
 def run_closed_loop(arm, plant, controller, targets, steps, hold=HOLD):
@@ -29,14 +28,9 @@ def run_closed_loop(arm, plant, controller, targets, steps, hold=HOLD):
 
 
 def adversarial_run(arm, faults, seed, monitor=True, estimator="default"):
-    rng = np.random.default_rng(seed)
-    plant = DartPlant(arm, with_object=False, seed=seed)
-    plant.reset()
-    plant.inject(faults)
-    controller = QPController(arm, mismatch_monitor=monitor, estimator=estimator)
-    targets = adversarial_targets(arm, rng, STEPS // HOLD + 1)
-    stats, _ = run_closed_loop(arm, plant, controller, targets, STEPS)
-    return stats
+    r = adversarial_case(str(faults), seed, STEPS, estimator=estimator, monitor=monitor)
+    return {"self": r["self"], "table": r["table"], "over": r["over_limit"], "tau_ratio": r["tau_ratio"],
+            "nan": r["nan"]}
 
 
 def test_tracks_a_reachable_target_within_a_second(arm):
