@@ -17,6 +17,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from bpm_control.models.rotations import quaternion_xyzw
 from bpm_control.models.scene import TABLE
 
 EE_FRAME = "ee_link"
@@ -146,7 +147,7 @@ class Arm:
     def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """End-effector position (3,) and orientation quaternion (x, y, z, w) in the world frame."""
         oMf = self.frame_placement(q)
-        return oMf.translation.copy(), pin.Quaternion(oMf.rotation).coeffs().copy()
+        return oMf.translation.copy(), quaternion_xyzw(oMf.rotation)
 
     def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """6 × nv Jacobian (linear; angular) of a frame in LOCAL_WORLD_ALIGNED (the end effector by default)."""

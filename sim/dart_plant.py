@@ -7,12 +7,12 @@ import math
 
 import dartpy as dart
 import numpy as np
-import pinocchio as pin
 
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import Fault, FaultSet
 from bpm_control.models.plant import DEFAULT_DT, Command, Measurement
+from bpm_control.models.rotations import quaternion_xyzw
 from bpm_control.models.scene import HOME, OBJECT
 from bpm_control.models.servo_models import ARM_SERVOS, ServoBank, servo_loop_constants
 from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
@@ -237,7 +237,7 @@ class DartPlant:
         if self.encoder_resolution is not None:
             q = np.round(q / self.encoder_resolution) * self.encoder_resolution
         T = self._ee_body.getWorldTransform().matrix()
-        quat = pin.Quaternion(T[:3, :3]).coeffs().copy()
+        quat = quaternion_xyzw(T[:3, :3])
         return Measurement(
             t=self.world.getTime(),
             q=q,

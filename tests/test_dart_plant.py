@@ -2,8 +2,10 @@
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+from bpm_control import Arm
 from bpm_control.sim import HOME, Command, DartPlant, FaultSet, Plant
 from helpers import computed_torque
 
@@ -225,3 +227,33 @@ def test_contacts_are_counted_by_dart(arm):
 def test_bad_sensor_settings_are_refused(arm, kwargs, message):
     with pytest.raises(ValueError, match=message):
         DartPlant(arm, **kwargs)
+
+
+def _rss_mb() -> float:
+    import os
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def test_measurements_do_not_leak_memory():
+    # eigenpy's Quaternion(R) leaked 80 bytes per C-ordered rotation: 3 MB over these 40k steps
+    import gc
+    plant = DartPlant(Arm.default(), with_object=False, seed=0)
+    plant.reset()
+    for _ in range(2_000):
+        plant.step()
+    gc.collect()
+    before = _rss_mb()
+    for _ in range(40_000):
+        plant.step()
+    gc.collect()
+    assert _rss_mb() - before < 1.0
+
+
+def test_quaternion_of_a_row_major_rotation_matches_pinocchio():
+    from bpm_control.models.rotations import quaternion_xyzw
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        R = pin.exp3(rng.normal(size=3))
+        q = quaternion_xyzw(np.ascontiguousarray(R))
+        assert np.allclose(pin.Quaternion(q[3], *q[:3]).toRotationMatrix(), R, atol=1e-12)
