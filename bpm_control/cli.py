@@ -129,7 +129,7 @@ def _pretrain(args: argparse.Namespace) -> int:
         raise ValueError(f"--init {args.init!r}: no such policy file")
     t = time.perf_counter()
     agent = pretrain(args.out, args.steps, seed=args.seed, checkpoint_every=args.checkpoint_every,
-                     faults=args.faults, init=args.init)
+                     faults=args.faults, init=args.init, force_new=args.force_new)
     recent = agent.state.episodes[-100:]
     summary = {
         "out": str(args.out), "steps": agent.state.steps, "episodes": len(agent.state.episodes),
@@ -258,6 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--checkpoint-every", type=count(1), default=25, help="episodes between checkpoints")
     pre.add_argument("--faults", type=fault_spec, default=None, help="train on a faulted arm (a prior for BPM's library)")
     pre.add_argument("--init", default=None, help="start from this policy file (e.g. π0) instead of scratch")
+    pre.add_argument("--force-new", action="store_true",
+                     help="discard a checkpoint made with other settings and start over")
     pre.add_argument("--json", action="store_true")
     pre.set_defaults(func=_pretrain)
 

@@ -1,8 +1,11 @@
 """Bad command-line input: one `bpm-control: error:` line naming the option and value, before any work."""
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+CONSOLE_SCRIPT = Path(sys.executable).with_name("bpm-control")  # what `pip install -e .` put on PATH
 
 CASES = [
     (["pretrain", "--steps", "0", "--out", "{tmp}/p.pt"], "--steps", "0"),
@@ -31,7 +34,8 @@ CASES = [
 @pytest.mark.parametrize("argv, option, value", CASES, ids=[" ".join(c[0][:3]) for c in CASES])
 def test_bad_input_gives_one_error_line(tmp_path, argv, option, value):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
-    out = subprocess.run([sys.executable, "-m", "bpm_control.cli", *argv], capture_output=True, text=True,
+    assert CONSOLE_SCRIPT.is_file(), f"{CONSOLE_SCRIPT} is missing: install the package (README)"
+    out = subprocess.run([str(CONSOLE_SCRIPT), *argv], capture_output=True, text=True,
                          timeout=120)
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert out.returncode == 2, out.stderr

@@ -175,3 +175,30 @@ def test_checkpoints_respect_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "c.pt").stat().st_mode & 0o777 == 0o644
+
+
+@pytest.mark.parametrize("change, field", [({"faults": "frozen:2"}, "faults"), ({"seed": 1}, "seed"),
+                                           ({"config": DDPGConfig(hidden=(16, 16), batch_size=32,
+                                                                  learning_starts=20, ensemble_size=2)}, "config"),
+                                           ({"env_kwargs": {"max_steps": 6}}, "env")])
+def test_pretrain_refuses_to_resume_a_checkpoint_made_with_other_settings(tmp_path, change, field):
+    out = tmp_path / "p.pt"
+    base = {"seed": 0, "config": TINY, "env_kwargs": SHORT_EPISODES}
+    first = pretrain(out, 10, checkpoint_every=1, progress=False, **base).state.settings
+    with pytest.raises(ValueError, match=f"{field}=.*--force-new"):
+        pretrain(out, 20, checkpoint_every=1, progress=False, **{**base, **change})
+    assert DDPG.load(checkpoint_path(out)).state.steps == 10  # the refused run changed nothing
+    fresh = pretrain(out, 10, checkpoint_every=1, progress=False, force_new=True, **{**base, **change})
+    assert 10 <= fresh.state.steps < 20 and fresh.state.settings[field] != first[field]
+    assert DDPG.load(checkpoint_path(out)).state.settings == fresh.state.settings
+
+
+def test_pretrain_refuses_another_init_policy(tmp_path):
+    first = pretrain(tmp_path / "a.pt", 10, seed=0, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+    other = pretrain(tmp_path / "b.pt", 10, seed=1, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+    out = tmp_path / "warm.pt"
+    pretrain(out, 10, init=first, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+    with pytest.raises(ValueError, match="init="):
+        pretrain(out, 20, init=other, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+    resumed = pretrain(out, 20, init=tmp_path / "a.pt", config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+    assert resumed.state.steps == 20  # the same policy given as a file resumes

@@ -53,6 +53,7 @@ class TrainingState:
     steps: int = 0
     episodes: list[dict] = field(default_factory=list)  # one record per finished episode
     ensemble: list[dict] = field(default_factory=list)  # {"actor": ..., "critic": ..., "step": n}
+    settings: dict = field(default_factory=dict)  # what the run was started with (checked on resume)
 
 
 class DDPG:
@@ -246,7 +247,8 @@ class DDPG:
             "normalizer": self.normalizer.state_dict(),
             "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
             "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
-            "training": {"steps": self.state.steps, "episodes": self.state.episodes, "ensemble": self.state.ensemble},
+            "training": {"steps": self.state.steps, "episodes": self.state.episodes, "ensemble": self.state.ensemble,
+                         "settings": self.state.settings},
         }
         if with_buffer:
             out["actor_opt"] = self.actor_opt.state_dict()
@@ -277,7 +279,7 @@ class DDPG:
         for name in ("actor", "critic", "actor_target", "critic_target"):
             getattr(self, name).load_state_dict(state[name])
         t = state["training"]
-        self.state = TrainingState(int(t["steps"]), list(t["episodes"]), list(t["ensemble"]))
+        self.state = TrainingState(int(t["steps"]), list(t["episodes"]), list(t["ensemble"]), dict(t.get("settings", {})))
         if "buffer" in state:
             self.actor_opt.load_state_dict(state["actor_opt"])
             self.critic_opt.load_state_dict(state["critic_opt"])

@@ -1,6 +1,7 @@
 """Pretraining π0 on the healthy arm: resumable DDPG runs that also keep the behaviour ensemble."""
 from __future__ import annotations
 
+import hashlib
 from dataclasses import asdict
 from pathlib import Path
 
@@ -17,6 +18,23 @@ def checkpoint_path(out: Path) -> Path:
     return out.with_name(out.stem + ".train.pt")
 
 
+def policy_digest(agent: DDPG) -> str:
+    """A short digest of a policy's actor weights and observation statistics (its identity)."""
+    h = hashlib.sha256()
+    for tensor in [*agent.actor.state_dict().values(), *agent.normalizer.state_dict().values()]:
+        h.update(tensor.detach().cpu().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def run_settings(seed: int, faults: str | None, init: DDPG | None, config: DDPGConfig | None,
+                 env_kwargs: dict | None) -> dict:
+    """What a pretraining run is started with; a resume must match every field."""
+    return {"seed": int(seed), "faults": str(faults or ""),
+            "init": policy_digest(init) if init is not None else "",
+            "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()} if config else {},
+            "env": {k: v for k, v in sorted((env_kwargs or {}).items())}}
+
+
 def pretrain(
     out: str | Path,
     steps: int,
@@ -27,6 +45,7 @@ def pretrain(
     progress: bool = True,
     faults: str | None = None,
     init: str | Path | DDPG | None = None,
+    force_new: bool = False,
 ) -> DDPG:
     """Train DDPG for `steps` env steps on the healthy arm and write the policy to `out`.
 
@@ -35,19 +54,30 @@ def pretrain(
     RNGs are in the checkpoint, so a resumed run repeats exactly what an unbroken one would do.
     With `faults` the arm is faulted (a prior for BPM's library); with `init` the run
     starts from that policy (e.g. π0) instead of from scratch, without random warm-up.
+    A checkpoint made with other settings (seed, faults, init policy, config, env) is refused,
+    naming the fields that differ; `force_new` discards it and starts over.
     """
     out = Path(out)
     env = ReachEnv(faults=faults, **(env_kwargs or {}))
     ckpt = checkpoint_path(out)
+    init_agent = DDPG.load(init) if init is not None and not isinstance(init, DDPG) else init
+    settings = run_settings(seed, faults, init_agent, config, env_kwargs)
+    if ckpt.exists() and force_new:
+        ckpt.unlink()
     if ckpt.exists():
         agent = DDPG.load(ckpt)
-        if agent.seed != seed:
-            raise ValueError(f"{str(ckpt)!r} was started with seed {agent.seed}, not {seed}; remove it to restart")
-    elif init is not None:
+        differing = [k for k in settings if agent.state.settings.get(k) != settings[k]]
+        if differing:
+            was = ", ".join(f"{k}={agent.state.settings.get(k, 'not recorded')!r}" for k in differing)
+            now = ", ".join(f"{k}={settings[k]!r}" for k in differing)
+            raise ValueError(f"{str(ckpt)!r} was started with {was}, not {now}; "
+                             "rerun with the same settings to resume, or start over (--force-new)")
+    elif init_agent is not None:
         changes = asdict(config) if config is not None else PRIOR_CHANGES
-        agent = DDPG.warm_start(init if isinstance(init, DDPG) else DDPG.load(init), seed, **changes)
+        agent = DDPG.warm_start(init_agent, seed, **changes)
     else:
         agent = DDPG(env.observation_space.shape[0], env.action_space.shape[0], config, seed)
+    agent.state.settings = settings
 
     def save_periodically(a: DDPG) -> None:
         if len(a.state.episodes) % checkpoint_every == 0:
