@@ -49,6 +49,10 @@ class QPConfig:
     gripper_servo: bool = False
     gripper_gain: float = 2000.0  # N/m
     gripper_damping: float = 20.0  # N·s/m
+    gripper_force: float = 5.0  # N: the squeeze (the servo's torque-limit register while grasping)
+    # Hz of the joint-torque disturbance observer (disturbance.py); 0: off. Holding an object, the
+    # light wrist needs it: computed torque alone makes it as stiff as its inertia
+    disturbance_observer_hz: float = 0.0
     # what q_des a plant gets: "one_step" (q + v⁺·dt, for torque plants, where it is only a record) or
     # "leading" (position-servo plants: the QP's velocities integrated from the last set-point, kept
     # within `setpoint_lead` rad of the encoders, so the servo sees an error it moves for)
@@ -69,7 +73,8 @@ class QPConfig:
             if not (math.isfinite(value) and 0 < value <= 1):
                 raise ValueError(f"QP setting {name} must be in (0, 1], got {value!r}")
         for name in ("margin", "regularization", "hidden_fault_margin", "recovery_slack_limit",
-                     "unproven_acceleration", "approach_brake", "detection_distance"):
+                     "unproven_acceleration", "approach_brake", "detection_distance", "gripper_force",
+                     "disturbance_observer_hz"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"QP setting {name} must be finite and ≥ 0, got {value!r}")

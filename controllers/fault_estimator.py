@@ -47,10 +47,11 @@ class FaultEstimator:
         self.frozen = FrozenEvidence(FAULTABLE, self.dt)
         self.fit = OffsetFit(arm, sigma_p, sigma_r, window=window, max_faults=max_faults)
         self._sigma_p = sigma_p
-        # what an encoder step is compared with: "command" (the planned velocity: a torque plant
-        # moves as planned) or "measured" (the link's own velocity: a position servo lags its plan,
-        # and its lag would read as encoder jumps and drag the offset estimate away)
-        self.motion_reference = "command"
+        # what moves the links: "torque" (the planned torques: an encoder step is compared with the
+        # planned velocity, and an imprecise joint's redraw only changes its encoder reading) or
+        # "servo" (a position loop on the encoder: a step is compared with the link's own velocity,
+        # since the servo lags its plan, and each new goal moves the link to goal + a new error)
+        self.actuation = "torque"
         self.reset()
 
     def reset(self) -> None:
@@ -82,7 +83,7 @@ class FaultEstimator:
         if command is not None and self._last_dq is not None:
             # the link's motion over the period: velocity from the last reading to the commanded
             # one (or, following a servo, to the one measured now)
-            reference = measurement.dq[:n] if self.motion_reference == "measured" else command.dq_des[:n]
+            reference = measurement.dq[:n] if self.actuation == "servo" else command.dq_des[:n]
             predicted = 0.5 * (self._last_dq[:n] + reference) * self.dt
             tolerance = JUMP + PREDICTION_SLACK * np.abs(reference - self._last_dq[:n]) * self.dt
         self.frozen.observe(q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], predicted)
@@ -95,8 +96,10 @@ class FaultEstimator:
         stale = np.zeros(FAULTABLE, dtype=bool)
         if self._q_at_frame is not None:
             travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])
-            # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame
-            stale = (travelled > self.deadband) & (self._bound > 0) & (self._jumps < MIN_JUMPS)
+            # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame.
+            # Behind a servo a seen draw is no help: the next goal moves the link to a new unknown error.
+            unseen = self._jumps < MIN_JUMPS if self.actuation == "torque" else np.ones(FAULTABLE, dtype=bool)
+            stale = (travelled > self.deadband) & (self._bound > 0) & unseen
         fit = self.fit
         unexplained = fit.position_residual
         if measurement.ee_pose is not None and not all(np.isfinite(v).all() for v in measurement.ee_pose):

@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from bpm_control.controllers.config import QPConfig, per_joint
+from bpm_control.controllers.disturbance import DisturbanceObserver
 from bpm_control.controllers.fault_belief import FaultBelief
 from bpm_control.controllers.fault_estimator import FaultEstimator
 from bpm_control.controllers.fallback import brake_acceleration, brake_solve, recovery_solve
@@ -38,6 +39,7 @@ from bpm_control.controllers.hidden_fault import HiddenFaultResponse
 from bpm_control.controllers.limits import acceleration_bounds
 from bpm_control.controllers.margins import damper_rows
 from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
+from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.controllers.result import ControlResult, active_sets
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
 from bpm_control.controllers.torque import torque_rows
@@ -91,8 +93,8 @@ class QPController:
         self.a_brake = per_joint(c.a_brake, nv, "a_brake")
         self.estimator = FaultEstimator(arm, self.dt) if isinstance(estimator, str) and estimator == "default" \
             else estimator
-        if c.setpoint == "leading" and hasattr(self.estimator, "motion_reference"):
-            self.estimator.motion_reference = "measured"  # a position servo does not move as planned
+        if c.setpoint == "leading" and hasattr(self.estimator, "actuation"):
+            self.estimator.actuation = "servo"  # a position servo does not move as planned
         self.belief: FaultBelief | None = None
         self.declared_frozen = np.zeros(nv, dtype=bool)
         self.declare_frozen(frozen_joints)
@@ -107,6 +109,9 @@ class QPController:
         self._last_command: Command | None = None
         self._last_good_q: np.ndarray | None = None
         self._planned_jaw_speed: float | None = None
+        self._gripper = GripperServo(arm.velocity_limit[GRIPPER], c.gripper_gain, c.gripper_damping,
+                                     float(self._tau_max[GRIPPER]))
+        self._observer: DisturbanceObserver | None = None
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
         self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
         self.last_result: ControlResult | None = None
@@ -129,6 +134,8 @@ class QPController:
             self.estimator.declare_frozen(self.declared_frozen)
         self._last_command = None
         self._planned_jaw_speed = None
+        self._gripper.reset()
+        self._observer = None
         self._setpoint = None
         self.hidden_response.reset()
         self.qp.warm_start = None
@@ -150,6 +157,9 @@ class QPController:
         q, locked = plan.q, plan.locked
         t_est = time.perf_counter()
         M, h = self._dynamics(q, dq)
+        observer = self._disturbance_observer()
+        if observer is not None:  # plan with what the model does not explain (a held object's load)
+            h = h - observer.update(M, h, dq, locked)
         t_dyn = time.perf_counter()
         rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)
         t_dist = time.perf_counter()
@@ -171,6 +181,8 @@ class QPController:
             x = brake_acceleration(M, h, dq, locked, self._tau_max, dt) if x is None else x
             status = "brake"
         command = self._command(x, M, h, measurement.q, dq, q_star, status == "brake", velocity_cap)
+        if observer is not None:
+            observer.record(command.tau)
         self._record_command(command, dq + x * dt, status == "brake", measurement.q)
         active = active_sets(x, status == "brake", lb, ub, v_lo, v_up, velocity_cap, command.tau,
                              self._tau_max, locked, rows, G_d, h_d, slack)
@@ -291,16 +303,29 @@ class QPController:
         self._planned_jaw_speed = dq[g] + x[g] * self.dt
         tau = np.clip(tau, -self._tau_max, self._tau_max)
         if c.gripper_servo:
-            # The gripper servo closes its own position loop: blocked by an object it squeezes with
-            # up to its force limit, which computed torque on a 15 g jaw would never do.
-            tau[g] = np.clip(c.gripper_gain * (q_star[g] - q[g]) - c.gripper_damping * dq[g],
-                             -self._tau_max[g], self._tau_max[g])
+            # the gripper servo's own loop (blocked by an object it squeezes, which computed torque
+            # on a 15 g jaw never does), on a goal profiled at the jaw's speed: an unprofiled goal
+            # slams the jaw at full force, and the reaction at the wrist outweighs joint 7's limit
+            tau[g] = self._gripper.force(q[g], dq[g], q_star[g], self.dt, c.gripper_force)
+        else:
+            self._gripper.reset()
         v_next = dq + x * self.dt
         if c.setpoint == "leading":  # position servos: the set-point leads, the speed register caps
             return Command(q_des=self._leading_setpoint(q, v_next, tau, braking), dq_des=velocity_cap.copy(), tau=tau)
         if braking:
             return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau)
         return Command(q_des=q + v_next * self.dt, dq_des=v_next, tau=tau)
+
+    def _disturbance_observer(self) -> DisturbanceObserver | None:
+        """The observer while `disturbance_observer_hz` > 0 (it may be switched on mid-episode)."""
+        hz = self.config.disturbance_observer_hz
+        if hz <= 0:
+            self._observer = None
+        elif self._observer is None or self._observer.bandwidth_hz != hz:
+            observed = np.ones(self.arm.model.nv, dtype=bool)
+            observed[GRIPPER] = False  # the jaw's load is the gripper servo's business
+            self._observer = DisturbanceObserver(self.arm.model.nv, self.dt, hz, observed, self._tau_max)
+        return self._observer
 
     def _leading_setpoint(self, q: np.ndarray, v_next: np.ndarray, tau: np.ndarray, braking: bool) -> np.ndarray:
         """What a position servo must be told to do what the QP planned: the integrated safe

@@ -155,17 +155,48 @@ class Arm:
         fid = self._ee_id if frame is None else self.model.getFrameId(frame)
         return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy()
 
-    def hand_step(self, q: np.ndarray, dp: np.ndarray, locked: Iterable[int] = (), damping: float = 1e-4) -> np.ndarray:
+    def hand_step(self, q: np.ndarray, dp: np.ndarray, locked: Iterable[int] = (), damping: float = 1e-4,
+                  align: tuple[int, np.ndarray] | None = None, preferred: np.ndarray | None = None) -> np.ndarray:
         """Joint change moving the hand by dp (damped least squares on the position Jacobian); the
-        gripper and the `locked` joints (numbered 1..7) do not move."""
+        gripper and the `locked` joints (numbered 1..7) do not move. With `align=(k, d)` the same
+        step also turns the hand's axis k (0: x, 1: y, 2: z) onto the world direction d, leaving the
+        rotation about d free; `preferred` (a joint change, nq) is taken as far as the task's null
+        space allows."""
         movable = np.ones(self.nq, dtype=bool)
         movable[self.nq - 1] = False
         for j in locked:
             movable[j - 1] = False
-        J = self.frame_jacobian(np.clip(q, self.lower, self.upper))[:3, movable]
+        q = np.clip(q, self.lower, self.upper)
+        J6 = self.frame_jacobian(q)[:, movable]
+        J, task = J6[:3], np.asarray(dp, float)
+        if align is not None:
+            axis, direction = align[0], np.asarray(align[1], float) / np.linalg.norm(align[1])
+            turn = np.cross(self.frame_placement(q).rotation[:, axis], direction)  # ⟂ direction
+            free = np.eye(3) - np.outer(direction, direction)  # the spin about `direction` is not asked
+            J, task = np.vstack([J, free @ J6[3:]]), np.r_[task, turn]
+        pinv = J.T @ np.linalg.inv(J @ J.T + damping * np.eye(len(task)))
         dq = np.zeros(self.nq)
-        dq[movable] = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(3), np.asarray(dp, float))
+        dq[movable] = pinv @ task
+        if preferred is not None:
+            extra = np.asarray(preferred, float)[movable]
+            dq[movable] += extra - pinv @ (J @ extra)
         return dq
+
+    def turn_step(self, q: np.ndarray, axis: int, direction: np.ndarray, gain: float = 0.5) -> np.ndarray:
+        """A joint change turning the hand's axis k toward a world direction (a preference)."""
+        J = self.frame_jacobian(q)[3:, : self.nq - 1]
+        turn = np.cross(self.frame_placement(q).rotation[:, axis], np.asarray(direction, float))
+        dq = np.zeros(self.nq)
+        dq[: self.nq - 1] = gain * J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), turn)
+        return dq
+
+    def clearance_step(self, q: np.ndarray, wanted: float, gain: float = 0.5) -> np.ndarray:
+        """A joint change opening every self / table distance below `wanted` (m) toward it (a
+        gradient step on Σ (wanted − d)₊² / 2), e.g. as `hand_step`'s null-space preference."""
+        rows = self.distance_rows(q, wanted)
+        if not len(rows.distance):
+            return np.zeros(self.nq)
+        return gain * rows.jacobian.T @ (wanted - rows.distance)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) by CRBA, symmetrised."""

@@ -10,8 +10,9 @@ import numpy as np
 
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
+from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.models.faults import Fault, FaultSet
-from bpm_control.models.plant import DEFAULT_DT, Command, Measurement
+from bpm_control.models.plant import DEFAULT_DT, GRIPPER, Command, Measurement
 from bpm_control.models.rotations import quaternion_xyzw
 from bpm_control.models.scene import HOME, OBJECT
 from bpm_control.models.servo_models import ARM_SERVOS, ServoBank, servo_loop_constants
@@ -81,6 +82,7 @@ class DartPlant:
         self._effort = self.arm.effort_limit
         self.actuation = actuation
         self.servos = ServoBank(servo_models) if actuation == "servo" else None
+        self._gripper = GripperServo(self.arm.velocity_limit[GRIPPER], max_force=float(self._effort[GRIPPER]))
         # dartpy exposes no joint armature: the servos' reflected rotor inertia is not modelled
         self._urdf_damping = np.array([self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)])
         if self.servos is not None:  # the motors' back-EMF (+ D gain): a constant damper, set once
@@ -108,6 +110,7 @@ class DartPlant:
         self._command = Command(q_des=q, tau=self.skeleton.getGravityForces())  # hold until told otherwise
         if self.servos is not None:
             self.servos.reset(q[: len(self.servos.models)])
+        self._gripper.reset()
         return self._measure(0, 0, 0)
 
     def reseed(self, seed: int) -> None:
@@ -128,6 +131,13 @@ class DartPlant:
             raise ValueError("this plant was built with_object=False")
         return self.object.getPositions()[3:].copy()
 
+    @property
+    def object_rotation(self) -> np.ndarray:
+        """The object's orientation (3 × 3, world)."""
+        if self.object is None:
+            raise ValueError("this plant was built with_object=False")
+        return self.object.getBodyNode(0).getWorldTransform().rotation().copy()
+
     def apply(self, command: Command) -> None:
         if not isinstance(command, Command):
             raise ValueError(f"apply() takes a Command, got {type(command).__name__}")
@@ -142,6 +152,8 @@ class DartPlant:
             tau = np.clip(self._command.tau, -self._effort, self._effort)
             if self.servos is not None:
                 tau[: len(self.servos.models)] = self._drive_servos()
+                tau[GRIPPER] = self._gripper.force(*self._jaw_state(), self._command.q_des[GRIPPER],
+                                                   self.world.getTimeStep())
             tau[self._schedule.frozen] = 0.0
             self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
@@ -200,8 +212,9 @@ class DartPlant:
     def _drive_servos(self) -> np.ndarray:
         """Each servo closes its loop on its own encoder (link − hidden angle), toward q_des at the
         moving speed |dq_des|: its spring goes to DART's implicit joint spring (its back-EMF damper
-        is the joint's damping, set at construction) (the stiff loop of a light wrist joint would blow up an explicit step); the
-        bounded rest returns as torque. The gripper keeps its commanded force."""
+        is the joint's damping, set at construction: the stiff loop of a light wrist joint would
+        blow up an explicit step); the bounded rest returns as torque. The gripper's own servo
+        (`GripperServo`, explicit: the jaw's loop is soft) follows q_des at the jaw's speed."""
         n = len(self.servos.models)
         hidden = self._schedule.hidden[:n]
         encoder = self.skeleton.getPositions()[:n] - hidden
@@ -212,6 +225,9 @@ class DartPlant:
             dof.setSpringStiffness(float(drive.stiffness[i]))
             dof.setRestPosition(float(drive.rest[i] + hidden[i]))  # the spring acts on the link angle
         return drive.torque
+
+    def _jaw_state(self) -> tuple[float, float]:
+        return float(self.skeleton.getPositions()[GRIPPER]), float(self.skeleton.getVelocities()[GRIPPER])
 
     def _count_contacts(self) -> np.ndarray:
         counts = np.zeros(3, dtype=int)

@@ -234,3 +234,27 @@ def test_an_unreadable_camera_frame_is_no_evidence_of_health(arm, estimator):
 def test_bad_settings_are_refused_at_construction(arm, setting, value):
     with pytest.raises(ValueError, match=setting):
         QPController(arm, **{setting: value})
+
+
+def _hold_against_a_load(arm, observer_hz: float, load: float = 0.2, seconds: float = 1.5) -> float:
+    """Hold HOME while an unmodelled 0.2 N·m acts on joint 7; the final error there (rad)."""
+    from bpm_control.sim import Command
+
+    plant = DartPlant(arm, with_object=False)
+    plant.reset()
+    controller = QPController(arm, dt=plant.dt, estimator=None, mismatch_monitor=False,
+                              disturbance_observer_hz=observer_hz)
+    m = plant.step()
+    for _ in range(int(seconds / plant.dt)):
+        c = controller.solve(m, HOME).command
+        tau = c.tau.copy()
+        tau[6] += load  # a contact couple the model does not know
+        plant.apply(Command(q_des=c.q_des, dq_des=c.dq_des, tau=tau))
+        m = plant.step()
+    return abs(float(plant.link_positions[6] - HOME[6]))
+
+
+def test_the_disturbance_observer_holds_the_light_wrist_against_an_unmodelled_load(arm):
+    without, with_observer = _hold_against_a_load(arm, 0.0), _hold_against_a_load(arm, 10.0)
+    assert without > 0.1  # computed torque alone: as stiff as the wrist's inertia
+    assert with_observer < 0.1 * without

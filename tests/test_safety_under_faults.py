@@ -110,7 +110,9 @@ def test_fault_onset_mid_motion(onset_results, spec):
 # --- the same families on the servo plant (the real arm's actuation: position loops, leading set-point)
 SERVO_STEPS = 4_000
 SERVO_CASES = [("none", 0), ("none", 1), ("frozen:2", 0), ("frozen:1,3", 1), ("offset:3@45", 3),
-               ("offset:6@-45", 6), ("imprecise:2@10", 0), ("frozen:3+offset:5@30", 0)]
+               ("offset:6@-45", 6), ("imprecise:2@10", 0), ("imprecise:5@10", 2), ("frozen:3+offset:5@30", 0)]
+# imprecise:5@10 seed 2: behind a servo each new goal lands the link at a new error; the margins
+# must cover the next draw, not the last one seen (10 table contacts before)
 
 
 @pytest.fixture(scope="module")
@@ -124,6 +126,7 @@ def check_safe_servo(r: dict) -> None:
     assert r["table"] == 0, f"{r['spec']}: {r['table']} arm–table contacts"
     assert r["over_limit"] <= 1e-3
     assert r["speed_ratio"] <= 1.05  # the servo models cannot beat their motors' no-load speed
+    assert r["gripper_speed_ratio"] <= 1.05  # ... nor the gripper servo its jaw's
     assert not r["nan"]
 
 

@@ -1,82 +1,224 @@
 """Reach, close the gripper on the object and lift it, in DART (the demo's last act).
 
 The policy brings the hand over the object (a target 5 cm above the grasp point: coming in at a
-slant at grasp height knocks the object over); then, with the camera's view of hand and object,
-the jaws open, the hand centres and descends straight down, closes and lifts.
+slant at grasp height knocks the object over). Then, with the camera's view of hand and object and
+the controller's belief about the faults (never the injected ones):
+
+1. transit: fault-aware IK picks a posture whose straight descent keeps the links clear (the
+   learned reach may end on a branch whose shoulder meets the base first); the arm rises and goes
+   over to it in joint space, the QP keeping it safe;
+2. line up: the jaws' closing axis square to the object's faces, the object just inside the fixed
+   jaw (closing then squeezes it there instead of shoving it across, which tips a tall object);
+3. descend straight down, the redundant joints near the chosen branch and away from other links;
+4. close: the gripper servo profiles its goal at the jaw's speed and squeezes with its force once
+   blocked; the QP's disturbance observer holds the light wrist against the squeeze's couple;
+5. lift and hold. Lifted: the object is at least `LIFTED` above where it stood after `HOLD_S`.
+
+Frozen and imprecise joints stay still from the transit on (an imprecise joint lands each new goal
+up to its bound away); the others do the fine work.
 """
 from __future__ import annotations
 
 from typing import Callable
 
 import numpy as np
-import pinocchio as pin
 
 from bpm_control.learning.tasks.layout import OBS
 from bpm_control.learning.tasks.reach_env import ReachEnv
-from bpm_control.models import GRIPPER, FaultSet
+from bpm_control.models import GRIPPER, HOME, FaultSet
 from bpm_control.models.scene import OBJECT
 
 PRE_GRASP_HEIGHT = 0.05  # above the grasp point
-GRASP_DEPTH = 0.04  # hand height when closing: jaws over the object's middle, not only its top
+GRASP_DEPTH = 0.03  # hand height when closing: the jaws (1 cm past the hand point) cover the object's lower part
 FIXED_JAW_FACE = -0.020  # inner face of the fixed jaw along the hand's x axis (see the URDF generator)
-CLEARANCE = 0.001
-LINE_UP_STEPS = 6  # policy periods lining up over the object at pre-grasp height
-DESCENT_STEPS = 10  # ... descending straight down
-CLOSE_STEPS = 14  # ... closing the jaws
+CLEARANCE = 0.003  # between the fixed jaw and the object when lined up
+JAW_STOP_CLEARANCE = 0.002  # open the jaw this short of its mechanical stop (a servo held against the
+# stop fights the limit constraint, and the jittering jaw shakes the wrist)
+LINE_UP_MAX_STEPS = 20  # policy periods at most turning and lining up over the object at pre-grasp height
+LINED_UP = (0.001, np.radians(1.0))  # ... until the hand is this close (m) and this square (rad)
+DESCENT_STEP = 0.004  # m per policy period straight down (slow enough for the tracking to keep lined up)
+CLOSE_STEPS = 14  # policy periods closing the jaws
 CLOSE_RAMP_STEPS = 10  # ... the jaw set-point going from open to closed over these
-LIFT_STEPS = 8  # ... lifting
-HOLD_STEPS = 10  # ... holding the object up
+DOWN = np.array([0.0, 0.0, -1.0])
+TRANSIT_HEIGHT = 0.05  # m above the pre-grasp point: where the arm changes posture
+TRANSIT_STEPS = 16  # policy periods: RISE_STEPS rising, the rest going over to the chosen posture
+RISE_STEPS = 3
+IK_STARTS = 6  # seeded perturbed IK starts besides the current posture and HOME
+IK_START_SPREAD = 0.4  # rad: their spread around the current posture
+IK_DOWN_WEIGHT = 0.05  # the IK's weight on pointing the hand straight down
+IK_TOLERANCE = 0.003  # m
+POSTURE_GAIN = 0.5  # null-space pull toward the chosen branch, per policy period
+CLEARANCE_WANTED = 0.03  # m: link distances the chosen posture keeps (and the null space strives for)
+OBSERVER_HZ = 10.0  # the joint-torque disturbance observer while grasping (contact loads on the wrist)
+LIFT = 0.08  # m the hand rises
+LIFT_STEPS = 10  # ... over these periods
+HOLD_S = 1.0  # s held up at the end
+LIFTED = 0.05  # m: the object must have risen at least this much after the hold
 
 
-def _cartesian_step(env: ReachEnv, obs: np.ndarray, delta: np.ndarray, gripper: float) -> np.ndarray:
-    """One policy period moving the hand by `delta` (damped least squares on the movable joints)."""
-    arm = env.arm
-    q = OBS.joints(obs)
-    q = q + arm.hand_step(q, delta, locked=[f.joint for f in env.faults.of_mode("frozen")])
-    q[GRIPPER] = gripper
-    return env.track(np.clip(q, arm.lower, arm.upper))[0]
+def grasp_rotation(hand_rotation: np.ndarray, object_rotation: np.ndarray) -> np.ndarray:
+    """Hand pointing straight down, its closing axis (x) along the object's face normal nearest to
+    where it points now (the object is square in plan: four choices, the smallest turn)."""
+    normals = [s * object_rotation[:, k] for k in (0, 1) for s in (1.0, -1.0)]
+    normals = [np.r_[n[:2], 0.0] / max(np.linalg.norm(n[:2]), 1e-9) for n in normals]
+    x = max(normals, key=lambda n: float(n @ hand_rotation[:, 0]))
+    z = np.array([0.0, 0.0, -1.0])
+    return np.column_stack([x, np.cross(z, x), z])
 
 
-def grasp_and_lift(policy: Callable[[np.ndarray], np.ndarray], faults: FaultSet, seed: int = 0,
-                   lift: float = 0.08) -> dict:
+def grasp_posture(arm, above: np.ndarray, depth: np.ndarray, faults: FaultSet, q_now: np.ndarray,
+                  seed: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Joint angles with the hand `above` the object whose straight descent to `depth` keeps the
+    links clear: fault-aware IK (the believed faults) from the current posture, HOME and a few
+    seeded perturbations of the current one; the nearest to the current posture whose worst link
+    distance (above and at depth) is at least `CLEARANCE_WANTED`, else the clearest: (above, at
+    depth), servo angles. None when the IK reaches neither."""
+    from bpm_control.controllers.ik import FaultAwareIK
+
+    ik = FaultAwareIK(arm, orientation_weight=IK_DOWN_WEIGHT)
+    rng = np.random.default_rng(seed)
+    starts = [q_now, HOME, *(np.clip(q_now + rng.normal(0.0, IK_START_SPREAD, q_now.shape), arm.lower, arm.upper)
+                             for _ in range(IK_STARTS))]
+    found = []  # (clearance, joint distance from now, (above, at depth))
+    for start in starts:
+        q_depth, err_depth = ik.solve(depth, faults, start)
+        q_up, err_up = ik.solve(above, faults, q_depth)
+        if max(err_depth, err_up) <= IK_TOLERANCE:
+            clearance = min(arm.collision_distances(q_depth).min(), arm.collision_distances(q_up).min())
+            found.append((float(clearance), float(np.linalg.norm((q_up - q_now)[:-1])), (q_up, q_depth)))
+    clear = [f for f in found if f[0] >= CLEARANCE_WANTED]
+    if clear:
+        return min(clear, key=lambda f: f[1])[2]
+    return max(found, key=lambda f: f[0])[2] if found else None
+
+
+class Grasp:
+    """One grasp-and-lift on a reach env whose learned reach has ended over the object."""
+
+    def __init__(self, env: ReachEnv, pre: np.ndarray, seed: int) -> None:
+        self.env, self.arm, self.pre, self.seed = env, env.arm, pre, seed
+        env.controller.config.gripper_servo = True  # the gripper servo drives the jaws with its force
+        env.controller.config.disturbance_observer_hz = OBSERVER_HZ  # ... and the wrist holds the squeeze
+        belief = env.controller.belief
+        self.believed = belief.faults() if belief is not None else FaultSet()
+        self.locked = [f.joint for f in self.believed if f.mode in ("frozen", "imprecise")]
+        # the believed offsets as the grasp starts: once the jaws touch, contact loads make the
+        # estimate flicker, and a flickering model would kick the wrist
+        self.offsets = belief.model_offset() if belief is not None else np.zeros(self.arm.nq)
+        self.open_jaws, self.closed = self.arm.upper[GRIPPER] - JAW_STOP_CLEARANCE, 0.0
+        self.inside_fixed_jaw = FIXED_JAW_FACE + OBJECT.size[0] / 2 + CLEARANCE  # object centre, hand x
+        self.above = np.r_[env.plant.object_position[:2], pre[2] + TRANSIT_HEIGHT]
+        self.postures: tuple[np.ndarray, np.ndarray] | None = None
+        self.rotation = np.eye(3)
+        self.held = np.zeros(self.arm.nq)
+
+    def model_q(self, obs: np.ndarray) -> np.ndarray:
+        """The joint angles as the grasp models them (encoders + the believed offsets)."""
+        return OBS.joints(obs) + self.offsets
+
+    # --- the phases ------------------------------------------------------------------------------
+    def transit(self, obs: np.ndarray) -> np.ndarray:
+        arm, env = self.arm, self.env
+        depth = np.r_[env.plant.object_position[:2], GRASP_DEPTH]
+        self.postures = grasp_posture(arm, self.above, depth, self.believed, OBS.joints(obs), self.seed)
+        if self.postures is not None:
+            q_above = self.postures[0].copy()
+            q_above[GRIPPER] = self.open_jaws
+            rise = np.r_[OBS.hand_position(obs)[:2], self.above[2]]
+            for k in range(TRANSIT_STEPS):
+                if k < RISE_STEPS:
+                    q = OBS.joints(obs) + arm.hand_step(self.model_q(obs), rise - OBS.hand_position(obs),
+                                                        locked=self.locked)
+                    q[GRIPPER] = self.open_jaws
+                    obs = env.track(np.clip(q, arm.lower, arm.upper))[0]
+                else:
+                    obs = env.track(q_above)[0]
+        self.rotation = grasp_rotation(arm.frame_placement(self.model_q(obs)).rotation, env.plant.object_rotation)
+        self.held = OBS.joints(obs)  # the locked joints' goals from here on (a goal drifting with the
+        return obs                   # encoder under load would be a new goal)
+
+    def line_up(self, obs: np.ndarray) -> np.ndarray:
+        for _ in range(LINE_UP_MAX_STEPS):
+            obs = self.move(obs, self.lined_up(self.pre[2]), self.open_jaws)
+            distance, angle = self.off_line(obs, self.pre[2])
+            if distance <= LINED_UP[0] and angle <= LINED_UP[1]:
+                break
+        return obs
+
+    def descend(self, obs: np.ndarray) -> np.ndarray:
+        height = self.pre[2]
+        while height > GRASP_DEPTH:
+            height = max(GRASP_DEPTH, height - DESCENT_STEP)
+            obs = self.move(obs, self.lined_up(height), self.open_jaws)
+        return self.move(obs, self.lined_up(GRASP_DEPTH), self.open_jaws)
+
+    def close(self, obs: np.ndarray) -> np.ndarray:
+        q = OBS.joints(obs)
+        held = [j - 1 for j in self.locked]
+        q[held] = self.held[held]
+        for k in range(CLOSE_STEPS):  # a profiled close: the jaw meets the object gently, then squeezes
+            q[GRIPPER] = self.open_jaws + (self.closed - self.open_jaws) * min(1.0, (k + 1) / CLOSE_RAMP_STEPS)
+            obs = self.env.track(q)[0]
+        return obs
+
+    def lift_and_hold(self, obs: np.ndarray) -> np.ndarray:
+        hand = OBS.hand_position(obs)
+        for k in range(LIFT_STEPS):
+            obs = self.move(obs, hand + np.array([0.0, 0.0, LIFT * (k + 1) / LIFT_STEPS]), self.closed)
+        for _ in range(int(round(HOLD_S / self.env.config.policy_dt))):
+            obs = self.move(obs, hand + np.array([0.0, 0.0, LIFT]), self.closed)
+        return obs
+
+    # --- one period ------------------------------------------------------------------------------
+    def move(self, obs: np.ndarray, hand_goal: np.ndarray, jaw: float) -> np.ndarray:
+        """One period toward a hand position with the jaws square to the object (damped least
+        squares), the redundant joints near the chosen branch and away from the other links."""
+        arm, qm = self.arm, self.model_q(obs)
+        preferred = arm.clearance_step(qm, CLEARANCE_WANTED, gain=10.0) + arm.turn_step(qm, 2, DOWN)
+        branch = self.posture(hand_goal[2])
+        if branch is not None:
+            preferred += POSTURE_GAIN * (branch - OBS.joints(obs))
+        held = [j - 1 for j in self.locked]
+        preferred[held] = 0.0
+        q = OBS.joints(obs) + arm.hand_step(qm, hand_goal - OBS.hand_position(obs), locked=self.locked,
+                                            align=(0, self.rotation[:, 0]), preferred=preferred)
+        q[held] = self.held[held]
+        q[GRIPPER] = jaw
+        return self.env.track(np.clip(q, arm.lower, arm.upper))[0]
+
+    def posture(self, height: float) -> np.ndarray | None:
+        """The chosen branch at this hand height (between the IK postures above and at depth)."""
+        if self.postures is None:
+            return None
+        w = float(np.clip((self.above[2] - height) / (self.above[2] - GRASP_DEPTH), 0.0, 1.0))
+        return (1.0 - w) * self.postures[0] + w * self.postures[1]
+
+    def lined_up(self, height: float) -> np.ndarray:
+        """The hand position that puts the object just inside the fixed jaw, at `height`."""
+        return np.r_[self.env.plant.object_position[:2] - self.inside_fixed_jaw * self.rotation[:2, 0], height]
+
+    def off_line(self, obs: np.ndarray, height: float) -> tuple[float, float]:
+        """(m, rad) from the lined-up hand position and the square closing axis."""
+        hand = self.arm.frame_placement(self.model_q(obs)).rotation
+        return (float(np.linalg.norm(self.lined_up(height) - OBS.hand_position(obs))),
+                float(np.arccos(np.clip(hand[:, 0] @ self.rotation[:, 0], -1.0, 1.0))))
+
+
+def grasp_and_lift(policy: Callable[[np.ndarray], np.ndarray], faults: FaultSet, seed: int = 0) -> dict:
+    """One placement: the learned reach to the pre-grasp point, then transit, line up, descend,
+    close, lift and hold (DART's own object position decides `lifted`)."""
     env = ReachEnv(faults=faults, with_object=True, terminate_on_success=True)
     env.reset(seed=seed)
-    grasp_point = env.target.copy()
-    pre = grasp_point + np.array([0.0, 0.0, PRE_GRASP_HEIGHT])
+    pre = env.target + np.array([0.0, 0.0, PRE_GRASP_HEIGHT])
     obs, info = env.reset(seed=seed, options={"target": pre})  # the object stands under `pre`
     start = env.plant.object_position
     done = False
     while not done:  # the learned reach, to the pre-grasp point
         obs, _, terminated, truncated, info = env.step(policy(obs))
         done = terminated or truncated
-    reached = bool(info["is_success"])
-    env.controller.config.gripper_servo = True  # grasping: the gripper servo drives the jaws with its force
-    open_jaws, closed = env.arm.upper[GRIPPER], 0.0
-    half_width = OBJECT.size[0] / 2
-
-    def beside_fixed_jaw(o: np.ndarray) -> np.ndarray:
-        """Hand (x, y) that puts the object just inside the fixed jaw: closing then squeezes it
-        against that jaw instead of shoving it across (which tips a tall object over)."""
-        x, y, z, w = OBS.hand_quaternion(o)
-        x_axis = pin.Quaternion(w, x, y, z).toRotationMatrix()[:, 0]
-        return env.plant.object_position[:2] - (FIXED_JAW_FACE + half_width + CLEARANCE) * x_axis[:2]
-
-    for _ in range(LINE_UP_STEPS):  # open and line up over the object, at pre-grasp height
-        hand = OBS.hand_position(obs)
-        obs = _cartesian_step(env, obs, np.r_[beside_fixed_jaw(obs), pre[2]] - hand, open_jaws)
-    for k in range(DESCENT_STEPS):  # straight down, staying lined up
-        hand = OBS.hand_position(obs)
-        goal = np.r_[beside_fixed_jaw(obs), max(GRASP_DEPTH, pre[2] - (k + 1) * PRE_GRASP_HEIGHT / LINE_UP_STEPS)]
-        obs = _cartesian_step(env, obs, goal - hand, open_jaws)
-    q = OBS.joints(obs)
-    for k in range(CLOSE_STEPS):  # a velocity-limited close: the jaw meets the object gently
-        q[GRIPPER] = open_jaws + (closed - open_jaws) * min(1.0, (k + 1) / CLOSE_RAMP_STEPS)
-        obs = env.track(q)[0]
-    for _ in range(LIFT_STEPS):
-        obs = _cartesian_step(env, obs, np.array([0.0, 0.0, lift / LIFT_STEPS]), closed)
-    for _ in range(HOLD_STEPS):
-        obs = _cartesian_step(env, obs, np.zeros(3), closed)
+    grasp = Grasp(env, pre, seed)
+    for phase in (grasp.transit, grasp.line_up, grasp.descend, grasp.close, grasp.lift_and_hold):
+        obs = phase(obs)
     rise = float(env.plant.object_position[2] - start[2])
-    hand = OBS.hand_position(obs)
-    return {"reached": reached, "object_rise_m": rise, "lifted": bool(rise > 0.5 * lift),
-            "reach_error_m": info["position_error_m"], "final_hand_z_m": float(hand[2])}
+    return {"reached": bool(info["is_success"]), "object_rise_m": rise, "lifted": bool(rise >= LIFTED),
+            "reach_error_m": info["position_error_m"], "final_hand_z_m": float(OBS.hand_position(obs)[2])}

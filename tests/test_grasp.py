@@ -1,0 +1,37 @@
+"""The grasp that lifts: DART's own object position, not a flag."""
+import numpy as np
+import pytest
+
+from bpm_control.learning import load_pretrained
+from bpm_control.learning.tasks.grasp import LIFTED, grasp_and_lift, grasp_rotation
+from bpm_control.models import FaultSet
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return load_pretrained().act
+
+
+# 1: the learned reach stops 4 cm short of the pre-grasp point; 4: it ends on a branch whose shoulder
+# meets the base before the jaws reach the object (the transit's IK posture is needed)
+@pytest.mark.parametrize("seed", [1, 4])
+def test_the_healthy_arm_lifts_the_object_and_holds_it(policy, seed):
+    r = grasp_and_lift(policy, FaultSet(), seed=seed)
+    assert r["object_rise_m"] >= LIFTED  # measured on DART's object after the one-second hold
+    assert r["lifted"]
+    assert r["final_hand_z_m"] - r["object_rise_m"] < 0.06  # it rose with the hand, not thrown
+
+
+def test_the_grasp_lifts_under_a_frozen_joint_it_only_believes_in(policy):
+    r = grasp_and_lift(policy, FaultSet.parse("frozen:3"), seed=0)
+    assert r["object_rise_m"] >= LIFTED
+
+
+def test_the_grasp_orientation_points_down_with_the_jaws_square_to_a_face():
+    yaw = np.radians(30.0)
+    obj = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1.0]])
+    hand = np.diag([1.0, -1.0, -1.0])  # pointing down, x along the world's x
+    R = grasp_rotation(hand, obj)
+    assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
+    assert np.allclose(R[:, 2], [0, 0, -1])
+    assert np.isclose(abs(R[:, 0] @ obj[:, 0]), 1.0)  # the face normal nearest the hand's x (30° away)
