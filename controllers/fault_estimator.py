@@ -63,6 +63,7 @@ class FaultEstimator:
         self._q_at_frame: np.ndarray | None = None
         self._last_q: np.ndarray | None = None
         self._last_dq: np.ndarray | None = None
+        self._last_t: float | None = None
         self._jumps = np.zeros(FAULTABLE, dtype=int)  # encoder jumps seen per joint
         self._bound = np.zeros(FAULTABLE)
         self.belief = FaultBelief()
@@ -84,12 +85,16 @@ class FaultEstimator:
             # the link's motion over the period: velocity from the last reading to the commanded
             # one (or, following a servo, to the one measured now)
             reference = measurement.dq[:n] if self.actuation == "servo" else command.dq_des[:n]
-            predicted = 0.5 * (self._last_dq[:n] + reference) * self.dt
-            tolerance = JUMP + PREDICTION_SLACK * np.abs(reference - self._last_dq[:n]) * self.dt
+            # over the time that really passed: a bus period is not exactly dt, and at 2 rad/s a
+            # 2 ms jitter is a 0.23° step the motion "cannot explain" (read as an encoder jump)
+            elapsed = measurement.t - self._last_t if self._last_t is not None else self.dt
+            elapsed = elapsed if 0 < elapsed < 10 * self.dt else self.dt
+            predicted = 0.5 * (self._last_dq[:n] + reference) * elapsed
+            tolerance = JUMP + PREDICTION_SLACK * np.abs(reference - self._last_dq[:n]) * elapsed
         self.frozen.observe(q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], predicted)
         if predicted is not None and command.dq_des.any():
             self._follow_jumps(q[:n] - self._last_q[:n], predicted, tolerance)
-        self._last_q, self._last_dq = q.copy(), measurement.dq.copy()
+        self._last_q, self._last_dq, self._last_t = q.copy(), measurement.dq.copy(), float(measurement.t)
         frame = self.camera.observe(measurement)
         if frame is not None:
             self._new_frame(q, frame)

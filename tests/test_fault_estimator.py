@@ -163,3 +163,22 @@ def test_pi0_under_every_single_fault_touches_nothing():
         results = list(pool.map(_pi0_episodes, specs))
     touched = [(spec, s, t) for spec, s, t in results if s or t]
     assert not touched, f"contacts (fault, self, table): {touched}"
+
+
+def test_a_bus_period_that_is_not_exactly_dt_is_no_encoder_jump(arm):
+    """A real bus period jitters: encoder steps are compared with the motion over the time that
+    passed, not over the nominal dt (read as jumps, they made a healthy arm "imprecise")."""
+    from bpm_control.models import Command, Measurement
+
+    estimator = FaultEstimator(arm, dt=0.01)
+    estimator.actuation = "servo"
+    rng = np.random.default_rng(0)
+    speed = np.r_[np.full(7, 1.5), 0.0]  # every joint moving at 1.5 rad/s, a finite-difference reading
+    q, t = HOME.copy(), 0.0
+    command = Command(q_des=q, dq_des=speed)
+    for _ in range(300):
+        period = 0.01 + rng.uniform(-0.003, 0.003)
+        t, q = t + period, q + speed * period
+        belief = estimator.update(Measurement(t=t, q=q.copy(), dq=speed.copy()), command)
+    assert not belief.imprecision_rad.any(), np.degrees(belief.imprecision_rad)
+    assert np.abs(belief.offset_rad).max() < 1e-9
