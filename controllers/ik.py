@@ -38,9 +38,11 @@ def symbolic_fk(arm: Arm) -> ca.Function:
 
 
 class FaultAwareIK:
-    """min |p(q_s + δ) − p*|² + w·(1 + z(q_s + δ)·down) + ε|q_s − q_ref|², within servo and link limits."""
+    """min |p(q_s + δ) − p*|² + w·(1 + z(q_s + δ)·down) + ε|q_s − q_ref|², within servo and link limits;
+    with `max_tilt_deg` the approach axis is also kept within that angle of straight down."""
 
-    def __init__(self, arm: Arm, orientation_weight: float = 1e-3, regularization: float = 1e-8) -> None:
+    def __init__(self, arm: Arm, orientation_weight: float = 1e-3, regularization: float = 1e-8,
+                 max_tilt_deg: float | None = None) -> None:
         self.arm = arm
         fk = symbolic_fk(arm)
         n = arm.nq
@@ -51,13 +53,16 @@ class FaultAwareIK:
         p, R = fk(qs + delta)
         approach_down = 1 + R[2, 2]  # 0 when the approach axis (z) points straight down
         f = ca.sumsqr(p - target) + orientation_weight * approach_down + regularization * ca.sumsqr(qs - q_ref)
-        nlp = {"x": qs, "p": ca.vertcat(delta, target, q_ref), "f": f, "g": qs + delta}
+        g = qs + delta if max_tilt_deg is None else ca.vertcat(qs + delta, R[2, 2])
+        nlp = {"x": qs, "p": ca.vertcat(delta, target, q_ref), "f": f, "g": g}
         self.solver = ca.nlpsol("fault_aware_ik", "ipopt", nlp, IPOPT_OPTIONS)
         self.fk = fk
+        self._tilt_bound = None if max_tilt_deg is None else -float(np.cos(np.radians(max_tilt_deg)))
 
     def solve(self, target: np.ndarray, faults: FaultSet, q_start: np.ndarray,
-              frozen_at: dict[int, float] | None = None) -> tuple[np.ndarray, float]:
-        """Servo angles that put the hand at `target` under `faults`; returns (q_s, position error)."""
+              frozen_at: dict[int, float] | None = None, starts: tuple[np.ndarray, ...] = ()) -> tuple[np.ndarray, float]:
+        """Servo angles that put the hand at `target` under `faults`, from `q_start`, HOME and
+        `starts`; returns (q_s, position error), the error inf where the tilt bound is not met."""
         arm = self.arm
         delta = np.zeros(arm.nq)
         lbx, ubx = arm.lower.copy(), arm.upper.copy()
@@ -68,11 +73,17 @@ class FaultAwareIK:
                 angle = (frozen_at or {}).get(f.joint, f.magnitude if f.magnitude is not None else q_start[f.index])
                 lbx[f.index] = ubx[f.index] = angle
         best_q, best_err = None, np.inf
-        for start in (q_start, HOME):
+        lbg, ubg = arm.lower, arm.upper
+        if self._tilt_bound is not None:
+            lbg, ubg = np.r_[lbg, -1.0], np.r_[ubg, self._tilt_bound]
+        for start in (q_start, HOME, *starts):
             x0 = np.clip(start, lbx, ubx)
-            sol = self.solver(x0=x0, p=np.r_[delta, target, x0], lbx=lbx, ubx=ubx, lbg=arm.lower, ubg=arm.upper)
+            sol = self.solver(x0=x0, p=np.r_[delta, target, x0], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             q = np.array(sol["x"]).reshape(-1)
-            err = float(np.linalg.norm(np.array(self.fk(q + delta)[0]).reshape(-1) - target))
+            p, R = self.fk(q + delta)
+            err = float(np.linalg.norm(np.array(p).reshape(-1) - target))
+            if self._tilt_bound is not None and float(R[2, 2]) > self._tilt_bound + 1e-4:
+                err = np.inf
             if err < best_err:
                 best_q, best_err = q, err
         return best_q, best_err

@@ -285,3 +285,16 @@ def test_a_damaged_bpm_checkpoint_names_the_field(tmp_path, damage, message):
     save_atomic(state, tmp_path / "bpm.pt")
     with pytest.raises(ValueError, match=message):
         BPM.load(tmp_path / "bpm.pt", prior)
+
+
+def test_tilt_bounded_ik_keeps_the_approach_axis_near_straight_down(arm):
+    from bpm_control.controllers.ik import FaultAwareIK
+    from bpm_control.sim import HOME, FaultSet
+
+    target = np.array([0.27, 0.05, 0.10])
+    ik = FaultAwareIK(arm, max_tilt_deg=10.0)
+    q, err = ik.solve(target, FaultSet(), HOME)
+    R = arm.frame_placement(q).rotation
+    assert err <= 1e-3 and np.degrees(np.arccos(-R[2, 2])) <= 10.0 + 1e-2
+    far = np.array([0.9, 0.0, 0.05])  # out of reach: no pose within the bound gets there
+    assert FaultAwareIK(arm, max_tilt_deg=1.0).solve(far, FaultSet(), HOME)[1] > 0.1
