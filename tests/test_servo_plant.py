@@ -80,3 +80,21 @@ def test_bad_actuation_is_refused_by_name():
         DartPlant(actuation="hydraulic")
     with pytest.raises(ValueError, match="unknown servo model 'XL-320'"):
         ServoBank(("XL-320",))
+
+
+def test_the_gripper_servo_profiles_its_goal_and_squeezes_when_blocked():
+    from bpm_control.models.gripper_servo import GripperServo
+
+    servo, dt = GripperServo(speed=0.05, max_force=20.0), 0.001
+    q = dq = 0.0
+    for _ in range(100):  # free 15 g jaw toward a goal 35 mm away: it follows the 0.05 m/s profile
+        f = servo.force(q, dq, 0.035, dt)
+        dq += f / 0.015 * dt
+        q += dq * dt
+    assert abs(dq) <= 0.05 * 1.1 and 0.004 < q < 0.0055  # ≈ 0.1 s at 0.05 m/s
+    blocked = GripperServo(speed=0.05, max_force=20.0)
+    for _ in range(1000):  # held at 0 by an object: the profile runs on, the force caps
+        f = blocked.force(0.0, 0.0, 0.035, dt, max_force=5.0)
+    assert f == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="speed"):
+        GripperServo(speed=float("nan"))

@@ -134,8 +134,10 @@ class Grasp:
                 else:
                     obs = env.track(q_above)[0]
         self.rotation = grasp_rotation(arm.frame_placement(self.model_q(obs)).rotation, env.plant.object_rotation)
-        self.held = OBS.joints(obs)  # the locked joints' goals from here on (a goal drifting with the
-        return obs                   # encoder under load would be a new goal)
+        # the locked joints' goals from here on: a goal drifting with the encoder under load would
+        # be a new goal
+        self.held = OBS.joints(obs)
+        return obs
 
     def line_up(self, obs: np.ndarray) -> np.ndarray:
         for _ in range(LINE_UP_MAX_STEPS):
