@@ -18,7 +18,8 @@ import numpy as np
 
 
 class DisturbanceObserver:
-    """`update(M, h, dq)` once per control step before planning; `record(tau)` with what was sent."""
+    """`update(M, h, dq, locked)` once per control step before planning; `record(tau)` with what
+    was sent. A new episode takes a new observer."""
 
     def __init__(self, nv: int, dt: float, bandwidth_hz: float, observed: np.ndarray, limit: np.ndarray) -> None:
         if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0):
@@ -32,10 +33,6 @@ class DisturbanceObserver:
         self.estimate = np.zeros(nv)
         self._dq: np.ndarray | None = None
         self._tau: np.ndarray | None = None
-
-    def reset(self) -> None:
-        self.estimate[:] = 0.0
-        self._dq = self._tau = None
 
     def update(self, M: np.ndarray, h: np.ndarray, dq: np.ndarray, locked: np.ndarray) -> np.ndarray:
         """The disturbance estimate (N·m / N) for this step; locked joints carry none."""

@@ -96,6 +96,11 @@ class ServoBank:
         self.punch = col(lambda m: m.punch / DUTY_FULL_SCALE)
         self.min_speed = col(lambda m: m.speed_rad_s_per_unit)
         self.torque_limit = torque_limit
+        self.per_tick = self.stall_torque / (DUTY_FULL_SCALE * self.rad_per_tick)  # N·m/rad per duty unit per tick
+        # each loop's stiffness in its linear region and its back-EMF (+ D) damping: constants
+        self.stiffness = np.where(self.pid, self.per_tick * self.kp,
+                                  self.per_tick * DUTY_FULL_SCALE * (1 - self.punch) / self.slope)
+        self.damping = self.stall_torque / self.no_load_speed + np.where(self.pid, self.per_tick * self.kd, 0.0)
         self.reference = np.zeros(n)
         self.integral = np.zeros(n)
 
@@ -112,7 +117,6 @@ class ServoBank:
         self.reference = self.reference + np.clip(goal - self.reference, -speed * dt, speed * dt)
         e = (self.reference - encoder) / self.rad_per_tick  # ticks
         ts, limit = self.stall_torque, self.torque_limit
-        per_tick = ts / (DUTY_FULL_SCALE * self.rad_per_tick)  # N·m per rad at one duty unit per tick
         # MX: PID in register units (the integral is explicit and bounded)
         self.integral = np.where(self.pid, np.clip(self.integral + e * dt, -DUTY_FULL_SCALE, DUTY_FULL_SCALE), 0.0)
         i_duty = self.ki * self.integral / DUTY_FULL_SCALE
@@ -123,20 +127,15 @@ class ServoBank:
         ax_linear = (outside > 0) & (self.punch + (1 - self.punch) * outside / self.slope < limit)
         ax_saturated = (outside > 0) & ~ax_linear
         sign = np.sign(e)
-        stiffness = np.where(self.pid, np.where(pid_linear, per_tick * self.kp, 0.0),
-                             np.where(ax_linear, per_tick * DUTY_FULL_SCALE * (1 - self.punch) / self.slope, 0.0))
+        stiffness = np.where(np.where(self.pid, pid_linear, ax_linear), self.stiffness, 0.0)
         rest = np.where(self.pid, self.reference, self.reference - sign * self.margin * self.rad_per_tick)
         torque = np.where(self.pid, np.where(pid_linear, ts * i_duty, ts * limit * np.sign(pid_duty)),
                           np.where(ax_linear, sign * ts * self.punch, np.where(ax_saturated, sign * ts * limit, 0.0)))
-        damping = ts / self.no_load_speed + np.where(self.pid, per_tick * self.kd, 0.0)  # back-EMF (+ D)
-        return ServoDrive(stiffness, rest, damping, torque)
+        return ServoDrive(stiffness, rest, self.damping, torque)
 
 
 def servo_loop_constants(models: tuple[str, ...] = ARM_SERVOS) -> tuple[np.ndarray, np.ndarray]:
     """(stiffness k in N·m/rad, damping b in N·m·s/rad) of each servo's loop in its linear region:
     a servo holding speed v against a load τ sits (τ + b·v)/k behind its goal."""
     bank = ServoBank(models)
-    per_tick = bank.stall_torque / (DUTY_FULL_SCALE * bank.rad_per_tick)
-    k = np.where(bank.pid, per_tick * bank.kp, per_tick * DUTY_FULL_SCALE * (1 - bank.punch) / bank.slope)
-    b = bank.stall_torque / bank.no_load_speed + np.where(bank.pid, per_tick * bank.kd, 0.0)
-    return k, b
+    return bank.stiffness.copy(), bank.damping.copy()

@@ -151,9 +151,10 @@ class DartPlant:
             # actuators saturate at their stall torque; a LOCKED joint ignores commands
             tau = np.clip(self._command.tau, -self._effort, self._effort)
             if self.servos is not None:
-                tau[: len(self.servos.models)] = self._drive_servos()
-                tau[GRIPPER] = self._gripper.force(*self._jaw_state(), self._command.q_des[GRIPPER],
-                                                   self.world.getTimeStep())
+                links = self.skeleton.getPositions()
+                tau[: len(self.servos.models)] = self._drive_servos(links)
+                tau[GRIPPER] = self._gripper.force(float(links[GRIPPER]), float(self.skeleton.getVelocities()[GRIPPER]),
+                                                   self._command.q_des[GRIPPER], self.world.getTimeStep())
             tau[self._schedule.frozen] = 0.0
             self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
@@ -209,7 +210,7 @@ class DartPlant:
         self.skeleton.setVelocities(v)
         self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.LOCKED)
 
-    def _drive_servos(self) -> np.ndarray:
+    def _drive_servos(self, links: np.ndarray) -> np.ndarray:
         """Each servo closes its loop on its own encoder (link − hidden angle), toward q_des at the
         moving speed |dq_des|: its spring goes to DART's implicit joint spring (its back-EMF damper
         is the joint's damping, set at construction: the stiff loop of a light wrist joint would
@@ -217,7 +218,7 @@ class DartPlant:
         (`GripperServo`, explicit: the jaw's loop is soft) follows q_des at the jaw's speed."""
         n = len(self.servos.models)
         hidden = self._schedule.hidden[:n]
-        encoder = self.skeleton.getPositions()[:n] - hidden
+        encoder = links[:n] - hidden
         c = self._command
         drive = self.servos.drive(np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self.world.getTimeStep())
         for i in range(n):
@@ -225,9 +226,6 @@ class DartPlant:
             dof.setSpringStiffness(float(drive.stiffness[i]))
             dof.setRestPosition(float(drive.rest[i] + hidden[i]))  # the spring acts on the link angle
         return drive.torque
-
-    def _jaw_state(self) -> tuple[float, float]:
-        return float(self.skeleton.getPositions()[GRIPPER]), float(self.skeleton.getVelocities()[GRIPPER])
 
     def _count_contacts(self) -> np.ndarray:
         counts = np.zeros(3, dtype=int)

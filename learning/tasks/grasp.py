@@ -1,8 +1,9 @@
 """Reach, close the gripper on the object and lift it, in DART (the demo's last act).
 
 The policy brings the hand over the object (a target 5 cm above the grasp point: coming in at a
-slant at grasp height knocks the object over). Then, with the camera's view of hand and object and
-the controller's belief about the faults (never the injected ones):
+slant at grasp height knocks the object over). Then, with the camera's view of the hand, the
+object's pose as the simulator has it (there is no object-perception model: on the real arm a
+camera would supply it) and the controller's belief about the faults (never the injected ones):
 
 1. transit: fault-aware IK picks a posture whose straight descent keeps the links clear (the
    learned reach may end on a branch whose shoulder meets the base first); the arm rises and goes
