@@ -31,6 +31,7 @@ class QPConfig:
     # rad/s²: a joint that has not yet followed a command since the reset accelerates at most this
     # much (a joint frozen unannounced then shakes the rest of the arm little before it is locked)
     unproven_acceleration: float = 40.0
+    imprecise_acceleration: float = 300.0  # rad/s², every joint's while an imprecise joint is believed
     mismatch_monitor: bool = True
     mismatch_threshold: float = 0.01  # m between FK(q) and the observed hand: a hidden fault
     hidden_fault_margin: float = 0.02  # m: the most a hidden fault widens the margin
@@ -73,7 +74,7 @@ class QPConfig:
             if not (math.isfinite(value) and 0 < value <= 1):
                 raise ValueError(f"QP setting {name} must be in (0, 1], got {value!r}")
         for name in ("margin", "regularization", "hidden_fault_margin", "recovery_slack_limit",
-                     "unproven_acceleration", "approach_brake", "detection_distance", "gripper_force",
+                     "unproven_acceleration", "imprecise_acceleration", "approach_brake", "detection_distance", "gripper_force",
                      "disturbance_observer_hz"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):

@@ -68,6 +68,7 @@ class PlanningModel:
     residual: float
     hidden: bool
     unproven: np.ndarray
+    imprecise: bool = False  # an imprecise joint is believed: the model is off by an error it cannot see
 
 
 class QPController:
@@ -168,7 +169,7 @@ class QPController:
         lb, ub, v_lo, v_up = acceleration_bounds(q, dq, self.arm.lower + plan.u, self.arm.upper - plan.u,
                                                  velocity_cap, self.a_brake, dt, locked)
         lb, ub = self._probe_bounds(lb, ub, v_lo, v_up, dq, q_star - measurement.q, plan.probing)
-        lb, ub = self._gentle_bounds(lb, ub, plan.unproven)
+        lb, ub = self._gentle_bounds(lb, ub, plan)
         q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)  # encoders
         P, cost = tracking_objective(q_ref, c.regularization)
         G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
@@ -239,7 +240,8 @@ class QPController:
         unproven = np.zeros(nv, dtype=bool)
         unproven[: len(b.proven)] = ~b.proven & ~b.locked
         return PlanningModel(q + b.model_offset(), locked, probing & ~self.declared_frozen, u,
-                             LEVER_ARM * float(u.sum()), residual, not b.converged, unproven)
+                             LEVER_ARM * float(u.sum()), residual, not b.converged, unproven,
+                             bool(b.imprecision_rad.any()))
 
     def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
         if measurement.ee_pose is None or not self.config.mismatch_monitor:
@@ -260,13 +262,19 @@ class QPController:
         ub[probing] = np.clip(PROBE_ACCELERATION, lo, hi)[probing]
         return lb, ub
 
-    def _gentle_bounds(self, lb: np.ndarray, ub: np.ndarray, unproven: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Unproven joints accelerate at most `unproven_acceleration` (within their bounds)."""
-        if not unproven.any():
+    def _gentle_bounds(self, lb: np.ndarray, ub: np.ndarray, plan: PlanningModel) -> tuple[np.ndarray, np.ndarray]:
+        """Unproven joints accelerate at most `unproven_acceleration`; while an imprecise joint is
+        believed, every joint at most `imprecise_acceleration` (within their bounds): its landing
+        error makes M(q) wrong by an angle the QP cannot see, and the torque error grows with the
+        acceleration asked (unbounded, the arm chatters at its speed limits and flings the jaw)."""
+        c = self.config
+        if plan.imprecise:
+            lb, ub = np.clip(-c.imprecise_acceleration, lb, ub), np.clip(c.imprecise_acceleration, lb, ub)
+        if not plan.unproven.any():
             return lb, ub
-        a = self.config.unproven_acceleration
+        a = c.unproven_acceleration
         lo, hi = np.clip(-a, lb, ub), np.clip(a, lb, ub)
-        return np.where(unproven, lo, lb), np.where(unproven, hi, ub)
+        return np.where(plan.unproven, lo, lb), np.where(plan.unproven, hi, ub)
 
     def _record_command(self, command: Command, v_next: np.ndarray, braking: bool, q: np.ndarray) -> None:
         # the estimator weighs what the QP planned (v⁺, and where it puts the joints one period on):
@@ -310,11 +318,13 @@ class QPController:
         else:
             self._gripper.reset()
         v_next = dq + x * self.dt
+        goal = np.clip(q_star, self.arm.lower, self.arm.upper)  # where these set-points are heading
         if c.setpoint == "leading":  # position servos: the set-point leads, the speed register caps
-            return Command(q_des=self._leading_setpoint(q, v_next, tau, braking), dq_des=velocity_cap.copy(), tau=tau)
+            return Command(q_des=self._leading_setpoint(q, v_next, tau, braking), dq_des=velocity_cap.copy(),
+                           tau=tau, goal=goal)
         if braking:
-            return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau)
-        return Command(q_des=q + v_next * self.dt, dq_des=v_next, tau=tau)
+            return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau, goal=goal)
+        return Command(q_des=q + v_next * self.dt, dq_des=v_next, tau=tau, goal=goal)
 
     def _disturbance_observer(self) -> DisturbanceObserver | None:
         """The observer while `disturbance_observer_hz` > 0 (it may be switched on mid-episode)."""

@@ -87,7 +87,7 @@ class DynamixelPlant:
         self._goal = np.zeros(NQ)
         self._speed = np.zeros(NQ)
         self._present = np.zeros(NQ)
-        self._commanded = np.zeros(NQ)  # the last commanded q_des (encoder frame)
+        self._commanded = np.zeros(NQ)  # the last commanded goal (encoder frame)
         self._periods = 0
         self._q_prev: np.ndarray | None = None
         self.servo_errors: dict[int, list[str]] = {}
@@ -141,7 +141,7 @@ class DynamixelPlant:
     def apply(self, command: Command) -> None:
         if not isinstance(command, Command):
             raise ValueError(f"apply() takes a Command, got {type(command).__name__}")
-        self._commanded = command.q_des.copy()
+        self._commanded = command.landing_goal.copy()
         self._update_faults()
         schedule = self._schedule
         goal = command.q_des + schedule.hidden  # offset / imprecise: the link sits δ from the reading

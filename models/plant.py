@@ -32,15 +32,26 @@ class Command:
 
     q_des, dq_des: joint position / velocity set-points (position servos); tau: joint torques
     (N·m; N for the gripper) for torque-driven plants. All default to zeros; NaN/inf is refused.
+    goal: the joint goal these set-points are heading to (the controller's target within the
+    limits), or None when it is q_des itself. A servo "lands" on a goal, not on each set-point on
+    the way: an imprecise joint draws a new error per goal (the fault schedule reads this field).
     """
 
     q_des: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
     dq_des: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
     tau: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
+    goal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in ("q_des", "dq_des", "tau"):
             object.__setattr__(self, name, _vector(getattr(self, name), name, "Command"))
+        if self.goal is not None:
+            object.__setattr__(self, "goal", _vector(self.goal, "goal", "Command"))
+
+    @property
+    def landing_goal(self) -> np.ndarray:
+        """The goal a servo lands on: `goal`, or q_des when none was given."""
+        return self.q_des if self.goal is None else self.goal
 
 
 @dataclass(frozen=True)

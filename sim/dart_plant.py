@@ -198,7 +198,7 @@ class DartPlant:
 
     def _update_faults(self) -> None:
         now, links = self.world.getTime(), self.skeleton.getPositions()
-        for fault in self._schedule.advance(now, links, self._command.q_des):
+        for fault in self._schedule.advance(now, links, self._command.landing_goal):
             if fault.mode == "frozen":
                 self._lock(fault)
 

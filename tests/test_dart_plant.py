@@ -202,6 +202,8 @@ def test_bad_input_leaves_state_unchanged(arm):
         Command(q_des=[0, 0, 0, np.inf, 0, 0, 0, 0])
     with pytest.raises(ValueError, match="8 entries"):
         Command(tau=np.zeros(7))
+    with pytest.raises(ValueError, match="goal contains NaN"):
+        Command(goal=np.full(8, np.nan))
     with pytest.raises(ValueError, match="outside the joint limits"):
         plant.reset(np.full(8, 4.0))
     assert plant.faults == before[0]
@@ -257,3 +259,34 @@ def test_quaternion_of_a_row_major_rotation_matches_pinocchio():
         R = pin.exp3(rng.normal(size=3))
         q = quaternion_xyzw(np.ascontiguousarray(R))
         assert np.allclose(pin.Quaternion(q[3], *q[:3]).toRotationMatrix(), R, atol=1e-12)
+
+
+@pytest.mark.parametrize("actuation", ["torque", "servo"])
+def test_imprecise_joint_draws_once_per_controller_goal(arm, actuation):
+    """Behind the QP, an imprecise joint lands once per goal: held at HOME it keeps its first draw
+    (the set-points follow the encoder, which jumps with each draw: redrawing on them never settles),
+    and a new goal brings one new draw however many set-points lead there."""
+    from bpm_control.controllers import QPController
+    from bpm_control.controllers.config import SERVO_SETTINGS
+
+    plant = DartPlant(arm, with_object=False, seed=5, actuation=actuation)
+    m = plant.reset()
+    plant.inject(FaultSet.parse("imprecise:2@10"))
+    settings = SERVO_SETTINGS if actuation == "servo" else {}
+    controller = QPController(arm, dt=plant.dt, **settings)
+
+    def draws_while_tracking(target: np.ndarray, seconds: float) -> int:
+        nonlocal m
+        count, last = 0, plant.hidden_offset[1]
+        for _ in range(int(seconds / plant.dt)):
+            plant.apply(controller.command(m, target))
+            m = plant.step()
+            count += plant.hidden_offset[1] != last
+            last = plant.hidden_offset[1]
+        return count
+
+    assert draws_while_tracking(HOME, 1.0) == 0
+    target = HOME.copy()
+    target[1] += 0.3
+    assert draws_while_tracking(target, 1.5) == 1
+
