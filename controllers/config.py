@@ -59,6 +59,9 @@ class QPConfig:
     # within `setpoint_lead` rad of the encoders, so the servo sees an error it moves for)
     setpoint: str = "one_step"
     setpoint_lead: float = 0.05
+    # the torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or "static"
+    # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop)
+    setpoint_feedforward: str = "planned"
     servo_models: tuple[str, ...] = ARM_SERVOS  # joints 1..7 (their loop constants shape the set-point)
 
     def check(self, dt: float) -> None:
@@ -81,6 +84,8 @@ class QPConfig:
                 raise ValueError(f"QP setting {name} must be finite and ≥ 0, got {value!r}")
         if self.setpoint not in ("one_step", "leading"):
             raise ValueError(f"QP setting setpoint must be 'one_step' or 'leading', got {self.setpoint!r}")
+        if self.setpoint_feedforward not in ("planned", "static"):
+            raise ValueError(f"QP setting setpoint_feedforward must be 'planned' or 'static', got {self.setpoint_feedforward!r}")
         if not (math.isfinite(self.setpoint_lead) and self.setpoint_lead > 0):
             raise ValueError(f"QP setting setpoint_lead must be finite and > 0, got {self.setpoint_lead!r}")
         if self.damper_time <= dt:

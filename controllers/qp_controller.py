@@ -320,7 +320,8 @@ class QPController:
         v_next = dq + x * self.dt
         goal = np.clip(q_star, self.arm.lower, self.arm.upper)  # where these set-points are heading
         if c.setpoint == "leading":  # position servos: the set-point leads, the speed register caps
-            return Command(q_des=self._leading_setpoint(q, v_next, tau, braking), dq_des=velocity_cap.copy(),
+            feedforward = tau if c.setpoint_feedforward == "planned" else np.clip(h, -self._tau_max, self._tau_max)
+            return Command(q_des=self._leading_setpoint(q, v_next, feedforward, braking), dq_des=velocity_cap.copy(),
                            tau=tau, goal=goal)
         if braking:
             return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau, goal=goal)
@@ -340,9 +341,10 @@ class QPController:
     def _leading_setpoint(self, q: np.ndarray, v_next: np.ndarray, tau: np.ndarray, braking: bool) -> np.ndarray:
         """What a position servo must be told to do what the QP planned: the integrated safe
         reference r ← r + v⁺·dt (within ±lead of the encoders; restarted at q under the brake), plus
-        the error its loop needs to produce the planned torque at the planned speed, (τ + b·v⁺)/k,
-        from the servo model's stiffness k and back-EMF damping b. One period ahead (q + v⁺·dt) the
-        servo would barely move; an unclamped integral would keep it going after the plan stops."""
+        the error its loop needs to produce the torque τ at the planned speed, (τ + b·v⁺)/k, from the
+        servo model's stiffness k and back-EMF damping b; τ is the planned torque or its static part
+        h(q, q̇) (`setpoint_feedforward`). One period ahead (q + v⁺·dt) the servo would barely move;
+        an unclamped integral would keep it going after the plan stops."""
         lead = self.config.setpoint_lead
         start = q if (self._setpoint is None or braking) else self._setpoint
         self._setpoint = q + np.clip(start + v_next * self.dt - q, -lead, lead)

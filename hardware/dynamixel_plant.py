@@ -44,6 +44,7 @@ class BusError(RuntimeError):
 
 
 BUS_EXCEPTIONS = (OSError, termios.error, serial.SerialException)  # an unplugged adapter raises these
+OVERRUN = 1.5  # a realtime period longer than this many dt is an overrun
 LATENCY_TIMER_MS = 1  # the USB adapter's latency timer we ask for (Linux default 16 ms)
 
 
@@ -84,6 +85,8 @@ class DynamixelPlant:
         self.health: dict[int, dict[str, float]] = {}  # joint -> load, voltage, temperature
         self._t0 = time.monotonic()
         self._last_step = None
+        self._periods_kept = np.zeros(3)  # realtime periods: count, summed s, longest s
+        self.overruns = 0  # realtime periods that took over 1.5 dt (the controller assumed dt)
         self._goal = np.zeros(NQ)
         self._speed = np.zeros(NQ)
         self._present = np.zeros(NQ)
@@ -121,6 +124,7 @@ class DynamixelPlant:
         if q0 is not None:  # an episode starts with the arm at rest at q0, not on its way there
             q = self._wait_until_at(self._goal)
         self._q_prev = None
+        self._last_step = None  # the first period after a reset starts now
         self._t0 = time.monotonic()
         return self._measure(q)
 
@@ -156,11 +160,24 @@ class DynamixelPlant:
             wait = self._last_step + self.dt - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-        self._last_step = time.monotonic()
+        now = time.monotonic()
+        if self.realtime and self._last_step is not None:
+            kept = now - self._last_step
+            self._periods_kept += (1.0, kept, 0.0)
+            self._periods_kept[2] = max(self._periods_kept[2], kept)
+            self.overruns += kept > OVERRUN * self.dt
+        self._last_step = now
         self._send_goals()
         self._periods += 1
         q = self._read_positions()
         return self._measure(q)
+
+    @property
+    def period_summary(self) -> dict:
+        """The realtime periods kept since construction: count, mean and longest (s), overruns."""
+        count, total, longest = self._periods_kept
+        return {"periods": int(count), "mean_s": total / count if count else float("nan"),
+                "max_s": float(longest), "overruns": int(self.overruns), "dt_s": self.dt}
 
     def inject(self, faults: FaultSet) -> None:
         """Add emulated faults; each takes effect `onset` seconds of plant time from now."""

@@ -74,13 +74,15 @@ def main() -> dict:
         env = ReachEnv(plant=plant)
         bus_pi0, bus_err = pi0_finals(env, agent, seeds)
         bus_tracked = tracked_finals(env, seeds)
+        periods = plant.period_summary
         plant.close()
     finally:
         bus.close()
     return {"targets": len(seeds), "agree_within_m": AGREE_M,
             "tracked": agreement(dart_tracked, bus_tracked),
             "pi0": {**agreement(dart_pi0, bus_pi0), "dart_servo_success": float(np.mean(np.array(dart_err) <= 0.02)),
-                    "bus_success": float(np.mean(np.array(bus_err) <= 0.02))}}
+                    "bus_success": float(np.mean(np.array(bus_err) <= 0.02))},
+            "bus_periods": periods}
 
 
 if __name__ == "__main__":

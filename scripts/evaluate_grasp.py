@@ -20,24 +20,25 @@ from bpm_control.models import FaultSet
 PLACEMENT_SEEDS = 1000  # placements are drawn from seeds 1000.. (not the adaptation's episodes)
 
 
-def placements(policy, faults: FaultSet, count: int, label: str) -> dict:
-    runs = [grasp_and_lift(policy, faults, seed=PLACEMENT_SEEDS + k)
+def placements(policy, faults: FaultSet, count: int, label: str, first: int = PLACEMENT_SEEDS) -> dict:
+    runs = [grasp_and_lift(policy, faults, seed=first + k)
             for k in tqdm(range(count), desc=f"grasp {label}", leave=False)]
     return {"faults": str(faults), "lifted": int(sum(r["lifted"] for r in runs)), "placements": count,
             "rise_m": [round(r["object_rise_m"], 4) for r in runs],
             "reached_pre_grasp": int(sum(r["reached"] for r in runs))}
 
 
-def main(count: int, episodes: int, seed: int) -> dict:
+def main(count: int, episodes: int, seed: int, first: int = PLACEMENT_SEEDS) -> dict:
     t0 = time.perf_counter()
     prior = load_pretrained()
-    out = {"seed": seed, "adaptation_episodes": episodes, "healthy": placements(prior.act, FaultSet(), count, "healthy")}
+    out = {"seed": seed, "adaptation_episodes": episodes, "first_placement_seed": first,
+           "healthy": placements(prior.act, FaultSet(), count, "healthy", first)}
     rng = np.random.default_rng(seed)
     for mode in ("frozen", "offset", "imprecise"):
         faults = FaultSet.sample(mode, 1, rng)
         agent = BPM(prior, seed=seed)
         agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=False)
-        out[mode] = placements(agent.act, faults, count, str(faults))
+        out[mode] = placements(agent.act, faults, count, str(faults), first)
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     return out
 
@@ -47,11 +48,15 @@ if __name__ == "__main__":
     parser.add_argument("--placements", type=int, default=10)
     parser.add_argument("--episodes", type=int, default=10, help="BPM adaptation episodes per fault")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--first-placement", type=int, default=PLACEMENT_SEEDS,
+                        help="seed of the first object placement (fresh placements: another range)")
     parser.add_argument("--out", default=None, help="also write the JSON here")
     a = parser.parse_args()
     if a.placements < 1 or a.episodes < 1:
         parser.error(f"--placements and --episodes must be ≥ 1, got {a.placements}, {a.episodes}")
-    result = main(a.placements, a.episodes, a.seed)
+    if a.first_placement < 0:
+        parser.error(f"--first-placement must be ≥ 0, got {a.first_placement}")
+    result = main(a.placements, a.episodes, a.seed, a.first_placement)
     if a.out:
         write_json_atomic(result, a.out)
     print(json.dumps(result, indent=1))

@@ -296,19 +296,28 @@ def gravity_load(servos: dict) -> None:
 
 def paper_arm_bus(p2_joints: tuple[int, ...] = (), load: bool = False) -> EmulatedBus:
     """IDs 1–8: 1–3 MX-106, 4–8 AX-12A, all protocol 1.0 unless listed in `p2_joints` (MX-106(2.0));
-    `load`: the servos carry the arm's weight (they droop under gravity like DART's servo plant)."""
-    from bpm_control.models.servo_models import PHYSICS
+    `load`: the servos carry the arm's weight (they droop under gravity like DART's servo plant).
 
-    def speeds(name: str) -> dict:
+    Each arm servo's lag is its loop's own time constant b/k (back-EMF damping over loop stiffness,
+    from the servo models DART's servo plant uses): a P-loop on a motor whose inertia is neglected,
+    k·(goal − q) − b·q̇ = load, is exactly a first-order lag toward goal − load/k. The gripper keeps
+    a 20 ms lag."""
+    from bpm_control.models.servo_models import ARM_SERVOS, PHYSICS, servo_loop_constants
+
+    stiffness, back_emf = servo_loop_constants(ARM_SERVOS)
+    lag = {joint: float(back_emf[joint - 1] / stiffness[joint - 1]) for joint in range(1, 8)}
+
+    def speeds(name: str, sid: int) -> dict:
         m = PHYSICS[name]
-        return {"max_speed": m.no_load_speed / m.rad_per_tick, "speed_unit": m.speed_rad_s_per_unit / m.rad_per_tick}
+        return {"max_speed": m.no_load_speed / m.rad_per_tick, "speed_unit": m.speed_rad_s_per_unit / m.rad_per_tick,
+                "time_constant": lag.get(sid, 0.02)}
 
     servos = []
     for sid in range(1, 9):
         if sid <= 3 and sid in p2_joints:
-            servos.append(EmulatedServo(sid, 2.0, 4096, 116, 132, 64, 4, 321, **speeds("MX-106(2.0)")))
+            servos.append(EmulatedServo(sid, 2.0, 4096, 116, 132, 64, 4, 321, **speeds("MX-106(2.0)", sid)))
         elif sid <= 3:
-            servos.append(EmulatedServo(sid, 1.0, 4096, 30, 36, 24, 2, 320, **speeds("MX-106")))
+            servos.append(EmulatedServo(sid, 1.0, 4096, 30, 36, 24, 2, 320, **speeds("MX-106", sid)))
         else:
-            servos.append(EmulatedServo(sid, 1.0, 1024, 30, 36, 24, 2, 12, **speeds("AX-12A")))
+            servos.append(EmulatedServo(sid, 1.0, 1024, 30, 36, 24, 2, 12, **speeds("AX-12A", sid)))
     return EmulatedBus(servos, gravity_load if load else None)

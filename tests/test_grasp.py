@@ -35,3 +35,26 @@ def test_the_grasp_orientation_points_down_with_the_jaws_square_to_a_face():
     assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
     assert np.allclose(R[:, 2], [0, 0, -1])
     assert np.isclose(abs(R[:, 0] @ obj[:, 0]), 1.0)  # the face normal nearest the hand's x (30° away)
+
+
+@pytest.mark.parametrize("seed", [1001, 1004])
+def test_an_imprecise_elbow_lines_the_jaws_up_square_in_dart(policy, seed):
+    """The imprecise joint takes part in the line-up and the model follows each of its landings:
+    the jaws end square to the object on the real (DART) arm, not only in the controller's model
+    (with the offsets of the grasp's start they ended 7–12° off here)."""
+    from bpm_control.learning import ReachEnv
+    from bpm_control.learning.tasks.grasp import PRE_GRASP_HEIGHT, Grasp
+
+    env = ReachEnv(faults=FaultSet.parse("imprecise:4@10"), with_object=True, terminate_on_success=True)
+    env.reset(seed=seed)
+    pre = env.target + np.array([0.0, 0.0, PRE_GRASP_HEIGHT])
+    obs, _ = env.reset(seed=seed, options={"target": pre})
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        done = terminated or truncated
+    grasp = Grasp(env, pre, seed)
+    grasp.line_up(grasp.transit(obs))
+    hand = env.arm.frame_placement(env.plant.link_positions).rotation  # the physical links
+    assert np.degrees(np.arccos(np.clip(hand[:, 0] @ grasp.rotation[:, 0], -1.0, 1.0))) <= 1.5
+    assert 4 in grasp.locked  # held again for the descent

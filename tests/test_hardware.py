@@ -309,3 +309,34 @@ def _default_toml() -> str:
     from importlib import resources
 
     return (resources.files("bpm_control.hardware") / "default_arm.toml").read_text()
+
+
+def test_realtime_periods_are_measured_and_overruns_counted(bus, monkeypatch):
+    """A controller that assumes dt must know when a period took longer: the plant keeps count
+    (on a clock of its own here, so that the machine's load cannot move the numbers)."""
+    import bpm_control.hardware.dynamixel_plant as driver
+
+    class Clock:
+        now = 1000.0
+
+        def monotonic(self) -> float:
+            return self.now
+
+        def sleep(self, seconds: float) -> None:
+            self.now += max(seconds, 0.0)
+
+    clock = Clock()
+    monkeypatch.setattr(driver, "time", clock)
+    plant = DynamixelPlant(bus.port, dt=0.01, realtime=True)
+    plant.reset()
+    for k in range(20):
+        clock.now += 0.004  # the controller's share of a period
+        if k == 10:
+            clock.now += 0.02  # a slow step: this period runs 2.4 dt
+        plant.step()
+    summary = plant.period_summary
+    plant.close()
+    assert summary["periods"] == 19  # the first step after the reset starts the clock
+    assert summary["overruns"] == 1
+    assert summary["max_s"] == pytest.approx(0.024)
+    assert summary["mean_s"] == pytest.approx((18 * 0.01 + 0.024) / 19)

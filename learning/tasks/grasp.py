@@ -15,8 +15,10 @@ camera would supply it) and the controller's belief about the faults (never the 
    blocked; the QP's disturbance observer holds the light wrist against the squeeze's couple;
 5. lift and hold. Lifted: the object is at least `LIFTED` above where it stood after `HOLD_S`.
 
-Frozen and imprecise joints stay still from the transit on (an imprecise joint lands each new goal
-up to its bound away); the others do the fine work.
+Frozen joints stay still from the transit on. An imprecise joint lands each new goal up to its
+bound away: it takes part in the line-up (high above the object, where a landing only moves the
+hand; the model follows each landing the belief sees), then stays still on the goal it last landed
+on for the descent, the close and the lift, on a branch planned again for where it now sits.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ import numpy as np
 from bpm_control.learning.tasks.layout import OBS
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import GRIPPER, HOME, FaultSet
+from bpm_control.models.faults import Fault
 from bpm_control.models.scene import OBJECT
 
 PRE_GRASP_HEIGHT = 0.05  # above the grasp point
@@ -35,7 +38,7 @@ FIXED_JAW_FACE = -0.020  # inner face of the fixed jaw along the hand's x axis (
 CLEARANCE = 0.003  # between the fixed jaw and the object when lined up
 JAW_STOP_CLEARANCE = 0.002  # open the jaw this short of its mechanical stop (a servo held against the
 # stop fights the limit constraint, and the jittering jaw shakes the wrist)
-LINE_UP_MAX_STEPS = 20  # policy periods at most turning and lining up over the object at pre-grasp height
+LINE_UP_MAX_STEPS = 40  # policy periods at most turning and lining up over the object at pre-grasp height
 LINED_UP = (0.001, np.radians(1.0))  # ... until the hand is this close (m) and this square (rad)
 DESCENT_STEP = 0.004  # m per policy period straight down (slow enough for the tracking to keep lined up)
 CLOSE_STEPS = 14  # policy periods closing the jaws
@@ -68,12 +71,13 @@ def grasp_rotation(hand_rotation: np.ndarray, object_rotation: np.ndarray) -> np
 
 
 def grasp_posture(arm, above: np.ndarray, depth: np.ndarray, faults: FaultSet, q_now: np.ndarray,
-                  seed: int) -> tuple[np.ndarray, np.ndarray] | None:
+                  seed: int, frozen_at: dict[int, float] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """Joint angles with the hand `above` the object whose straight descent to `depth` keeps the
     links clear: fault-aware IK (the believed faults) from the current posture, HOME and a few
     seeded perturbations of the current one; the nearest to the current posture whose worst link
     distance (above and at depth) is at least `CLEARANCE_WANTED`, else the clearest: (above, at
-    depth), servo angles. None when the IK reaches neither."""
+    depth), servo angles. None when the IK reaches neither. `frozen_at`: the angles of frozen
+    joints where not at their encoders (by joint)."""
     from bpm_control.controllers.ik import FaultAwareIK
 
     ik = FaultAwareIK(arm, orientation_weight=IK_DOWN_WEIGHT)
@@ -82,8 +86,8 @@ def grasp_posture(arm, above: np.ndarray, depth: np.ndarray, faults: FaultSet, q
                              for _ in range(IK_STARTS))]
     found = []  # (clearance, joint distance from now, (above, at depth))
     for start in starts:
-        q_depth, err_depth = ik.solve(depth, faults, start)
-        q_up, err_up = ik.solve(above, faults, q_depth)
+        q_depth, err_depth = ik.solve(depth, faults, start, frozen_at=frozen_at)
+        q_up, err_up = ik.solve(above, faults, q_depth, frozen_at=frozen_at)
         if max(err_depth, err_up) <= IK_TOLERANCE:
             clearance = min(arm.collision_distances(q_depth).min(), arm.collision_distances(q_up).min())
             found.append((float(clearance), float(np.linalg.norm((q_up - q_now)[:-1])), (q_up, q_depth)))
@@ -102,7 +106,9 @@ class Grasp:
         env.controller.config.disturbance_observer_hz = OBSERVER_HZ  # ... and the wrist holds the squeeze
         belief = env.controller.belief
         self.believed = belief.faults() if belief is not None else FaultSet()
-        self.locked = [f.joint for f in self.believed if f.mode in ("frozen", "imprecise")]
+        self.frozen = [f.joint for f in self.believed if f.mode == "frozen"]
+        self.imprecise = [f.joint for f in self.believed if f.mode == "imprecise"]
+        self.locked = self.frozen + self.imprecise  # the joints the grasp holds still now
         # the believed offsets as the grasp starts: once the jaws touch, contact loads make the
         # estimate flicker, and a flickering model would kick the wrist
         self.offsets = belief.model_offset() if belief is not None else np.zeros(self.arm.nq)
@@ -113,6 +119,11 @@ class Grasp:
         self.rotation = np.eye(3)
         self.held = np.zeros(self.arm.nq)
 
+    def track(self, q: np.ndarray) -> np.ndarray:
+        """One period toward joint goals q; remembers them (the goals the joints last landed on)."""
+        self.sent = np.array(q, dtype=float)
+        return self.env.track(q)[0]
+
     def model_q(self, obs: np.ndarray) -> np.ndarray:
         """The joint angles as the grasp models them (encoders + the believed offsets)."""
         return OBS.joints(obs) + self.offsets
@@ -120,6 +131,7 @@ class Grasp:
     # --- the phases ------------------------------------------------------------------------------
     def transit(self, obs: np.ndarray) -> np.ndarray:
         arm, env = self.arm, self.env
+        self.sent = OBS.joints(obs)
         depth = np.r_[env.plant.object_position[:2], GRASP_DEPTH]
         self.postures = grasp_posture(arm, self.above, depth, self.believed, OBS.joints(obs), self.seed)
         if self.postures is not None:
@@ -131,22 +143,46 @@ class Grasp:
                     q = OBS.joints(obs) + arm.hand_step(self.model_q(obs), rise - OBS.hand_position(obs),
                                                         locked=self.locked)
                     q[GRIPPER] = self.open_jaws
-                    obs = env.track(np.clip(q, arm.lower, arm.upper))[0]
+                    obs = self.track(np.clip(q, arm.lower, arm.upper))
                 else:
-                    obs = env.track(q_above)[0]
+                    obs = self.track(q_above)
         self.rotation = grasp_rotation(arm.frame_placement(self.model_q(obs)).rotation, env.plant.object_rotation)
-        # the locked joints' goals from here on: a goal drifting with the encoder under load would
-        # be a new goal
-        self.held = OBS.joints(obs)
+        # the locked joints' goals from here on: the goals they last landed on (a goal drifting with
+        # the encoder under load, or an encoder short of its goal, would be a new goal)
+        self.held = self.sent.copy()
         return obs
 
     def line_up(self, obs: np.ndarray) -> np.ndarray:
+        """The imprecise joints take part: each of their goals lands up to the bound away and the
+        camera-closed loop corrects it, their steps shrinking below the redraw deadband as the hand
+        lines up (held still, an imprecise elbow leaves too few joints to square the jaws). Then they
+        are held again, with the offsets of where they landed."""
+        self.locked = self.frozen
         for _ in range(LINE_UP_MAX_STEPS):
+            if self.imprecise:  # the model follows each landing (no contact yet to make it flicker)
+                self.offsets = self.env.controller.belief.model_offset()
             obs = self.move(obs, self.lined_up(self.pre[2]), self.open_jaws)
             distance, angle = self.off_line(obs, self.pre[2])
             if distance <= LINED_UP[0] and angle <= LINED_UP[1]:
                 break
+        self.locked = self.frozen + self.imprecise
+        if self.imprecise:
+            self.held = self.sent.copy()
+            self.offsets = self.env.controller.belief.model_offset()
+            self.replan_branch(obs)
         return obs
+
+    def replan_branch(self, obs: np.ndarray) -> None:
+        """The descent's branch again, with the imprecise joints where they landed (the held goal +
+        the draw the belief has seen), as if frozen there: the branch chosen with them free may need
+        them elsewhere, and the descent would then run a link into its margin."""
+        landed = FaultSet([Fault("frozen", f.joint) if f.mode == "imprecise" else f for f in self.believed])
+        links = {j: float(self.held[j - 1] + self.offsets[j - 1]) for j in self.imprecise}
+        depth = np.r_[self.env.plant.object_position[:2], GRASP_DEPTH]
+        above = np.r_[self.lined_up(self.pre[2])[:2], self.pre[2] + TRANSIT_HEIGHT]
+        postures = grasp_posture(self.arm, above, depth, landed, OBS.joints(obs), self.seed, frozen_at=links)
+        if postures is not None:
+            self.postures = postures
 
     def descend(self, obs: np.ndarray) -> np.ndarray:
         height = self.pre[2]
@@ -161,7 +197,7 @@ class Grasp:
         q[held] = self.held[held]
         for k in range(CLOSE_STEPS):  # a profiled close: the jaw meets the object gently, then squeezes
             q[GRIPPER] = self.open_jaws + (self.closed - self.open_jaws) * min(1.0, (k + 1) / CLOSE_RAMP_STEPS)
-            obs = self.env.track(q)[0]
+            obs = self.track(q)
         return obs
 
     def lift_and_hold(self, obs: np.ndarray) -> np.ndarray:
@@ -187,7 +223,7 @@ class Grasp:
                                             align=(0, self.rotation[:, 0]), preferred=preferred)
         q[held] = self.held[held]
         q[GRIPPER] = jaw
-        return self.env.track(np.clip(q, arm.lower, arm.upper))[0]
+        return self.track(np.clip(q, arm.lower, arm.upper))
 
     def posture(self, height: float) -> np.ndarray | None:
         """The chosen branch at this hand height (between the IK postures above and at depth)."""
