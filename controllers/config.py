@@ -60,7 +60,10 @@ class QPConfig:
     setpoint: str = "one_step"
     setpoint_lead: float = 0.05
     # the torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or "static"
-    # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop)
+    # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop). Measured:
+    # "static" lets DART's servo plant (links with inertia) lag the QP's braking plan — 194–574
+    # contacts on 7 of the 9 default servo families — while a servo emulated without inertia
+    # follows it better (bus vs DART, tracked IK targets: 20 / 20 within 2 cm against 6 / 20)
     setpoint_feedforward: str = "planned"
     servo_models: tuple[str, ...] = ARM_SERVOS  # joints 1..7 (their loop constants shape the set-point)
 

@@ -230,7 +230,8 @@ def test_an_unreadable_camera_frame_is_no_evidence_of_health(arm, estimator):
 
 
 @pytest.mark.parametrize("setting, value", [("kp", float("nan")), ("kp", -1.0), ("kd", -2.0), ("a_brake", 0.0),
-                                            ("speed_scale", 1.5), ("margin", float("inf"))])
+                                            ("speed_scale", 1.5), ("margin", float("inf")),
+                                            ("imprecise_acceleration", -1.0), ("setpoint_feedforward", "inertial")])
 def test_bad_settings_are_refused_at_construction(arm, setting, value):
     with pytest.raises(ValueError, match=setting):
         QPController(arm, **{setting: value})
