@@ -147,7 +147,7 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     main, lib = make_prior(critic_value=-3.0), [make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-2.0)]
     infos = [MemberInfo("a", "frozen:1"), MemberInfo("b", "frozen:2")]
     evidence = transitions(50, -0.02)
-    bpm = BPM(main, BPMConfig(), seed=0, library=lib, library_infos=infos)
+    bpm = BPM(main, BPMConfig(restart_from_prior=True), seed=0, library=lib, library_infos=infos)
     bpm._fold_evidence(evidence)
     bpm._maybe_switch_prior()
     finetune = LibraryFinetune(main, lib, infos, BPMConfig(), seed=0)
@@ -156,6 +156,11 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     assert select_prior(beta, BPMConfig().select_threshold) == bpm.learner_prior == 1
     obs = np.full(OBS, 0.3, np.float32)
     np.testing.assert_allclose(bpm.act(obs), lib[0].act(obs))  # the learner restarted from it
+    default = BPM(main, BPMConfig(), seed=0, library=lib, library_infos=infos)
+    default._fold_evidence(evidence)
+    default._maybe_switch_prior()
+    assert default.learner_prior == 0  # by default the learner stays π0's (measured: see BPMConfig)
+    np.testing.assert_allclose(default.act(obs), main.act(obs))
 
 
 def test_filter_accepts_better_and_rejects_worse_proposals_and_nofilter_accepts_all():

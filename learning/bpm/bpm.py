@@ -8,7 +8,7 @@
     a = π_φ̂(s) if ρ > κ (accepted: s joins the bias set) else π_θ(s)  the filter
     rejected: V(s') in Q_θ's target ← (1 − w)·Q_θ' + w·Q0              V(s) ← FixedCritic
     actor loss = −Q_θ(s, π_θ(s)) + λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² on accepted states
-    after `select_after` episodes: restart π_θ, Q_θ from the prior β believes in (eq. 3)
+    after `select_after` episodes: restart π_θ, Q_θ from the prior β believes in (eq. 3; off by default)
 The learner π_θ, Q_θ start from π0, Q0 and learn (DDPG + hindsight goals) from a fresh buffer.
 """
 from __future__ import annotations
@@ -165,8 +165,10 @@ class BPM:
             decay * self.learner_sigma**2 + (1 - decay) * learner_rms**2)
 
     def _maybe_switch_prior(self) -> None:
-        """Eq. 3: once, after `select_after` episodes, restart the learner from the prior β picks."""
-        if len(self.priors) == 1 or len(self.episodes) + 1 != self.config.select_after:
+        """Eq. 3: once, after `select_after` episodes, restart the learner from the prior β picks
+        (with `restart_from_prior`)."""
+        c = self.config
+        if not c.restart_from_prior or len(self.priors) == 1 or len(self.episodes) + 1 != c.select_after:
             return
         best = select_prior(self.beta, self.config.select_threshold)
         if best is not None:

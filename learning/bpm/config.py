@@ -38,6 +38,13 @@ class BPMConfig:
     fixed_critic_weight: float = 0.5  # w0: share of Q0 in a rejected transition's bootstrapped value
     fixed_critic_halflife: float = 5.0  # episodes over which w0 halves (the learner's critic takes over)
     # representations (eq. 3)
+    # whether the learner restarts from the prior β picks after `select_after` episodes. Measured on
+    # development seeds 10–14 (degree 1, leave-one-out library, not the campaign's seeds): with the
+    # restart, AUC 0.68 frozen / 0.73 offset and final success 0.64 / 0.90; without, 0.78 / 0.79 and
+    # 0.82 / 0.90 (DDPG fine-tuning 0.87 / 0.79, 0.96 / 0.96): β ranks critics by how well they
+    # explain the arm's TD targets, which says little about whether their actors suit it, and a
+    # restart from a poor prior throws π0's competence away
+    restart_from_prior: bool = False
     select_threshold: float = 0.4  # β mass a library prior needs for the learner to restart from it
     select_after: int = 1  # episodes of evidence before the choice (made once)
     # DDPG underneath (the same as the fine-tuning baselines)
