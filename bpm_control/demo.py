@@ -15,6 +15,7 @@ from bpm_control.models import FaultSet
 SCREEN_CANDIDATES = 8  # faults tried when none is given ...
 SCREEN_TARGETS = 5  # ... each on this many targets (not the evaluation's)
 SCREEN_MAX_SUCCESS = 0.4  # the first on which π0 does no better than this is the demo's fault
+ANIMATION_EVERY = 2  # policy steps per frame of the before / after animation (10 frames a second)
 
 
 def pick_failing_fault(prior, seed: int) -> tuple[FaultSet, list[dict]]:
@@ -62,13 +63,45 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
         "adaptation": [{k: e[k] for k in ("episode", "return", "success", "accept_rate")} for e in curve],
         "grasp": {**grasp, "lift_height_m": grasp.get("object_rise_m")},
         "contacts_after": {"self": after["self_contacts"], "table": after["table_contacts"]},
-        "wall_s": time.perf_counter() - t0,
     }
     if out is not None:
         out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        report["animation"] = str(record_before_after(prior.act, agent.act, faults, seed, out / "demo.gif"))
+    report["wall_s"] = time.perf_counter() - t0
+    if out is not None:
         write_json_atomic(report, out / "demo.json")
         _plot(report, out / "demo.png")
     return report
+
+
+def record_before_after(before, after, faults: FaultSet, seed: int, path: str | Path) -> Path:
+    """One reach toward the same fresh target under `faults`: π0 on the left, the adapted policy on
+    the right, side by side in a GIF (the env's offscreen rgb_array frames, written with imageio)."""
+    import imageio.v3 as iio
+
+    from bpm_control.learning import ReachEnv
+    from bpm_control.learning.common.files import atomic_write
+
+    halves = []
+    for policy in (before, after):
+        env = ReachEnv(faults=faults, render_mode="rgb_array")
+        obs, _ = env.reset(seed=seed)
+        frames, done, step = [env.render()], False, 0
+        while not done:
+            obs, _, terminated, truncated, _ = env.step(policy(obs))
+            done, step = terminated or truncated, step + 1
+            if step % ANIMATION_EVERY == 0 or done:
+                frames.append(env.render())
+        env.close()
+        halves.append(frames)
+    length = max(map(len, halves))
+    halves = [h + [h[-1]] * (length - len(h)) for h in halves]  # the shorter one holds its last frame
+    frames = np.stack([np.concatenate(pair, axis=1) for pair in zip(*halves)])
+    path = Path(path)
+    duration_ms = int(1000 * env.config.policy_dt * ANIMATION_EVERY)
+    atomic_write(path, lambda f: iio.imwrite(f, frames, extension=".gif", duration=duration_ms, loop=0))
+    return path
 
 
 def _plot(report: dict, path: Path) -> None:
@@ -130,4 +163,6 @@ def print_demo(report: dict) -> None:
     g = report["grasp"]
     print(f"  grasp: reached {g['reached']}, object rose {100 * g['object_rise_m']:.1f} cm -> "
           f"{'lifted' if g['lifted'] else 'not lifted'}")
+    if "animation" in report:
+        print(f"  animation (π0 left, after BPM right) {report['animation']}")
     print(f"  wall time {report['wall_s']:.0f} s")

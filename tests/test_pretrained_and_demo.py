@@ -37,6 +37,11 @@ def test_demo_writes_its_json_and_png(tmp_path, capsys):
     assert report["faults"] == "frozen:4" and len(report["before"]["errors_m"]) == 2
     assert (tmp_path / "demo.png").stat().st_size > 5000
     assert "grasp" in report and isinstance(report["grasp"]["lifted"], bool)
+    import imageio.v3 as iio
+
+    frames = iio.imread(tmp_path / "demo.gif", index=None)  # before | after, side by side
+    assert frames.ndim == 4 and frames.shape[0] >= 3 and frames.shape[2] == 2 * frames.shape[1]
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).sum() > 0  # the arm moved
 
 
 def test_hardware_reach_on_the_emulated_bus():
