@@ -66,7 +66,6 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     }
     if out is not None:
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
         report["animation"] = str(record_before_after(prior.act, agent.act, faults, seed, out / "demo.gif"))
     report["wall_s"] = time.perf_counter() - t0
     if out is not None:
@@ -83,9 +82,10 @@ def record_before_after(before, after, faults: FaultSet, seed: int, path: str | 
     from bpm_control.learning import ReachEnv
     from bpm_control.learning.common.files import atomic_write
 
-    halves = []
+    halves, frame_ms = [], 0
     for policy in (before, after):
         env = ReachEnv(faults=faults, render_mode="rgb_array")
+        frame_ms = int(1000 * env.config.policy_dt * ANIMATION_EVERY)
         obs, _ = env.reset(seed=seed)
         frames, done, step = [env.render()], False, 0
         while not done:
@@ -99,8 +99,7 @@ def record_before_after(before, after, faults: FaultSet, seed: int, path: str | 
     halves = [h + [h[-1]] * (length - len(h)) for h in halves]  # the shorter one holds its last frame
     frames = np.stack([np.concatenate(pair, axis=1) for pair in zip(*halves)])
     path = Path(path)
-    duration_ms = int(1000 * env.config.policy_dt * ANIMATION_EVERY)
-    atomic_write(path, lambda f: iio.imwrite(f, frames, extension=".gif", duration=duration_ms, loop=0))
+    atomic_write(path, lambda f: iio.imwrite(f, frames, extension=".gif", duration=frame_ms, loop=0))
     return path
 
 

@@ -85,8 +85,8 @@ class DynamixelPlant:
         self.health: dict[int, dict[str, float]] = {}  # joint -> load, voltage, temperature
         self._t0 = time.monotonic()
         self._last_step = None
-        self._periods_kept = np.zeros(3)  # realtime periods: count, summed s, longest s
-        self.overruns = 0  # realtime periods that took over 1.5 dt (the controller assumed dt)
+        # realtime periods kept since construction: count, summed and longest (s), overruns (> 1.5 dt)
+        self._kept_count, self._kept_total, self._kept_longest, self._overruns = 0, 0.0, 0.0, 0
         self._goal = np.zeros(NQ)
         self._speed = np.zeros(NQ)
         self._present = np.zeros(NQ)
@@ -163,9 +163,10 @@ class DynamixelPlant:
         now = time.monotonic()
         if self.realtime and self._last_step is not None:
             kept = now - self._last_step
-            self._periods_kept += (1.0, kept, 0.0)
-            self._periods_kept[2] = max(self._periods_kept[2], kept)
-            self.overruns += kept > OVERRUN * self.dt
+            self._kept_count += 1
+            self._kept_total += kept
+            self._kept_longest = max(self._kept_longest, kept)
+            self._overruns += kept > OVERRUN * self.dt
         self._last_step = now
         self._send_goals()
         self._periods += 1
@@ -175,9 +176,9 @@ class DynamixelPlant:
     @property
     def period_summary(self) -> dict:
         """The realtime periods kept since construction: count, mean and longest (s), overruns."""
-        count, total, longest = self._periods_kept
-        return {"periods": int(count), "mean_s": total / count if count else float("nan"),
-                "max_s": float(longest), "overruns": int(self.overruns), "dt_s": self.dt}
+        count = self._kept_count
+        return {"periods": count, "mean_s": self._kept_total / count if count else float("nan"),
+                "max_s": self._kept_longest, "overruns": self._overruns, "dt_s": self.dt}
 
     def inject(self, faults: FaultSet) -> None:
         """Add emulated faults; each takes effect `onset` seconds of plant time from now."""

@@ -12,6 +12,7 @@ Two comparisons, each with the final hand positions and how many end within 2 cm
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -63,22 +64,24 @@ def agreement(a: list, b: list) -> dict:
             "gap_max_m": float(gaps.max()), "gaps_m": gaps.round(4).tolist()}
 
 
-def main() -> dict:
+def main(feedforward: str = "planned") -> dict:
+    """`feedforward`: the leading set-point's torque feed-forward (QPConfig.setpoint_feedforward)."""
     agent, seeds = load_pretrained(), list(SEEDS)
-    dart = ReachEnv(plant="dart-servo")
+    controller = {"setpoint_feedforward": feedforward}
+    dart = ReachEnv(plant="dart-servo", controller=controller)
     dart_pi0, dart_err = pi0_finals(dart, agent, seeds)
     dart_tracked = tracked_finals(dart, seeds)
     bus = paper_arm_bus(load=True)
     try:
         plant = DynamixelPlant(bus.port, dt=0.01, realtime=True)
-        env = ReachEnv(plant=plant)
+        env = ReachEnv(plant=plant, controller=controller)
         bus_pi0, bus_err = pi0_finals(env, agent, seeds)
         bus_tracked = tracked_finals(env, seeds)
         periods = plant.period_summary
         plant.close()
     finally:
         bus.close()
-    return {"targets": len(seeds), "agree_within_m": AGREE_M,
+    return {"targets": len(seeds), "agree_within_m": AGREE_M, "setpoint_feedforward": feedforward,
             "tracked": agreement(dart_tracked, bus_tracked),
             "pi0": {**agreement(dart_pi0, bus_pi0), "dart_servo_success": float(np.mean(np.array(dart_err) <= 0.02)),
                     "bus_success": float(np.mean(np.array(bus_err) <= 0.02))},
@@ -86,4 +89,7 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(main(), indent=1))
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--feedforward", choices=("planned", "static"), default="planned",
+                        help="the leading set-point's torque feed-forward (static: h only, no M q̈)")
+    print(json.dumps(main(parser.parse_args().feedforward), indent=1))
