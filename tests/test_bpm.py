@@ -147,7 +147,8 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     main, lib = make_prior(critic_value=-3.0), [make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-2.0)]
     infos = [MemberInfo("a", "frozen:1"), MemberInfo("b", "frozen:2")]
     evidence = transitions(50, -0.02)
-    bpm = BPM(main, BPMConfig(restart_from_prior=True), seed=0, library=lib, library_infos=infos)
+    bpm = BPM(main, BPMConfig(restart_from_prior=True, learner_proposes=False), seed=0, library=lib,
+              library_infos=infos)
     bpm._fold_evidence(evidence)
     bpm._maybe_switch_prior()
     finetune = LibraryFinetune(main, lib, infos, BPMConfig(), seed=0)
@@ -179,17 +180,21 @@ def test_filter_accepts_better_and_rejects_worse_proposals_and_nofilter_accepts_
 
 
 def test_bias_term_is_scaled_to_q_and_only_on_accepted_states():
+    """The target is Σ β_k π_k(s) over the candidates, the learner's own share pointing at π_θ(s)."""
     bpm = BPM(make_prior(critic_value=-2.0), BPMConfig(bias_weight=0.1), seed=0,
               library=[make_prior(1, action=[0.5, -0.5])])
-    bpm.belief.log_posterior = np.log(np.array([0.001, 0.999]))
+    bpm.belief.log_posterior = np.log(np.array([0.001, 0.699, 0.3]))  # π0, the prior, the learner
     obs = torch.zeros(4, OBS)
-    s, pi = bpm.learner.normalizer(obs), torch.zeros(4, ACT)
+    s, pi = bpm.learner.normalizer(obs), torch.full((4, ACT), 0.2)
     none = (obs,) + (None,) * 4 + (torch.zeros(4, 1),)
     assert float(bpm._bias_term(s, pi, none)) == 0.0
     every = (obs,) + (None,) * 4 + (torch.ones(4, 1),)
-    target = bpm.beta @ np.array([bpm.ensemble.actions(obs)[k, 0].numpy() for k in range(2)])
-    expected = 0.1 * bpm.belief.confidence * 2.0 * float((target**2).sum())
-    assert float(bpm._bias_term(s, pi, every)) == pytest.approx(expected, rel=1e-4)
+    actions = [bpm.ensemble.actions(obs)[k, 0].numpy() for k in range(2)] + [pi[0].numpy()]
+    target = bpm.beta @ np.array(actions)
+    with torch.no_grad():
+        scale = float(bpm.learner.critic(s, pi).abs().mean())
+    expected = 0.1 * bpm.belief.confidence * scale * float(((pi[0].numpy() - target) ** 2).sum())
+    assert expected > 0 and float(bpm._bias_term(s, pi, every)) == pytest.approx(expected, rel=1e-4)
 
 
 def test_thompson_frequencies_match_beta():
@@ -303,3 +308,63 @@ def test_tilt_bounded_ik_keeps_the_approach_axis_near_straight_down(arm):
     assert err <= 1e-3 and np.degrees(np.arccos(-R[2, 2])) <= 10.0 + 1e-2
     far = np.array([0.9, 0.0, 0.05])  # out of reach: no pose within the bound gets there
     assert FaultAwareIK(arm, max_tilt_deg=1.0).solve(far, FaultSet(), HOME)[1] > 0.1
+
+
+def test_episode_outcomes_move_beta_toward_the_actors_that_succeed_on_the_arm():
+    """Equal critics (no TD evidence either way): prior 1's executed episodes fail, prior 2's succeed."""
+    from bpm_control.learning.bpm.performance import outcome_log_likelihood
+
+    c = BPMConfig(outcome_evidence="success")
+    prior = make_prior(critic_value=-1.0)
+    bpm = BPM(prior, c, seed=0, library=[make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-1.0)])
+    start = np.exp(bpm.belief.log_posterior)
+    for episode in range(3):
+        bpm.proposer = 1
+        bpm._fold_outcome([True] * 40 + [False] * 10, {"is_success": False})  # 80 % of the actions were prior 1's
+        bpm.proposer = 2
+        bpm._fold_outcome([True] * 40 + [False] * 10, {"is_success": True})
+    assert bpm.beta[2] > 10 * bpm.beta[1]
+    per_episode = 0.8 * (math.log(c.outcome_suited / c.outcome_unsuited)
+                         - math.log((1 - c.outcome_suited) / (1 - c.outcome_unsuited)))
+    log_odds = bpm.belief.log_posterior - np.log(start)
+    assert log_odds[2] - log_odds[1] == pytest.approx(3 * per_episode, rel=1e-3)
+    assert log_odds[0] - log_odds[3] != 0  # the learner's 20 % shares counted; π0 never acted
+    with pytest.raises(ValueError, match="sum to at most 1"):
+        outcome_log_likelihood(np.array([0.7, 0.7]), True, 0.9, 0.2)
+
+
+def test_final_errors_rank_the_executed_actors_by_the_exponential_model():
+    """Graded outcomes (the default): 1.5 cm from the target speaks for an actor, 10 cm against it,
+    each by the closed form w·[log(μu/μs) − e·(1/μs − 1/μu)]."""
+    from bpm_control.learning.bpm.performance import error_log_likelihood
+
+    c = BPMConfig()
+    assert c.outcome_evidence == "error"
+    bpm = BPM(make_prior(critic_value=-1.0), c, seed=0, library=[make_prior(1, critic_value=-1.0),
+                                                                 make_prior(2, critic_value=-1.0)])
+    before = bpm.belief.log_posterior.copy()
+    bpm.proposer = 1
+    bpm._fold_outcome([True] * 50, {"position_error_m": 0.015, "is_success": True})
+    bpm.proposer = 2
+    bpm._fold_outcome([True] * 25 + [False] * 25, {"position_error_m": 0.10, "is_success": False})
+    moved = bpm.belief.log_posterior - before
+    mu_s, mu_u = c.outcome_suited_m, c.outcome_unsuited_m
+    ratio = lambda e: math.log(mu_u / mu_s) - e * (1 / mu_s - 1 / mu_u)  # noqa: E731
+    assert ratio(0.015) > 0 > ratio(0.10)
+    assert moved[1] - moved[0] == pytest.approx(ratio(0.015), rel=1e-6)
+    assert moved[2] - moved[0] == pytest.approx(0.5 * ratio(0.10), rel=1e-6)
+    assert moved[3] - moved[0] == pytest.approx(0.5 * ratio(0.10), rel=1e-6)  # the learner's half
+    with pytest.raises(ValueError, match="final_error_m"):
+        error_log_likelihood(np.array([1.0]), float("nan"), 0.02, 0.06)
+
+
+def test_the_learner_as_proposer_acts_alone_and_bpm_without_it_ranks_the_ensemble_only():
+    bpm = BPM(make_prior(critic_value=-2.0, action=[0.1, 0.0]), BPMConfig(), seed=0,
+              library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])])
+    assert bpm.member_names == ["pi0", "prior-1", "learner"]
+    assert bpm.beta[2] == pytest.approx((1 - 0.02) * BPMConfig().learner_belief + 0.02 / 3)
+    bpm.proposer = 2
+    action, accepted, _ = bpm.decide(np.zeros(OBS, np.float32))
+    assert not accepted and np.allclose(action, [0.1, 0.0], atol=1e-6)  # the prior's far better Q is not asked
+    without = BPM(make_prior(), BPMConfig(learner_proposes=False), seed=0, library=[make_prior(1)])
+    assert without.member_names == ["pi0", "prior-1"] and without.beta == pytest.approx([0.5, 0.5])

@@ -150,6 +150,7 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
     if isinstance(agent, BPM):
         run["bpm"] = {"members": agent.member_names, "learner_prior": agent.member_names[agent.learner_prior],
                       "accept_rate": [e["accept_rate"] for e in agent.episodes],
+                      "proposer": [agent.member_names[e["proposer"]] for e in agent.episodes],
                       "beta": [e["beta"] for e in agent.episodes]}
     elif isinstance(agent, LibraryFinetune):
         run["selected_prior"] = None if agent.selected is None else agent.ensemble.infos[agent.selected].name

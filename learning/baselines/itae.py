@@ -41,6 +41,9 @@ class ITAEConfig:
     batch_size: int = 64
     sigma0: float = 0.15
     length_scale: float = 0.1
+    # None: the length scale stays `length_scale` (Cully's fixed prior); (lo, hi): fitted to the trials
+    # by maximum marginal likelihood within these bounds after each one
+    length_scale_bounds: tuple[float, float] | None = None
     noise: float = 0.03
     kappa: float = 0.3
     margin: float = 0.015
@@ -116,8 +119,13 @@ class ITAE:
     def tell(self, elite: int, actual_hand: np.ndarray) -> None:
         self.tried.append(elite)
         self.observed.append(actual_hand - self.map.hand[elite])
-        kernel = Matern(length_scale=self.config.length_scale, nu=2.5)
-        self.gp = GaussianProcessRegressor(kernel, alpha=self.config.noise**2, optimizer=None, normalize_y=False)
+        c = self.config
+        if c.length_scale_bounds is None:
+            kernel, optimizer = Matern(length_scale=c.length_scale, nu=2.5), None
+        else:
+            kernel, optimizer = Matern(length_scale=c.length_scale, length_scale_bounds=c.length_scale_bounds,
+                                       nu=2.5), "fmin_l_bfgs_b"
+        self.gp = GaussianProcessRegressor(kernel, alpha=c.noise**2, optimizer=optimizer, normalize_y=False)
         self.gp.fit(self.map.behaviour[self.tried], np.array(self.observed))
 
     def run_trial(self, env: ReachEnv, elite: int, obs: np.ndarray) -> tuple[dict, np.ndarray]:

@@ -23,7 +23,7 @@ CHI2_1_MEDIAN = 0.4549364  # median of a χ² variable with one degree of freedo
 class MemberBelief:
     def __init__(self, k: int, temperature: float = 1.0, floor: float = 0.02, outlier_z: float = 3.0,
                  sigma_decay: float = 0.9, n_ref: int = 50, max_log_odds: float = 10.0,
-                 episode_cap: float = 4.0) -> None:
+                 episode_cap: float = 4.0, initial: np.ndarray | None = None) -> None:
         if k < 1:
             raise ValueError(f"need at least one member, got {k}")
         if (temperature <= 0 or not 0 <= floor < 1 or outlier_z <= 0 or not 0 <= sigma_decay < 1 or n_ref < 1
@@ -35,7 +35,12 @@ class MemberBelief:
         self.temperature, self.floor, self.outlier_z = temperature, floor, outlier_z
         self.sigma_decay, self.n_ref, self.max_log_odds = sigma_decay, n_ref, max_log_odds
         self.episode_cap = episode_cap
-        self.log_posterior = np.full(k, -math.log(k))
+        if initial is None:
+            initial = np.full(k, 1.0 / k)
+        initial = np.asarray(initial, dtype=np.float64)
+        if initial.shape != (k,) or not (initial > 0).all():
+            raise ValueError(f"the initial belief must be {k} positive numbers, got {initial!r}")
+        self.log_posterior = np.log(initial / initial.sum())
         self.sigma2 = math.nan  # fitted on the first residuals seen
 
     @property
@@ -69,11 +74,20 @@ class MemberBelief:
         z2 = np.minimum(residuals**2 / self.sigma2, self.outlier_z**2)
         return (-0.5 * z2 - 0.5 * math.log(2 * math.pi * self.sigma2)).sum(axis=1)
 
-    def update(self, residuals: np.ndarray) -> np.ndarray:
-        """Fold in the evidence of residuals [K, n] (one step or a whole episode); returns β."""
+    def update(self, residuals: np.ndarray, weight: float = 1.0) -> np.ndarray:
+        """Fold in the evidence of residuals [K, n] (one step or a whole episode), counted `weight`
+        times; returns β."""
         loglik = self.log_likelihood(residuals)
         relative = np.maximum(loglik - loglik.max(), -self.episode_cap * residuals.shape[1] / self.n_ref)
-        posterior = self.log_posterior + relative / self.temperature
+        return self.add_log_likelihood(weight * relative)
+
+    def add_log_likelihood(self, log_likelihood: np.ndarray) -> np.ndarray:
+        """Fold in log P(observation | member k) for every k (any observation: TD residuals, an
+        episode's outcome), at temperature T and within `max_log_odds`; returns β."""
+        log_likelihood = np.asarray(log_likelihood, dtype=np.float64)
+        if log_likelihood.shape != (self.k,) or not np.isfinite(log_likelihood).all():
+            raise ValueError(f"log-likelihood must be {self.k} finite numbers, got {log_likelihood!r}")
+        posterior = self.log_posterior + log_likelihood / self.temperature
         posterior = np.maximum(posterior, posterior.max() - self.max_log_odds)
         self.log_posterior = posterior - np.logaddexp.reduce(posterior)
         return self.beta

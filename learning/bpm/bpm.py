@@ -1,11 +1,13 @@
 """Bayesian Policy Morphing (Algorithm 1 of the paper, our second reading; docs/design.md).
 
     ensemble {(π_k, Q_k)}: π0 and the library's priors (other arms); actors fixed, critics learn here
+    candidates: the ensemble and the learner itself (its current policy: a past policy update)
     δ_k = r + γ·Q_k(s', π_k(s')) − Q_k(s, a)                         bootstrapped TD residuals
     β(k) ∝ β(k) · N(δ_k; 0, σ²)^(1/T), σ fitted, floor ε              confidence (eq. 2)
+    β(k) ∝ β(k) · P(episode outcome | k suits the arm)               the executed actors' record
     φ̂ ~ β                                                            Thompson sampling
     ρ = Φ((Q_φ̂(s, π_φ̂(s)) − Q_θ(s, π_θ(s))) / √(σ_φ̂² + σ_θ²))       value-improvement probability
-    a = π_φ̂(s) if ρ > κ (accepted: s joins the bias set) else π_θ(s)  the filter
+    a = π_φ̂(s) if ρ > κ (accepted: s joins the bias set) else π_θ(s)  the filter (φ̂ = learner: π_θ(s))
     rejected: V(s') in Q_θ's target ← (1 − w)·Q_θ' + w·Q0              V(s) ← FixedCritic
     actor loss = −Q_θ(s, π_θ(s)) + λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² on accepted states
     after `select_after` episodes: restart π_θ, Q_θ from the prior β believes in (eq. 3; off by default)
@@ -23,7 +25,8 @@ import torch
 from tqdm import tqdm
 
 from bpm_control.learning.bpm.config import BPMConfig
-from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo
+from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo, n_step_targets
+from bpm_control.learning.bpm.performance import error_log_likelihood, outcome_log_likelihood
 from bpm_control.learning.bpm.selection import episode_residuals, make_belief, select_prior, transitions_batch
 from bpm_control.learning.bpm.value_improvement import value_improvement_probability
 from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
@@ -53,7 +56,11 @@ class BPM:
         self.priors = [prior, *library]
         self.ensemble = BehaviourEnsemble(self.priors, [MemberInfo("pi0", "none"), *library_infos],
                                           prior.config.gamma, c.member_critic_lr, prior.config.tau)
-        self.belief = make_belief(self.ensemble.k, c, episode_steps)
+        k = self.ensemble.k
+        initial = None
+        if c.learner_proposes:  # candidate k = K is the learner
+            initial = np.append(np.full(k, (1 - c.learner_belief) / k), c.learner_belief)
+        self.belief = make_belief(k + c.learner_proposes, c, episode_steps, initial)
         self.learner = self._learner_from(prior)
         self.learner_prior = 0
         self.q0 = copy.deepcopy(prior.critic).eval()  # the fixed critic Q0, never updated
@@ -81,7 +88,12 @@ class BPM:
 
     @property
     def member_names(self) -> list[str]:
-        return [i.name for i in self.ensemble.infos]
+        """The candidates β ranks: the ensemble's members, then "learner" when it proposes too."""
+        return [i.name for i in self.ensemble.infos] + (["learner"] if self.config.learner_proposes else [])
+
+    @property
+    def learner_proposing(self) -> bool:
+        return self.proposer == self.ensemble.k
 
     # --- the filter ----------------------------------------------------------------------------
     def _sigma(self, value: float) -> float:
@@ -90,6 +102,10 @@ class BPM:
     def decide(self, obs: np.ndarray) -> tuple[np.ndarray, bool, float]:
         """(action without noise, accepted, ρ) for one state."""
         raw = torch.as_tensor(obs, dtype=torch.float32)[None]
+        if self.learner_proposing:
+            with torch.no_grad():
+                own = self.learner.actor(self.learner.normalizer(raw))
+            return own[0].numpy().astype(np.float64), False, 0.5
         with torch.no_grad():
             own = self.learner.actor(self.learner.normalizer(raw))
             learner_value = float(self.learner.critic(self.learner.normalizer(raw), own))
@@ -107,14 +123,18 @@ class BPM:
 
     # --- the learner's objective ---------------------------------------------------------------
     def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: tuple) -> torch.Tensor:
-        """λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² averaged over the batch's accepted states."""
+        """λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² averaged over the batch's accepted states (the
+        learner's own share of β pulls toward its own action: no pull)."""
         accepted = batch[5]
         weight = self.config.bias_weight * self.belief.confidence
         if weight <= 0 or float(accepted.sum()) == 0:
             return torch.zeros(())
         with torch.no_grad():
             b = torch.as_tensor(self.beta, dtype=torch.float32)[:, None, None]
-            target = (b * self.ensemble.actions(batch[0])).sum(0)
+            actions = self.ensemble.actions(batch[0])
+            if self.config.learner_proposes:
+                actions = torch.cat([actions, pi.detach()[None]])
+            target = (b * actions).sum(0)
             scale = self.learner.critic(s, pi).abs().mean()
         distance = ((pi - target) ** 2).sum(-1, keepdim=True)
         return weight * scale * (accepted * distance).sum() / accepted.sum()
@@ -147,8 +167,37 @@ class BPM:
         always from one-step residuals: they are the critics' own TD errors)."""
         batch = transitions_batch(transitions)
         one_step = self.ensemble.residuals(*batch).numpy()
-        self.belief.update(one_step if td_steps == 1 else episode_residuals(self.ensemble, transitions, td_steps))
+        residuals = one_step if td_steps == 1 else episode_residuals(self.ensemble, transitions, td_steps)
+        if self.config.learner_proposes:
+            residuals = np.concatenate([residuals, self._learner_residuals(batch, td_steps)])
+        self.belief.update(residuals, self.config.td_evidence_weight)
         self._track_sigmas(one_step, batch)
+
+    def _learner_residuals(self, batch: tuple, td_steps: int) -> np.ndarray:
+        """The learner's own n-step residuals on an episode (as the members' in `episode_residuals`): [1, T]."""
+        obs, act, rew, next_obs, done = batch
+        l = self.learner
+        with torch.no_grad():
+            s, s2 = l.normalizer(obs), l.normalizer(next_obs)
+            v_next = (l.critic(s2, l.actor(s2)) * (1 - done))[:, 0][None]
+            targets = n_step_targets(rew[:, 0], v_next, l.config.gamma, td_steps)
+            return (targets - l.critic(s, act)[:, 0][None]).numpy()
+
+    def _fold_outcome(self, accepted_flags: list[bool], info: dict) -> None:
+        """β from the episode's outcome (`info` of its last step), each candidate credited with its
+        share of the executed actions."""
+        share = np.zeros(self.belief.k)
+        accepted = float(np.mean(accepted_flags))
+        share[self.proposer] += accepted
+        if self.config.learner_proposes:  # otherwise the learner's steps speak for no candidate
+            share[self.ensemble.k] += 1.0 - accepted
+        c = self.config
+        if c.outcome_evidence == "error":
+            evidence = error_log_likelihood(share, float(info["position_error_m"]), c.outcome_suited_m,
+                                            c.outcome_unsuited_m)
+        else:
+            evidence = outcome_log_likelihood(share, bool(info["is_success"]), c.outcome_suited, c.outcome_unsuited)
+        self.belief.add_log_likelihood(evidence)
 
     def _track_sigmas(self, residuals: np.ndarray, batch: tuple) -> None:
         decay = self.config.sigma_decay
@@ -170,7 +219,7 @@ class BPM:
         c = self.config
         if not c.restart_from_prior or len(self.priors) == 1 or len(self.episodes) + 1 != c.select_after:
             return
-        best = select_prior(self.beta, self.config.select_threshold)
+        best = select_prior(self.beta[:self.ensemble.k], self.config.select_threshold)
         if best is not None:
             buffer = self.learner.buffer
             self.learner = self._learner_from(self.priors[best])
@@ -210,6 +259,8 @@ class BPM:
                 self.learner.add_hindsight(flagged, relabel, env.unwrapped.achieved_goal, self.rng)
             if c.beta_update == "episode":
                 self._fold_evidence(transitions, c.td_steps)
+            if c.outcome_evidence != "none":
+                self._fold_outcome(accepted_flags, info)
             self._maybe_switch_prior()
             self.episodes.append(episode_record(
                 episode, ret, info, steps=len(transitions), accept_rate=float(np.mean(accepted_flags)),

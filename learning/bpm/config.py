@@ -7,6 +7,7 @@ from dataclasses import dataclass
 SCHEDULES = ("episode", "step")
 REJECTED_VALUES = ("fixed_critic", "unused")
 MEMBER_CRITICS = ("learn", "frozen")
+OUTCOME_EVIDENCE = ("error", "success", "none")
 
 
 @dataclass
@@ -27,7 +28,21 @@ class BPMConfig:
     # offset:3@45 and frozen:2 (leave-one-out): the prior ranked first after one episode scores 0.1 / 0.1
     # there with n = 1, 0.5 / 0.1 with n = 10, and n = 10 is less overconfident (max β 0.2–0.3, not 0.7)
     td_steps: int = 10
+    td_evidence_weight: float = 1.0  # how much the TD residuals count in β against the episode outcomes
     thompson: str = "episode"  # φ̂ ~ β drawn per "episode" or per "step"
+    # the learner's current policy as a candidate behaviour ("past policy updates as priors"): drawn,
+    # it acts alone for the episode; β starts with `learner_belief` of its mass on it
+    learner_proposes: bool = True
+    learner_belief: float = 0.5
+    # episode outcomes as evidence in β (performance.py): "error" — an executed behaviour that suits
+    # the arm ends at an exponentially distributed distance from the target with mean
+    # `outcome_suited_m`, one that does not with mean `outcome_unsuited_m`; "success" — it succeeds
+    # with probability `outcome_suited`, else `outcome_unsuited`; "none"
+    outcome_evidence: str = "error"
+    outcome_suited: float = 0.9
+    outcome_unsuited: float = 0.2
+    outcome_suited_m: float = 0.02
+    outcome_unsuited_m: float = 0.06
     # member critics (Algorithm 1's ∇L_critic(φ))
     member_critics: str = "learn"  # or "frozen" (the first reading: an ablation)
     member_batch_size: int = 64
@@ -56,14 +71,25 @@ class BPMConfig:
     def __post_init__(self) -> None:
         for name, value, allowed in (("beta_update", self.beta_update, SCHEDULES), ("thompson", self.thompson, SCHEDULES),
                                      ("rejected_value", self.rejected_value, REJECTED_VALUES),
-                                     ("member_critics", self.member_critics, MEMBER_CRITICS)):
+                                     ("member_critics", self.member_critics, MEMBER_CRITICS),
+                                     ("outcome_evidence", self.outcome_evidence, OUTCOME_EVIDENCE)):
             if value not in allowed:
                 raise ValueError(f"BPMConfig.{name}={value!r}; expected one of {', '.join(allowed)}")
         for name in ("initial_sigma", "temperature", "outlier_z"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"BPMConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not 0 < self.outcome_unsuited < self.outcome_suited < 1:
+            raise ValueError(f"BPMConfig needs 0 < outcome_unsuited < outcome_suited < 1, got "
+                             f"{self.outcome_unsuited}, {self.outcome_suited}")
+        if not 0 < self.outcome_suited_m < self.outcome_unsuited_m:
+            raise ValueError(f"BPMConfig needs 0 < outcome_suited_m < outcome_unsuited_m, got "
+                             f"{self.outcome_suited_m}, {self.outcome_unsuited_m}")
+        if not 0 < self.learner_belief < 1:
+            raise ValueError(f"BPMConfig.learner_belief must be in (0, 1), got {self.learner_belief}")
         if not 0 <= self.fixed_critic_weight <= 1:
             raise ValueError(f"BPMConfig.fixed_critic_weight must be in [0, 1], got {self.fixed_critic_weight}")
+        if self.td_evidence_weight < 0:
+            raise ValueError(f"BPMConfig.td_evidence_weight must be ≥ 0, got {self.td_evidence_weight}")
         if self.bias_weight < 0 or self.member_batch_size < 1 or self.select_after < 1 or self.td_steps < 1:
             raise ValueError(f"bad BPMConfig: bias_weight={self.bias_weight}, member_batch_size="
                              f"{self.member_batch_size}, select_after={self.select_after}, td_steps={self.td_steps}")

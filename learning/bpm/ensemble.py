@@ -85,19 +85,11 @@ class BehaviourEnsemble:
     def n_step_residuals(self, obs: torch.Tensor, act: torch.Tensor, rew: torch.Tensor, next_obs: torch.Tensor,
                          done: torch.Tensor, n: int) -> torch.Tensor:
         """Residuals against n-step bootstrapped targets along one episode (transitions in order):
-        y_kt = Σ_{i<m} γ^i r_{t+i} + γ^m·Q_k(s_{t+m}, π_k(s_{t+m})), m = min(n, T − t): [K, T].
-        Over several steps the arm's response shows in the rewards, not only in the critic's
-        smoothness from one 50 ms step to the next."""
-        T = obs.shape[0]
+        [K, T] (see `n_step_targets`). Over several steps the arm's response shows in the rewards,
+        not only in the critic's smoothness from one 50 ms step to the next."""
         s2 = self.normalizer(next_obs)
         v_next = self.critics(torch.cat([s2, self.actors(s2)], -1))[..., 0] * (1.0 - done[:, 0])  # [K, T]
-        r = rew[:, 0]
-        targets = torch.empty(self.k, T)
-        for t in range(T):
-            m = min(n, T - t)
-            discounts = self.gamma ** torch.arange(m, dtype=torch.float32)
-            targets[:, t] = (discounts * r[t:t + m]).sum() + self.gamma**m * v_next[:, t + m - 1]
-        return targets - self.values(obs, act)
+        return n_step_targets(rew[:, 0], v_next, self.gamma, n) - self.values(obs, act)
 
     # --- learning ------------------------------------------------------------------------------
     def update(self, batch: tuple[torch.Tensor, ...]) -> np.ndarray:
@@ -127,3 +119,15 @@ class BehaviourEnsemble:
         self.critics.load_state_dict(state["critics"])
         self.critics_target.load_state_dict(state["critics_target"])
         self.optimizer.load_state_dict(state["optimizer"])
+
+
+def n_step_targets(rew: torch.Tensor, v_next: torch.Tensor, gamma: float, n: int) -> torch.Tensor:
+    """y_kt = Σ_{i<m} γ^i r_{t+i} + γ^m·v_k(t+m−1), m = min(n, T − t), along one episode: rewards
+    [T], each critic's value of the next state (0 past a terminal one) [K, T] → [K, T]."""
+    T = rew.shape[0]
+    targets = torch.empty_like(v_next)
+    for t in range(T):
+        m = min(n, T - t)
+        discounts = gamma ** torch.arange(m, dtype=torch.float32)
+        targets[:, t] = (discounts * rew[t:t + m]).sum() + gamma**m * v_next[:, t + m - 1]
+    return targets

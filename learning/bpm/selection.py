@@ -11,10 +11,10 @@ from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.ensemble import BehaviourEnsemble
 
 
-def make_belief(k: int, config: BPMConfig, episode_steps: int) -> MemberBelief:
-    """A uniform β over k members with `config`'s likelihood settings."""
+def make_belief(k: int, config: BPMConfig, episode_steps: int, initial: np.ndarray | None = None) -> MemberBelief:
+    """β over k members (uniform unless `initial` is given) with `config`'s likelihood settings."""
     return MemberBelief(k, config.temperature, config.beta_floor, config.outlier_z, config.sigma_decay, episode_steps,
-                        config.max_log_odds, config.episode_cap)
+                        config.max_log_odds, config.episode_cap, initial)
 
 
 def transitions_batch(transitions: list[tuple]) -> tuple[torch.Tensor, ...]:
