@@ -2,13 +2,15 @@
 
 Offline: a MAP-Elites archive (pyribs) over joint configurations of the healthy arm; behaviour =
 the hand's (x, y) over the table, performance = low joint-angle variance (Cully's choice) with the
-hand at grasp height, pointing down and clear of collisions. Online: a GP (Matérn 5/2, length
-scale 0.1 in normalised behaviour space, noise 0.03 — Cully's values) learns where the damaged arm
+hand at grasp height, pointing down and clear of collisions. Online: a GP (Matérn 5/2, noise 0.03 —
+Cully's values; its length scale, Cully's 0.1 in normalised behaviour space, fitted to the trials by
+marginal likelihood here: see ITAEConfig) learns where the damaged arm
 really puts the hand for each elite; the next trial is the elite with the best UCB (κ = 0.3) for
 the episode's target. One trial = one episode on the faulted plant.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -16,6 +18,7 @@ import numpy as np
 from ribs.archives import GridArchive
 from ribs.emitters import GaussianEmitter
 from ribs.schedulers import Scheduler
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Matern
 from tqdm import tqdm
@@ -42,8 +45,10 @@ class ITAEConfig:
     sigma0: float = 0.15
     length_scale: float = 0.1
     # None: the length scale stays `length_scale` (Cully's fixed prior); (lo, hi): fitted to the trials
-    # by maximum marginal likelihood within these bounds after each one
-    length_scale_bounds: tuple[float, float] | None = None
+    # by maximum marginal likelihood within these bounds after each one. Measured on development
+    # seeds 10–14 (degree 1): hand within 5 cm in training 0.20 → 0.37 (offset), 0.30 → 0.52 (frozen);
+    # the fit runs to the upper bound: a joint's fault moves the hand alike over the whole table
+    length_scale_bounds: tuple[float, float] | None = (0.05, 2.0)
     noise: float = 0.03
     kappa: float = 0.3
     margin: float = 0.015
@@ -126,7 +131,9 @@ class ITAE:
             kernel, optimizer = Matern(length_scale=c.length_scale, length_scale_bounds=c.length_scale_bounds,
                                        nu=2.5), "fmin_l_bfgs_b"
         self.gp = GaussianProcessRegressor(kernel, alpha=c.noise**2, optimizer=optimizer, normalize_y=False)
-        self.gp.fit(self.map.behaviour[self.tried], np.array(self.observed))
+        with warnings.catch_warnings():  # a fit at a bound is an answer here (see length_scale_bounds)
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            self.gp.fit(self.map.behaviour[self.tried], np.array(self.observed))
 
     def run_trial(self, env: ReachEnv, elite: int, obs: np.ndarray) -> tuple[dict, np.ndarray]:
         """Drive the joints to the elite's configuration for one episode; returns (info, final obs)."""
