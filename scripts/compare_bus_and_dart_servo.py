@@ -1,5 +1,6 @@
-"""The emulated Dynamixel bus (servo motion model: first-order lag, per-model speed limit, droop
-under the arm's weight) against DART's servo plant on the same 20 reach targets; JSON on stdout.
+"""The emulated Dynamixel bus (servo motion model: each loop on its link's inertia — or, with
+`--emulator lag`, a first-order lag — per-model speed limit, droop under the arm's weight) against
+DART's servo plant on the same 20 reach targets; JSON on stdout.
 
 Two comparisons, each with the final hand positions and how many end within 2 cm of each other:
 
@@ -64,14 +65,15 @@ def agreement(a: list, b: list) -> dict:
             "gap_max_m": float(gaps.max()), "gaps_m": gaps.round(4).tolist()}
 
 
-def main(feedforward: str = "planned") -> dict:
-    """`feedforward`: the leading set-point's torque feed-forward (QPConfig.setpoint_feedforward)."""
+def main(feedforward: str = "planned", emulator: str = "inertia") -> dict:
+    """`feedforward`: the leading set-point's torque feed-forward (QPConfig.setpoint_feedforward);
+    `emulator`: "inertia" (each servo loop drives its link's inertia) or "lag" (inertia neglected)."""
     agent, seeds = load_pretrained(), list(SEEDS)
     controller = {"setpoint_feedforward": feedforward}
     dart = ReachEnv(plant="dart-servo", controller=controller)
     dart_pi0, dart_err = pi0_finals(dart, agent, seeds)
     dart_tracked = tracked_finals(dart, seeds)
-    bus = paper_arm_bus(load=True)
+    bus = paper_arm_bus(load=True, inertia=emulator == "inertia")
     try:
         plant = DynamixelPlant(bus.port, dt=0.01, realtime=True)
         env = ReachEnv(plant=plant, controller=controller)
@@ -81,7 +83,7 @@ def main(feedforward: str = "planned") -> dict:
         plant.close()
     finally:
         bus.close()
-    return {"targets": len(seeds), "agree_within_m": AGREE_M, "setpoint_feedforward": feedforward,
+    return {"targets": len(seeds), "agree_within_m": AGREE_M, "setpoint_feedforward": feedforward, "emulator": emulator,
             "tracked": agreement(dart_tracked, bus_tracked),
             "pi0": {**agreement(dart_pi0, bus_pi0), "dart_servo_success": float(np.mean(np.array(dart_err) <= 0.02)),
                     "bus_success": float(np.mean(np.array(bus_err) <= 0.02))},
@@ -92,4 +94,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--feedforward", choices=("planned", "static"), default="planned",
                         help="the leading set-point's torque feed-forward (static: h only, no M q̈)")
-    print(json.dumps(main(parser.parse_args().feedforward), indent=1))
+    parser.add_argument("--emulator", choices=("inertia", "lag"), default="inertia",
+                        help="the emulated servos' motion: loops on the links' inertia, or first-order lags")
+    args = parser.parse_args()
+    print(json.dumps(main(args.feedforward, args.emulator), indent=1))

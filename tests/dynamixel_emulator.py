@@ -68,6 +68,10 @@ class EmulatedServo:
     speed_unit: float = 0.0  # ticks/s per moving-speed register unit (protocol 1.0, address 32; 0 = max)
     time_constant: float = 0.02
     droop: float = 0.0  # ticks the servo settles short of its goal (its loop against the load)
+    # k/J of the loop on the link it drives (1/s²; 0: the link's inertia is neglected and the servo is
+    # the first-order lag above); with it the loop is k·(goal − q) − b·q̇ − load = J·q̈, b/k = time_constant
+    stiffness_over_inertia: float = 0.0
+    velocity: float = 0.0  # ticks/s (with stiffness_over_inertia)
     table: bytearray = field(default_factory=lambda: bytearray(256))
     position: float = 0.0
     error: int = 0
@@ -91,12 +95,24 @@ class EmulatedServo:
     def advance(self) -> None:
         now = time.monotonic()
         dt, self.last_update = now - self.last_update, now
-        if self.torque():  # a first-order lag toward the goal, at most the moving speed (0: the motor's)
+        if not self.torque():
+            self.velocity = 0.0
+        elif self.stiffness_over_inertia > 0:  # the loop on the link's inertia, implicit Euler (stiff wrists)
+            w2, error = self.stiffness_over_inertia, self.goal() - self.droop - self.position
+            damping = w2 * self.time_constant
+            self.velocity = (self.velocity + dt * w2 * error) / (1 + dt * damping + dt * dt * w2)
+            speed = self._speed_limit()
+            self.velocity = max(-speed, min(speed, self.velocity))
+            self.position += self.velocity * dt
+        else:  # a first-order lag toward the goal, at most the moving speed (0: the motor's)
             step = (self.goal() - self.droop - self.position) * (1 - math.exp(-dt / self.time_constant))
-            register = self.table[32] | self.table[33] << 8 if self.protocol == 1.0 else 0
-            speed = min(self.max_speed, register * self.speed_unit) if register and self.speed_unit else self.max_speed
+            speed = self._speed_limit()
             self.position += max(-speed * dt, min(speed * dt, step))
         self._write_int(self.present_address, int(round(self.position)))
+
+    def _speed_limit(self) -> float:
+        register = self.table[32] | self.table[33] << 8 if self.protocol == 1.0 else 0
+        return min(self.max_speed, register * self.speed_unit) if register and self.speed_unit else self.max_speed
 
 
 class EmulatedBus:
@@ -273,10 +289,12 @@ class EmulatedBus:
             self._send(p2_packet(sid, 0x55, bytes([servo.error])))
 
 
-def gravity_load(servos: dict) -> None:
+def gravity_load(servos: dict, inertia: bool = False) -> None:
     """The arm's weight on its servos: each of joints 1–7 settles g_i(q)/k_i short of its goal (the
     stiffness k of its model's loop, as in DART's servo plant), with q read from the servos at the
-    default calibration (centre tick = joint zero, direction +1)."""
+    default calibration (centre tick = joint zero, direction +1). With `inertia` each loop also
+    drives the inertia M_ii(q) its joint sees (the mass matrix's diagonal: the joints' coupling is
+    left out of this test double)."""
     import numpy as np
 
     from bpm_control.models import Arm
@@ -290,13 +308,17 @@ def gravity_load(servos: dict) -> None:
         s, model = servos[joint], PHYSICS[ARM_SERVOS[joint - 1]]
         q[joint - 1] = (s.position - model.center_tick) * model.rad_per_tick
     g = gravity_load.arm.gravity(q)
+    inertias = np.diag(gravity_load.arm.mass_matrix(q)) if inertia else None
     for joint in range(1, 8):
         servos[joint].droop = g[joint - 1] / gravity_load.k[joint - 1] / PHYSICS[ARM_SERVOS[joint - 1]].rad_per_tick
+        if inertias is not None:
+            servos[joint].stiffness_over_inertia = float(gravity_load.k[joint - 1] / inertias[joint - 1])
 
 
-def paper_arm_bus(p2_joints: tuple[int, ...] = (), load: bool = False) -> EmulatedBus:
+def paper_arm_bus(p2_joints: tuple[int, ...] = (), load: bool = False, inertia: bool = False) -> EmulatedBus:
     """IDs 1–8: 1–3 MX-106, 4–8 AX-12A, all protocol 1.0 unless listed in `p2_joints` (MX-106(2.0));
-    `load`: the servos carry the arm's weight (they droop under gravity like DART's servo plant).
+    `load`: the servos carry the arm's weight (they droop under gravity like DART's servo plant);
+    `inertia` (with `load`): each loop drives its link's inertia (see `gravity_load`).
 
     Each arm servo's lag is its loop's own time constant b/k (back-EMF damping over loop stiffness,
     from the servo models DART's servo plant uses): a P-loop on a motor whose inertia is neglected,
@@ -320,4 +342,6 @@ def paper_arm_bus(p2_joints: tuple[int, ...] = (), load: bool = False) -> Emulat
             servos.append(EmulatedServo(sid, 1.0, 4096, 30, 36, 24, 2, 320, **speeds("MX-106", sid)))
         else:
             servos.append(EmulatedServo(sid, 1.0, 1024, 30, 36, 24, 2, 12, **speeds("AX-12A", sid)))
-    return EmulatedBus(servos, gravity_load if load else None)
+    if not load:
+        return EmulatedBus(servos)
+    return EmulatedBus(servos, (lambda s: gravity_load(s, inertia=True)) if inertia else gravity_load)

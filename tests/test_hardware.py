@@ -340,3 +340,41 @@ def test_realtime_periods_are_measured_and_overruns_counted(bus, monkeypatch):
     assert summary["overruns"] == 1
     assert summary["max_s"] == pytest.approx(0.024)
     assert summary["mean_s"] == pytest.approx((18 * 0.01 + 0.024) / 19)
+
+
+def _step_response(servo, goal_ticks: int, seconds: float, dt: float = 0.002) -> np.ndarray:
+    """Positions of an emulated servo after a goal step, on a clock of the test's own."""
+    import time as clock
+
+    servo._write_int(servo.goal_address, goal_ticks)
+    servo.table[servo.torque_address] = 1
+    positions = []
+    for _ in range(int(round(seconds / dt))):
+        servo.last_update = clock.monotonic() - dt
+        servo.advance()
+        positions.append(servo.position)
+    return np.array(positions)
+
+
+def test_an_emulated_servo_on_a_link_inertia_accelerates_overshoots_nothing_past_its_speed_and_settles():
+    """The loop k·e − b·q̇ = J·q̈ (the inertia option): the motion starts from rest (a lag jumps at
+    once), stays within the no-load speed, and ends at the goal. k/J = 2e3 1/s² is joint 3's at HOME;
+    the wrist's 4e4 needs the implicit step to stay stable at 2 ms."""
+    from dynamixel_emulator import EmulatedServo
+
+    from bpm_control.models.servo_models import PHYSICS
+
+    ax = PHYSICS["AX-12A"]
+    lagged, inertial = (EmulatedServo(5, 1.0, 1024, 30, 36, 24, 2, 12, max_speed=ax.no_load_speed / ax.rad_per_tick,
+                                      time_constant=0.027) for _ in range(2))
+    inertial.stiffness_over_inertia = 2e3
+    start, goal = lagged.position, lagged.position + 100  # ≈ 29° on an AX-12A
+    lag_path, inertia_path = _step_response(lagged, int(goal), 1.0), _step_response(inertial, int(goal), 1.0)
+    assert inertia_path[0] - start < 0.5 * (lag_path[0] - start)  # it has to accelerate first
+    speeds = np.abs(np.diff(np.r_[start, inertia_path])) / 0.002
+    assert speeds.max() <= inertial.max_speed * 1.01  # (the step measured on a real clock: a little over 2 ms)
+    assert abs(inertia_path[-1] - goal) < 1.0 and abs(lag_path[-1] - goal) < 1.0
+    wrist = EmulatedServo(6, 1.0, 1024, 30, 36, 24, 2, 12, max_speed=ax.no_load_speed / ax.rad_per_tick,
+                          time_constant=0.027, stiffness_over_inertia=4e4)
+    wrist_path = _step_response(wrist, int(goal), 1.0)
+    assert np.isfinite(wrist_path).all() and abs(wrist_path[-1] - goal) < 1.0
