@@ -368,3 +368,21 @@ def test_the_learner_as_proposer_acts_alone_and_bpm_without_it_ranks_the_ensembl
     assert not accepted and np.allclose(action, [0.1, 0.0], atol=1e-6)  # the prior's far better Q is not asked
     without = BPM(make_prior(), BPMConfig(learner_proposes=False), seed=0, library=[make_prior(1)])
     assert without.member_names == ["pi0", "prior-1"] and without.beta == pytest.approx([0.5, 0.5])
+
+
+@pytest.mark.parametrize("bounds, carries_over", [(None, False), ((0.05, 2.0), True)])
+def test_itae_gp_carries_a_fault_displacement_across_the_map_only_with_a_fitted_length_scale(bounds, carries_over):
+    """Six trials in one corner of the map, the hand 15 cm off in x each time (a fault moving the hand
+    alike everywhere): a length scale fitted to them predicts the same 15 cm at the far corner;
+    Cully's fixed 0.1 predicts the healthy map there."""
+    from bpm_control.learning.baselines.itae import ITAE, ITAEConfig
+
+    itae = ITAE(ITAEConfig(length_scale_bounds=bounds), seed=0)
+    behaviour = itae.map.behaviour
+    near = np.argsort(np.linalg.norm(behaviour - [0.1, 0.1], axis=1))[:6]
+    far = int(np.argmin(np.linalg.norm(behaviour - [0.9, 0.9], axis=1)))
+    shift = np.array([0.15, 0.0, 0.0])
+    for elite in near:
+        itae.tell(int(elite), itae.map.hand[elite] + shift)
+    predicted = itae.predict()[0][far] - itae.map.hand[far]
+    assert np.linalg.norm(predicted - shift) < 0.05 if carries_over else np.linalg.norm(predicted) < 0.02
