@@ -62,8 +62,9 @@ class QPConfig:
     # the torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or "static"
     # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop). Measured:
     # "static" lets DART's servo plant (links with inertia) lag the QP's braking plan — 194–574
-    # contacts on 7 of the 9 default servo families — while a servo emulated without inertia
-    # follows it better (bus vs DART, tracked IK targets: 20 / 20 within 2 cm against 6 / 20)
+    # contacts on 7 of the 9 default servo families. (A servo emulated without link inertia follows
+    # "static" better — tracked IK targets 20 / 20 within 2 cm against 6 / 20 — but with the links'
+    # inertia in the emulator "planned" agrees with DART: 15–19 / 20.)
     setpoint_feedforward: str = "planned"
     servo_models: tuple[str, ...] = ARM_SERVOS  # joints 1..7 (their loop constants shape the set-point)
 
