@@ -102,12 +102,11 @@ class BPM:
     def decide(self, obs: np.ndarray) -> tuple[np.ndarray, bool, float]:
         """(action without noise, accepted, ρ) for one state."""
         raw = torch.as_tensor(obs, dtype=torch.float32)[None]
-        if self.learner_proposing:
-            with torch.no_grad():
-                own = self.learner.actor(self.learner.normalizer(raw))
-            return own[0].numpy().astype(np.float64), False, 0.5
         with torch.no_grad():
             own = self.learner.actor(self.learner.normalizer(raw))
+        if self.learner_proposing:  # nothing to filter: ρ = P[Q_θ > Q_θ] = 1/2
+            return own[0].numpy().astype(np.float64), False, 0.5
+        with torch.no_grad():
             learner_value = float(self.learner.critic(self.learner.normalizer(raw), own))
             proposals = self.ensemble.actions(raw)  # [K, 1, act]
             proposer_value = float(self.ensemble.values(raw, proposals)[self.proposer, 0])

@@ -28,16 +28,21 @@ class BPMConfig:
     # offset:3@45 and frozen:2 (leave-one-out): the prior ranked first after one episode scores 0.1 / 0.1
     # there with n = 1, 0.5 / 0.1 with n = 10, and n = 10 is less overconfident (max β 0.2–0.3, not 0.7)
     td_steps: int = 10
-    td_evidence_weight: float = 1.0  # how much the TD residuals count in β against the episode outcomes
+    # how much the TD residuals count in β against the episode outcomes; 0 and 0.25 measured within
+    # the seed-to-seed spread of 1 on development seeds (offset better, frozen degree 2 worse at 0)
+    td_evidence_weight: float = 1.0
     thompson: str = "episode"  # φ̂ ~ β drawn per "episode" or per "step"
     # the learner's current policy as a candidate behaviour ("past policy updates as priors"): drawn,
-    # it acts alone for the episode; β starts with `learner_belief` of its mass on it
+    # it acts alone for the episode; β starts with `learner_belief` of its mass on it. With the outcome
+    # evidence below: where π0 already works BPM stops executing priors that fail there (the campaign's
+    # offset AUC gap to fine-tuning −0.09 → −0.02; development seeds in docs/design.md)
     learner_proposes: bool = True
     learner_belief: float = 0.5
     # episode outcomes as evidence in β (performance.py): "error" — an executed behaviour that suits
     # the arm ends at an exponentially distributed distance from the target with mean
     # `outcome_suited_m`, one that does not with mean `outcome_unsuited_m`; "success" — it succeeds
-    # with probability `outcome_suited`, else `outcome_unsuited`; "none"
+    # with probability `outcome_suited`, else `outcome_unsuited`; "none". Measured on development
+    # seeds 10–14 (degrees 1–2): "error" and "success" within ±0.06 AUC of each other in every group
     outcome_evidence: str = "error"
     outcome_suited: float = 0.9
     outcome_unsuited: float = 0.2
