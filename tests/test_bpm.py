@@ -386,3 +386,26 @@ def test_itae_gp_carries_a_fault_displacement_across_the_map_only_with_a_fitted_
         itae.tell(int(elite), itae.map.hand[elite] + shift)
     predicted = itae.predict()[0][far] - itae.map.hand[far]
     assert np.linalg.norm(predicted - shift) < 0.05 if carries_over else np.linalg.norm(predicted) < 0.02
+
+
+def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
+    """With own_episodes_plain, an episode where the learner drew itself leaves no "rejected"
+    transitions: nothing in it leans on Q0 or joins the bias set."""
+    from bpm_control.learning.bpm.bpm import OWN
+
+    prior = make_prior(critic_value=-2.0)
+    prior.config.batch_size = 8
+    bpm = BPM(prior, BPMConfig(learning_starts=1_000, learner_belief=0.999, beta_floor=1e-6, own_episodes_plain=True),
+              seed=0, library=[make_prior(1)], episode_steps=10)
+    bpm.learn(PointMassReach(horizon=10), 1, progress=False)
+    assert bpm.episodes[0]["proposer"] == 2  # the learner drew itself
+    n = bpm.learner.buffer.size
+    assert n > 0 and (bpm.learner.buffer.flag[:n] == OWN).all()
+    with torch.no_grad():
+        bpm.learner.critic_target.net[-1].bias.fill_(-1.0)  # the learner's critic left Q0 (≡ −2)
+    batch = bpm.learner.buffer.sample(8, np.random.default_rng(0))
+    with torch.no_grad():
+        s2 = bpm.learner.normalizer(batch[3])
+        next_value = bpm.learner.critic_target(s2, bpm.learner.actor_target(s2))
+        np.testing.assert_allclose(bpm._bootstrap(next_value, s2, batch).numpy(), next_value.numpy())
+        assert float(bpm._bias_term(s2, torch.zeros(8, ACT), batch)) == 0.0

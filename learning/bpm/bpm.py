@@ -37,6 +37,9 @@ from bpm_control.learning.ddpg.ddpg import DDPG
 from bpm_control.learning.tasks.success import EPISODE_STEPS  # the evidence unit of β
 
 KIND = "bpm_control.bpm"
+# the replay flag of a transition: the proposal was accepted (s joins the bias set), rejected (its
+# bootstrap leans on Q0), or none was made (the learner drew itself: plain DDPG, as fine-tuning)
+ACCEPTED, REJECTED, OWN = 1.0, 0.0, -1.0
 
 
 class BPM:
@@ -124,7 +127,7 @@ class BPM:
     def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: tuple) -> torch.Tensor:
         """λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² averaged over the batch's accepted states (the
         learner's own share of β pulls toward its own action: no pull)."""
-        accepted = batch[5]
+        accepted = (batch[5] == ACCEPTED).float()
         weight = self.config.bias_weight * self.belief.confidence
         if weight <= 0 or float(accepted.sum()) == 0:
             return torch.zeros(())
@@ -149,7 +152,7 @@ class BPM:
         w = self.fixed_critic_weight()
         if w <= 0:
             return next_value
-        rejected = 1.0 - batch[5]
+        rejected = (batch[5] == REJECTED).float() if self.config.own_episodes_plain else 1.0 - batch[5]
         next_obs = batch[3]
         q0 = self.q0(self.q0_normalizer(next_obs), self.learner.actor_target(s2))
         return next_value + w * rejected * (q0 - next_value)
@@ -243,9 +246,10 @@ class BPM:
                 action = np.clip(action + c.noise_sigma * self.rng.standard_normal(action.shape), -1, 1)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 self.learner.normalizer.update(torch.from_numpy(np.asarray(next_obs)))
-                self.learner.buffer.add(obs, action, reward, next_obs, terminated, float(accepted))
+                flag = OWN if self.learner_proposing and c.own_episodes_plain else float(accepted)
+                self.learner.buffer.add(obs, action, reward, next_obs, terminated, flag)
                 transitions.append((obs, action, reward, next_obs, terminated))
-                flagged.append((obs, action, next_obs, float(accepted)))
+                flagged.append((obs, action, next_obs, flag))
                 accepted_flags.append(accepted)
                 rhos.append(rho)
                 if c.beta_update == "step":

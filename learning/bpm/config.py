@@ -38,6 +38,10 @@ class BPMConfig:
     # offset AUC gap to fine-tuning −0.09 → −0.02; development seeds in docs/design.md)
     learner_proposes: bool = True
     learner_belief: float = 0.5
+    # True: the learner's own episodes bootstrap without Q0 (no proposal was rejected there); False:
+    # they count as rejected states (what the shipped campaign ran). Measured on six development cells
+    # where π0 fails: AUC 0.60 vs 0.58, success after 10 0.75 vs 0.72 — within the seeds' spread
+    own_episodes_plain: bool = False
     # episode outcomes as evidence in β (performance.py): "error" — an executed behaviour that suits
     # the arm ends at an exponentially distributed distance from the target with mean
     # `outcome_suited_m`, one that does not with mean `outcome_unsuited_m`; "success" — it succeeds
