@@ -152,7 +152,7 @@ class BPM:
         w = self.fixed_critic_weight()
         if w <= 0:
             return next_value
-        rejected = (batch[5] == REJECTED).float() if self.config.own_episodes_plain else 1.0 - batch[5]
+        rejected = (batch[5] == REJECTED).float()
         next_obs = batch[3]
         q0 = self.q0(self.q0_normalizer(next_obs), self.learner.actor_target(s2))
         return next_value + w * rejected * (q0 - next_value)
@@ -170,12 +170,14 @@ class BPM:
         batch = transitions_batch(transitions)
         one_step = self.ensemble.residuals(*batch).numpy()
         residuals = one_step if td_steps == 1 else episode_residuals(self.ensemble, transitions, td_steps)
+        learner_one_step = self._learner_residuals(batch, 1)
         if self.config.learner_proposes:
-            residuals = np.concatenate([residuals, self._learner_residuals(batch, td_steps)])
+            learner = learner_one_step if td_steps == 1 else self._learner_residuals(batch, td_steps)
+            residuals = np.concatenate([residuals, learner.numpy()])
         self.belief.update(residuals, self.config.td_evidence_weight)
-        self._track_sigmas(one_step, batch)
+        self._track_sigmas(one_step, learner_one_step)
 
-    def _learner_residuals(self, batch: tuple, td_steps: int) -> np.ndarray:
+    def _learner_residuals(self, batch: tuple, td_steps: int) -> torch.Tensor:
         """The learner's own n-step residuals on an episode (as the members' in `episode_residuals`): [1, T]."""
         obs, act, rew, next_obs, done = batch
         l = self.learner
@@ -183,7 +185,7 @@ class BPM:
             s, s2 = l.normalizer(obs), l.normalizer(next_obs)
             v_next = (l.critic(s2, l.actor(s2)) * (1 - done))[:, 0][None]
             targets = n_step_targets(rew[:, 0], v_next, l.config.gamma, td_steps)
-            return (targets - l.critic(s, act)[:, 0][None]).numpy()
+            return targets - l.critic(s, act)[:, 0][None]
 
     def _fold_outcome(self, accepted_flags: list[bool], info: dict) -> None:
         """β from the episode's outcome (`info` of its last step), each candidate credited with its
@@ -201,17 +203,13 @@ class BPM:
             evidence = outcome_log_likelihood(share, bool(info["is_success"]), c.outcome_suited, c.outcome_unsuited)
         self.belief.add_log_likelihood(evidence)
 
-    def _track_sigmas(self, residuals: np.ndarray, batch: tuple) -> None:
+    def _track_sigmas(self, residuals: np.ndarray, learner_residuals: torch.Tensor) -> None:
+        """ρ's σ's: running RMS of the members' and the learner's one-step TD residuals."""
         decay = self.config.sigma_decay
         rms = np.sqrt((residuals**2).mean(axis=1))
         self.member_sigma = np.where(np.isnan(self.member_sigma), rms, np.sqrt(
             decay * self.member_sigma**2 + (1 - decay) * rms**2))
-        obs, act, rew, next_obs, done = batch
-        l = self.learner
-        with torch.no_grad():
-            s, s2 = l.normalizer(obs), l.normalizer(next_obs)
-            y = rew + l.config.gamma * (1 - done) * l.critic(s2, l.actor(s2))
-            learner_rms = float(torch.sqrt(((y - l.critic(s, act)) ** 2).mean()))
+        learner_rms = float(torch.sqrt((learner_residuals**2).mean()))
         self.learner_sigma = learner_rms if math.isnan(self.learner_sigma) else math.sqrt(
             decay * self.learner_sigma**2 + (1 - decay) * learner_rms**2)
 
