@@ -140,6 +140,25 @@ def test_claims_judge_where_there_is_data():
     assert "bpm 0.90 vs bpm-nofilter 0.60" in row and "W/T/L 4/0/0, n=4" in row and row.endswith("| reproduced |")
 
 
+def _curve_run(method, seed, successes):
+    run = _run(method, "offset", 1, seed, 1.0)
+    run["episodes"] = [{"success": bool(x)} for x in successes]
+    return run
+
+
+def test_an_auc_a_hair_above_with_an_interval_across_zero_is_not_above():
+    ft = [_curve_run("ddpg-finetune", seed, [1, 0, 1, 0]) for seed in range(5)]
+    bpm = [_curve_run("bpm", 0, [1, 1, 1, 0]), _curve_run("bpm", 1, [1, 0, 0, 0])]
+    bpm += [_curve_run("bpm", seed, [1, 0, 1, 0]) for seed in (2, 3)] + [_curve_run("bpm", 4, [1, 1, 1, 0])]
+    table = claims_table({"config": {"episodes": 4}, "runs": ft + bpm})
+    row = next(line for line in table.splitlines() if line.startswith("| offset: BPM's AUC above"))
+    assert "diff +0.05 [95% CI -0.10, +0.20]" in row and row.endswith("| missed |"), row
+    ahead = [_curve_run("bpm", seed, [1, 1, 1, 0]) for seed in range(5)]
+    row = next(line for line in claims_table({"config": {"episodes": 4}, "runs": ft + ahead}).splitlines()
+               if line.startswith("| offset: BPM's AUC above"))
+    assert "diff +0.25 [95% CI +0.25, +0.25]" in row and row.endswith("| met |"), row
+
+
 def test_paired_statistics_pair_by_seed_and_bootstrap_the_difference():
     from bpm_control.campaign.claims import bootstrap_ci, paired
 

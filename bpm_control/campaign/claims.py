@@ -76,6 +76,12 @@ def _fmt_pair(p: dict, a: str, b: str) -> str:
             f"diff {p['diff_mean']:+.2f} [95% CI {lo:+.2f}, {hi:+.2f}], W/T/L {p['wins']}/{p['ties']}/{p['losses']}, n={p['n']}")
 
 
+def clearly_above(p: dict) -> bool:
+    """a above b: the paired difference's 95% bootstrap interval lies above zero (a mean a hair above
+    zero with an interval across it is a tie, not a win)."""
+    return bool(p["n"]) and p["diff_ci"][0] > 0
+
+
 def _verdict(ok: bool, have_data: bool) -> str:
     return NO_DATA if not have_data else ("reproduced" if ok else "not reproduced")
 
@@ -99,7 +105,7 @@ def claims_table(report: dict) -> str:
             continue
         finals = {m: [r["eval_success_rate"] for r in _runs(report, method=m, mode=mode)] for m in ("bpm", BASELINE)}
         vb, vd = float(np.std(finals["bpm"])), float(np.std(finals[BASELINE]))
-        ok &= p["diff_mean"] > 0 and vb <= vd
+        ok &= clearly_above(p) and vb <= vd
         parts.append(f"{mode}: AUC {_fmt_pair(p, 'bpm', BASELINE)}; final-success std {vb:.2f} vs {vd:.2f}")
     rows.append(("1. BPM learns faster (AUC), with lower variance, than DDPG fine-tuning, in every mode",
                  "<br>".join(parts) or NO_DATA, _verdict(ok, complete)))
@@ -152,7 +158,7 @@ def targets_table(report: dict) -> str:
         p = paired(report, "bpm", BASELINE, "auc", mode=mode)
         if p["n"]:
             rows.append((f"{mode}: BPM's AUC above fine-tuning's", f"diff {p['diff_mean']:+.2f} [95% CI "
-                         f"{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]", "met" if p["diff_mean"] > 0 else "missed"))
+                         f"{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]", "met" if clearly_above(p) else "missed"))
     p = paired(report, "bpm", "bpm-nofilter", "final")
     if p["n"]:
         rows.append(("BPM ≥ BPM without filter (paired median final success)", f"{p['a_median']:.2f} vs {p['b_median']:.2f}",
