@@ -63,6 +63,12 @@ class FaultAwareIK:
               frozen_at: dict[int, float] | None = None, starts: tuple[np.ndarray, ...] = ()) -> tuple[np.ndarray, float]:
         """Servo angles that put the hand at `target` under `faults`, from `q_start`, HOME and
         `starts`; returns (q_s, position error), the error inf where the tilt bound is not met."""
+        return min(self.candidates(target, faults, q_start, frozen_at, starts), key=lambda c: c[1])
+
+    def candidates(self, target: np.ndarray, faults: FaultSet, q_start: np.ndarray,
+                   frozen_at: dict[int, float] | None = None,
+                   starts: tuple[np.ndarray, ...] = ()) -> list[tuple[np.ndarray, float]]:
+        """One IK solution (q_s, position error) per start: `q_start`, HOME, then `starts`."""
         arm = self.arm
         delta = np.zeros(arm.nq)
         lbx, ubx = arm.lower.copy(), arm.upper.copy()
@@ -72,10 +78,10 @@ class FaultAwareIK:
             if f.mode == "frozen":
                 angle = (frozen_at or {}).get(f.joint, f.magnitude if f.magnitude is not None else q_start[f.index])
                 lbx[f.index] = ubx[f.index] = angle
-        best_q, best_err = None, np.inf
         lbg, ubg = arm.lower, arm.upper
         if self._tilt_bound is not None:
             lbg, ubg = np.r_[lbg, -1.0], np.r_[ubg, self._tilt_bound]
+        out = []
         for start in (q_start, HOME, *starts):
             x0 = np.clip(start, lbx, ubx)
             sol = self.solver(x0=x0, p=np.r_[delta, target, x0], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -84,6 +90,5 @@ class FaultAwareIK:
             err = float(np.linalg.norm(np.array(p).reshape(-1) - target))
             if self._tilt_bound is not None and float(R[2, 2]) > self._tilt_bound + 1e-4:
                 err = np.inf
-            if err < best_err:
-                best_q, best_err = q, err
-        return best_q, best_err
+            out.append((q, err))
+        return out

@@ -24,7 +24,7 @@ from bpm_control.learning.common.seeds import evaluation_episode_seed
 from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
 from bpm_control.models import FaultSet
 
-RANDOM_STARTS = 8
+RANDOM_STARTS = 24
 
 
 def reachable(faults: FaultSet, seed: int, episodes: int, ik: FaultAwareIK) -> list[bool]:
@@ -33,10 +33,13 @@ def reachable(faults: FaultSet, seed: int, episodes: int, ik: FaultAwareIK) -> l
         env.reset(seed=evaluation_episode_seed(seed, k))
         q = env.plant.link_positions
         frozen_at = {f.joint: q[f.index] for f in faults.of_mode("frozen")}
+        delta = np.zeros(env.arm.nq)  # the links sit at the servo angles plus the offsets
+        for f in faults.of_mode("offset"):
+            delta[f.index] = f.magnitude
         ok = False
         for start in (q, *(rng.uniform(env.arm.lower, env.arm.upper) for _ in range(RANDOM_STARTS))):
             pose, err = ik.solve(env.target, faults, start, frozen_at)
-            if err <= SUCCESS_POSITION_M and env.arm.collision_distances(pose).min() >= QPConfig().margin:
+            if err <= SUCCESS_POSITION_M and env.arm.collision_distances(pose + delta).min() >= QPConfig().margin:
                 ok = True
                 break
         out.append(ok)

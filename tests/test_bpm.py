@@ -59,6 +59,21 @@ def test_rho_equals_its_closed_form_on_constructed_critics():
         value_improvement_probability(0.0, 0.0, 1.0, 0.0)
 
 
+def test_rho_with_the_learners_critic_values_both_actions_with_it():
+    """rho_critic="learner": Q_θ(s, a) = −‖a − (0.5, 0)‖², σ_θ 0.4, proposal (0.5, 0), π_θ(s) = 0:
+    ρ = Φ(0.25 / (√2·0.4)); the proposer's own critic (≡ −100) is not asked."""
+    bpm = BPM(make_prior(action=[0.0, 0.0]), BPMConfig(rho_critic="learner"), seed=0,
+              library=[make_prior(1, critic_value=-100.0, action=[0.5, 0.0])])
+    bpm.learner.critic = lambda s, a: -((a - torch.tensor([0.5, 0.0])) ** 2).sum(-1, keepdim=True)
+    bpm.proposer, bpm.member_sigma, bpm.learner_sigma = 1, np.array([0.2, 0.3]), 0.4
+    action, accepted, rho = bpm.decide(np.zeros(OBS, np.float32))
+    z = 0.25 / (math.sqrt(2) * 0.4)
+    assert rho == pytest.approx(0.5 * (1 + math.erf(z / math.sqrt(2))), abs=1e-5)
+    assert accepted and np.allclose(action, [0.5, 0.0], atol=1e-6)
+    bpm.config.rho_critic = "member"  # Algorithm 1's ρ: the proposer's critic (−100) loses
+    assert not bpm.decide(np.zeros(OBS, np.float32))[1]
+
+
 def test_member_critic_learns_the_returns_of_a_changed_arm():
     """Terminal transitions with r = −1 − 0.5·s_0: the member's critic (prior ≡ −0.1) moves to them."""
     prior = make_prior(critic_value=-0.1)
@@ -277,6 +292,25 @@ def test_oracle_plans_with_the_true_fault_model_and_reaches(spec):
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0
     told = env.controller.estimator.update(None, None)
     assert told.offset_rad == pytest.approx(env.plant.hidden_offset[:7], abs=1e-12)
+
+
+def test_oracle_goal_poses_clear_the_qp_margin_where_the_nearest_ik_pose_does_not():
+    """frozen:7, seed 3: the IK pose nearest the start sits 0.3–0.8 cm from a link or the table, inside
+    the QP's 1 cm margin, so the arm stopped short (3 of 10 within 2 cm); the oracle's goal pose
+    clears the margin and the hand arrives."""
+    from bpm_control.learning import ReachEnv, evaluate
+    from bpm_control.learning.baselines.oracle import Oracle
+    from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
+
+    env = ReachEnv(faults="frozen:7")
+    oracle = Oracle(env)
+    plan, poses = oracle._goal_pose, []
+    oracle._goal_pose = lambda *a: poses.append(plan(*a)) or poses[-1]
+    result = evaluate(oracle, env, 10, seed=3)
+    gaps = [env.arm.collision_distances(q).min() for q in poses]
+    assert min(gaps) >= env.controller.config.margin
+    assert result["success_rate"] >= 0.9 and result["median_position_error_m"] < SUCCESS_POSITION_M
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0
 
 
 @pytest.mark.parametrize("damage, message", [("drop:belief", "lacks the field 'belief'"),

@@ -110,11 +110,16 @@ class BPM:
         if self.learner_proposing:  # nothing to filter: ρ = P[Q_θ > Q_θ] = 1/2
             return own[0].numpy().astype(np.float64), False, 0.5
         with torch.no_grad():
-            learner_value = float(self.learner.critic(self.learner.normalizer(raw), own))
+            s = self.learner.normalizer(raw)
+            learner_value = float(self.learner.critic(s, own))
             proposals = self.ensemble.actions(raw)  # [K, 1, act]
-            proposer_value = float(self.ensemble.values(raw, proposals)[self.proposer, 0])
-        rho = value_improvement_probability(proposer_value, learner_value, self._sigma(self.member_sigma[self.proposer]),
-                                            self._sigma(self.learner_sigma))
+            if self.config.rho_critic == "learner":
+                proposer_value = float(self.learner.critic(s, proposals[self.proposer]))
+                proposer_sigma = self._sigma(self.learner_sigma)
+            else:
+                proposer_value = float(self.ensemble.values(raw, proposals)[self.proposer, 0])
+                proposer_sigma = self._sigma(self.member_sigma[self.proposer])
+        rho = value_improvement_probability(proposer_value, learner_value, proposer_sigma, self._sigma(self.learner_sigma))
         accepted = (not self.config.filter) or rho > self.config.kappa
         action = proposals[self.proposer] if accepted else own
         return action[0].numpy().astype(np.float64), accepted, rho

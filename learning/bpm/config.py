@@ -8,6 +8,7 @@ SCHEDULES = ("episode", "step")
 REJECTED_VALUES = ("fixed_critic", "unused")
 MEMBER_CRITICS = ("learn", "frozen")
 OUTCOME_EVIDENCE = ("error", "success", "none")
+RHO_CRITICS = ("member", "learner")
 
 
 @dataclass
@@ -15,6 +16,10 @@ class BPMConfig:
     # the filter (Algorithm 1's Picker)
     kappa: float = 0.5  # accept when ρ > κ (the paper writes β for it too)
     filter: bool = True  # False: every proposal accepted (BPM without filter)
+    # which critic values the proposal in ρ: "member" — its own critic (Algorithm 1: Q_φ̂(s, π_φ̂(s))
+    # against Q_θ(s, π_θ(s))); "learner" — the learner's critic values both actions (one critic, one
+    # scale, trained on this arm only; σ_θ for both)
+    rho_critic: str = "member"
     initial_sigma: float = 1.0  # σ of a critic before any of its TD residuals were seen (ρ's first episode)
     # the confidence β (eq. 2) and Thompson sampling
     temperature: float = 1.0  # T: evidence (log-likelihoods summed over transitions) counts 1/T
@@ -81,7 +86,8 @@ class BPMConfig:
         for name, value, allowed in (("beta_update", self.beta_update, SCHEDULES), ("thompson", self.thompson, SCHEDULES),
                                      ("rejected_value", self.rejected_value, REJECTED_VALUES),
                                      ("member_critics", self.member_critics, MEMBER_CRITICS),
-                                     ("outcome_evidence", self.outcome_evidence, OUTCOME_EVIDENCE)):
+                                     ("outcome_evidence", self.outcome_evidence, OUTCOME_EVIDENCE),
+                                     ("rho_critic", self.rho_critic, RHO_CRITICS)):
             if value not in allowed:
                 raise ValueError(f"BPMConfig.{name}={value!r}; expected one of {', '.join(allowed)}")
         for name in ("initial_sigma", "temperature", "outlier_z"):
