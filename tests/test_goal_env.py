@@ -37,13 +37,15 @@ def test_compute_reward_matches_the_env_reward_on_1000_transitions():
     assert env.compute_reward(achieved[0], desired[0], {}) == pytest.approx(rewards[0], rel=1e-5)  # infos unused
 
 
-def test_sb3_her_with_sac_trains_the_goal_env_unchanged():
+def test_sb3_her_with_sac_trains_the_goal_env_unchanged(tmp_path):
     from stable_baselines3 import SAC, HerReplayBuffer
+    from stable_baselines3.common.logger import configure
 
     env = gym.make("bpm_control/ReachGoal-v0")
     model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
                 replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
                 learning_starts=200, batch_size=64, seed=0, verbose=0)
+    model.set_logger(configure(str(tmp_path), []))  # SB3's default logger makes a folder in /tmp
     model.learn(2_000)
     assert model.num_timesteps == 2_000 and model.replay_buffer.size() > 0
     obs, _ = env.reset(seed=3)

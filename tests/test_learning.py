@@ -53,11 +53,13 @@ def test_bad_actions_are_refused():
         env.reset(options={"faults": "broken:2"})
 
 
-def test_stable_baselines3_trains_on_the_env():
+def test_stable_baselines3_trains_on_the_env(tmp_path):
     from stable_baselines3 import DDPG as SB3DDPG
+    from stable_baselines3.common.logger import configure
 
     env = ReachEnv(max_steps=10)
     model = SB3DDPG("MlpPolicy", env, learning_starts=50, batch_size=32, seed=0, verbose=0)
+    model.set_logger(configure(str(tmp_path), []))  # SB3's default logger makes a folder in /tmp
     model.learn(300)
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert action.shape == (8,) and np.all(np.abs(action) <= 1)

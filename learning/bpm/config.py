@@ -18,7 +18,10 @@ class BPMConfig:
     filter: bool = True  # False: every proposal accepted (BPM without filter)
     # which critic values the proposal in ρ: "member" — its own critic (Algorithm 1: Q_φ̂(s, π_φ̂(s))
     # against Q_θ(s, π_θ(s))); "learner" — the learner's critic values both actions (one critic, one
-    # scale, trained on this arm only; σ_θ for both)
+    # scale, trained on this arm only; σ_θ for both). Measured on development seeds 10–14 (AUC /
+    # success after 10, learner vs member): frozen 1 0.84 / 0.90 vs 0.82 / 0.88, frozen 2 0.26 / 0.16
+    # vs 0.36 / 0.35, offset 1 0.80 / 0.90 vs 0.83 / 0.82, offset 2 0.77 / 0.80 vs 0.68 / 0.74 — the
+    # same mean AUC (0.67), so Algorithm 1's stays
     rho_critic: str = "member"
     initial_sigma: float = 1.0  # σ of a critic before any of its TD residuals were seen (ρ's first episode)
     # the confidence β (eq. 2) and Thompson sampling
