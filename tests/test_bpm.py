@@ -21,6 +21,12 @@ OBS, ACT = 4, 2
 GAMMA = 0.98
 
 
+def paper(**settings) -> BPMConfig:
+    """Algorithm 1's candidates, the ensemble and the learner: the model candidate needs a ReachEnv's
+    QP controller, which the constructed ensembles and the point mass here do not have."""
+    return BPMConfig(model_proposes=False, **settings)
+
+
 def make_prior(seed: int = 0, critic_value: float | None = None, action: list[float] | None = None) -> DDPG:
     """A small DDPG; with `critic_value` its critic is the constant Q ≡ value, with `action` its actor
     always outputs tanh⁻¹-free `action` (last layer zeroed, bias = atanh(action))."""
@@ -95,7 +101,7 @@ def test_member_critic_learns_the_returns_of_a_changed_arm():
 
 def test_beta_concentrates_on_the_member_whose_critic_predicts_td_targets():
     """r = −0.02 each step: a constant critic −1 has residual r − (1−γ)·(−1) = 0; −3 does not."""
-    bpm = BPM(make_prior(critic_value=-3.0), BPMConfig(), seed=0, library=[make_prior(1, critic_value=-1.0)])
+    bpm = BPM(make_prior(critic_value=-3.0), paper(), seed=0, library=[make_prior(1, critic_value=-1.0)])
     for episode in range(10):
         bpm._fold_evidence(transitions(50, -0.02, seed=episode))
     assert bpm.beta[1] > 0.95
@@ -162,17 +168,17 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     main, lib = make_prior(critic_value=-3.0), [make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-2.0)]
     infos = [MemberInfo("a", "frozen:1"), MemberInfo("b", "frozen:2")]
     evidence = transitions(50, -0.02)
-    bpm = BPM(main, BPMConfig(restart_from_prior=True, learner_proposes=False), seed=0, library=lib,
+    bpm = BPM(main, paper(restart_from_prior=True, learner_proposes=False), seed=0, library=lib,
               library_infos=infos)
     bpm._fold_evidence(evidence)
     bpm._maybe_switch_prior()
-    finetune = LibraryFinetune(main, lib, infos, BPMConfig(), seed=0)
-    beta = member_posterior(finetune.ensemble, [evidence], BPMConfig(), 50)
+    finetune = LibraryFinetune(main, lib, infos, paper(), seed=0)
+    beta = member_posterior(finetune.ensemble, [evidence], paper(), 50)
     np.testing.assert_allclose(beta, bpm.beta)
     assert select_prior(beta, BPMConfig().select_threshold) == bpm.learner_prior == 1
     obs = np.full(OBS, 0.3, np.float32)
     np.testing.assert_allclose(bpm.act(obs), lib[0].act(obs))  # the learner restarted from it
-    default = BPM(main, BPMConfig(), seed=0, library=lib, library_infos=infos)
+    default = BPM(main, paper(), seed=0, library=lib, library_infos=infos)
     default._fold_evidence(evidence)
     default._maybe_switch_prior()
     assert default.learner_prior == 0  # by default the learner stays π0's (measured: see BPMConfig)
@@ -196,7 +202,7 @@ def test_filter_accepts_better_and_rejects_worse_proposals_and_nofilter_accepts_
 
 def test_bias_term_is_scaled_to_q_and_only_on_accepted_states():
     """The target is Σ β_k π_k(s) over the candidates, the learner's own share pointing at π_θ(s)."""
-    bpm = BPM(make_prior(critic_value=-2.0), BPMConfig(bias_weight=0.1), seed=0,
+    bpm = BPM(make_prior(critic_value=-2.0), paper(bias_weight=0.1), seed=0,
               library=[make_prior(1, action=[0.5, -0.5])])
     bpm.belief.log_posterior = np.log(np.array([0.001, 0.699, 0.3]))  # π0, the prior, the learner
     obs = torch.zeros(4, OBS)
@@ -227,7 +233,7 @@ def test_same_seed_same_learning_curve(schedule):
     def curve(seed):
         prior = make_prior()
         prior.config.batch_size = 16
-        bpm = BPM(prior, BPMConfig(learning_starts=20, beta_update=schedule, thompson=schedule), seed=seed,
+        bpm = BPM(prior, paper(learning_starts=20, beta_update=schedule, thompson=schedule), seed=seed,
                   library=[make_prior(1)], episode_steps=10)
         bpm.learner.config.batch_size = 16
         return [(e["return"], e["beta"]) for e in bpm.learn(PointMassReach(horizon=10), 5, progress=False)]
@@ -238,7 +244,7 @@ def test_same_seed_same_learning_curve(schedule):
 
 def test_bpm_saves_and_loads_its_adaptation(tmp_path):
     main, lib = make_prior(), [make_prior(1)]
-    bpm = BPM(main, BPMConfig(learning_starts=5), seed=0, library=lib, episode_steps=10)
+    bpm = BPM(main, paper(learning_starts=5), seed=0, library=lib, episode_steps=10)
     bpm.learner.config.batch_size = 8
     bpm.learn(PointMassReach(horizon=10), 2, progress=False)
     bpm.save(tmp_path / "bpm.pt")
@@ -304,8 +310,8 @@ def test_oracle_goal_poses_clear_the_qp_margin_where_the_nearest_ik_pose_does_no
 
     env = ReachEnv(faults="frozen:7")
     oracle = Oracle(env)
-    plan, poses = oracle._goal_pose, []
-    oracle._goal_pose = lambda *a: poses.append(plan(*a)) or poses[-1]
+    plan, poses = oracle.goal_pose, []
+    oracle.goal_pose = lambda *a: poses.append(plan(*a)) or poses[-1]
     result = evaluate(oracle, env, 10, seed=3)
     gaps = [env.arm.collision_distances(q).min() for q in poses]
     assert min(gaps) >= env.controller.config.margin
@@ -393,14 +399,14 @@ def test_final_errors_rank_the_executed_actors_by_the_exponential_model():
 
 
 def test_the_learner_as_proposer_acts_alone_and_bpm_without_it_ranks_the_ensemble_only():
-    bpm = BPM(make_prior(critic_value=-2.0, action=[0.1, 0.0]), BPMConfig(), seed=0,
+    bpm = BPM(make_prior(critic_value=-2.0, action=[0.1, 0.0]), paper(), seed=0,
               library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])])
     assert bpm.member_names == ["pi0", "prior-1", "learner"]
     assert bpm.beta[2] == pytest.approx((1 - 0.02) * BPMConfig().learner_belief + 0.02 / 3)
     bpm.proposer = 2
     action, accepted, _ = bpm.decide(np.zeros(OBS, np.float32))
     assert not accepted and np.allclose(action, [0.1, 0.0], atol=1e-6)  # the prior's far better Q is not asked
-    without = BPM(make_prior(), BPMConfig(learner_proposes=False), seed=0, library=[make_prior(1)])
+    without = BPM(make_prior(), paper(learner_proposes=False), seed=0, library=[make_prior(1)])
     assert without.member_names == ["pi0", "prior-1"] and without.beta == pytest.approx([0.5, 0.5])
 
 
@@ -429,7 +435,7 @@ def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
 
     prior = make_prior(critic_value=-2.0)
     prior.config.batch_size = 8
-    bpm = BPM(prior, BPMConfig(learning_starts=1_000, learner_belief=0.999, beta_floor=1e-6, own_episodes_plain=True),
+    bpm = BPM(prior, paper(learning_starts=1_000, learner_belief=0.999, beta_floor=1e-6, own_episodes_plain=True),
               seed=0, library=[make_prior(1)], episode_steps=10)
     bpm.learn(PointMassReach(horizon=10), 1, progress=False)
     assert bpm.episodes[0]["proposer"] == 2  # the learner drew itself
@@ -443,3 +449,45 @@ def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
         next_value = bpm.learner.critic_target(s2, bpm.learner.actor_target(s2))
         np.testing.assert_allclose(bpm._bootstrap(next_value, s2, batch).numpy(), next_value.numpy())
         assert float(bpm._bias_term(s2, torch.zeros(8, ACT), batch)) == 0.0
+
+
+def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_on_td_evidence():
+    bpm = BPM(make_prior(critic_value=-2.0, action=[0.1, 0.0]), BPMConfig(model_proposes=True), seed=0,
+              library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])])
+    assert bpm.member_names == ["pi0", "prior-1", "learner", "model"] and bpm.model_index == 3
+    assert bpm.beta[3] == pytest.approx((1 - 0.02) * BPMConfig().model_belief + 0.02 / 4)
+    bpm._model_policy = lambda obs: np.array([-0.4, 0.3])
+    bpm.proposer = 3
+    action, accepted, rho = bpm.decide(np.zeros(OBS, np.float32))
+    assert not accepted and rho == 0.5 and np.allclose(action, [-0.4, 0.3])  # no filter, no network
+    before = bpm.belief.log_posterior.copy()
+    bpm._fold_outcome([False] * 50, {"position_error_m": 0.01, "is_success": True})
+    moved = bpm.belief.log_posterior - before
+    c = BPMConfig()
+    credit = math.log(c.outcome_unsuited_m / c.outcome_suited_m) - 0.01 * (1 / c.outcome_suited_m - 1 / c.outcome_unsuited_m)
+    assert moved[3] - moved[0] == pytest.approx(credit, rel=1e-6)  # only the actor that acted is credited
+    assert moved[0] == pytest.approx(moved[1]) and moved[1] == pytest.approx(moved[2])
+    before = bpm.belief.log_posterior.copy()
+    bpm._fold_evidence(transitions(50, reward=-1.0, seed=4), td_steps=1)
+    moved = bpm.belief.log_posterior - before
+    assert moved[3] >= moved[:3].max() - 1e-9  # per transition the smallest residual of any critic
+
+
+def test_the_belief_fault_model_follows_the_estimators_belief_not_the_injected_faults():
+    from bpm_control.controllers.fault_belief import FaultBelief
+    from bpm_control.learning import ReachEnv
+    from bpm_control.learning.bpm.model_candidate import belief_fault_model
+    from bpm_control.learning.ddpg.shipped import load_pretrained
+
+    env = ReachEnv(faults="offset:3@45", seed=0)
+    model, prior = belief_fault_model(env), load_pretrained()
+    obs, _ = env.reset(seed=0)
+    assert model(obs[:8]).fault_set().joints == []  # a new episode: the estimator knows nothing yet
+    for _ in range(15):
+        obs, *_ = env.step(prior.act(obs))
+    seen = model(obs[:8])
+    assert seen.fault_set().joints == [3] and math.degrees(seen.offsets[2]) == pytest.approx(45.0, abs=1.0)
+    told = FaultBelief()
+    told.frozen_probability[5] = 0.9  # what the estimator says is what the model plans with
+    env.controller.last_result.belief = told
+    assert str(model(obs[:8]).fault_set()) == "frozen:6"

@@ -96,7 +96,7 @@ def make_adapter(method: str, faults: FaultSet, seed: int, prior: DDPG | None, l
         config = bpm_config or BPMConfig()
         config.filter = method == "bpm"
         agent = BPM(prior, config, seed=seed, library=members, library_infos=infos)
-        return _Learner(agent, lambda: agent.episodes, lambda env: agent.act), cost
+        return _Learner(agent, lambda: agent.episodes, agent.policy), cost
     if method == "ddpg-finetune-library":
         agent = LibraryFinetune(prior, members, infos, bpm_config, seed)
         return _Learner(agent, lambda: agent.learner.state.episodes, lambda env: agent.act), cost

@@ -1,7 +1,8 @@
 """Bayesian Policy Morphing (Algorithm 1 of the paper, our second reading; docs/design.md).
 
     ensemble {(π_k, Q_k)}: π0 and the library's priors (other arms); actors fixed, critics learn here
-    candidates: the ensemble and the learner itself (its current policy: a past policy update)
+    candidates: the ensemble and the learner itself (its current policy: a past policy update);
+                with `model_proposes` also the fault-aware IK under the safety layer's fault belief
     δ_k = r + γ·Q_k(s', π_k(s')) − Q_k(s, a)                         bootstrapped TD residuals
     β(k) ∝ β(k) · N(δ_k; 0, σ²)^(1/T), σ fitted, floor ε              confidence (eq. 2)
     β(k) ∝ β(k) · P(episode outcome | k suits the arm)               the executed actors' record
@@ -26,6 +27,7 @@ from tqdm import tqdm
 
 from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo, n_step_targets
+from bpm_control.learning.bpm.model_candidate import belief_reach
 from bpm_control.learning.bpm.performance import error_log_likelihood, outcome_log_likelihood
 from bpm_control.learning.bpm.selection import episode_residuals, make_belief, select_prior, transitions_batch
 from bpm_control.learning.bpm.value_improvement import value_improvement_probability
@@ -60,10 +62,13 @@ class BPM:
         self.ensemble = BehaviourEnsemble(self.priors, [MemberInfo("pi0", "none"), *library_infos],
                                           prior.config.gamma, c.member_critic_lr, prior.config.tau)
         k = self.ensemble.k
-        initial = None
-        if c.learner_proposes:  # candidate k = K is the learner
-            initial = np.append(np.full(k, (1 - c.learner_belief) / k), c.learner_belief)
-        self.belief = make_belief(k + c.learner_proposes, c, episode_steps, initial)
+        own = [c.learner_belief] * c.learner_proposes + [c.model_belief] * c.model_proposes
+        initial = None  # candidates K, K + 1: the learner, then the model (each when it proposes)
+        if own:
+            initial = np.append(np.full(k, (1 - sum(own)) / k), own)
+        self.belief = make_belief(k + len(own), c, episode_steps, initial)
+        self._model_policy = None
+        self._model_env = None
         self.learner = self._learner_from(prior)
         self.learner_prior = 0
         self.q0 = copy.deepcopy(prior.critic).eval()  # the fixed critic Q0, never updated
@@ -92,11 +97,21 @@ class BPM:
     @property
     def member_names(self) -> list[str]:
         """The candidates β ranks: the ensemble's members, then "learner" when it proposes too."""
-        return [i.name for i in self.ensemble.infos] + (["learner"] if self.config.learner_proposes else [])
+        c = self.config
+        return [i.name for i in self.ensemble.infos] + ["learner"] * c.learner_proposes + ["model"] * c.model_proposes
 
     @property
     def learner_proposing(self) -> bool:
-        return self.proposer == self.ensemble.k
+        return self.config.learner_proposes and self.proposer == self.ensemble.k
+
+    @property
+    def model_index(self) -> int | None:
+        """β's index of the model candidate (None without it)."""
+        return self.ensemble.k + self.config.learner_proposes if self.config.model_proposes else None
+
+    @property
+    def model_proposing(self) -> bool:
+        return self.proposer == self.model_index
 
     # --- the filter ----------------------------------------------------------------------------
     def _sigma(self, value: float) -> float:
@@ -104,6 +119,8 @@ class BPM:
 
     def decide(self, obs: np.ndarray) -> tuple[np.ndarray, bool, float]:
         """(action without noise, accepted, ρ) for one state."""
+        if self.model_proposing:  # acts alone, as the learner does
+            return self._model_policy(obs), False, 0.5
         raw = torch.as_tensor(obs, dtype=torch.float32)[None]
         with torch.no_grad():
             own = self.learner.actor(self.learner.normalizer(raw))
@@ -125,8 +142,15 @@ class BPM:
         return action[0].numpy().astype(np.float64), accepted, rho
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The adapted policy π_θ, greedy (what is evaluated after adaptation)."""
+        """The adapted policy π_θ, greedy."""
         return self.learner.act(obs)
+
+    def policy(self, env: gym.Env) -> Callable[[np.ndarray], np.ndarray]:
+        """What BPM deploys on `env` after adaptation (what is evaluated): the model candidate's
+        reach on that env's fault belief when β believes in it most, else π_θ greedy."""
+        if self.config.model_proposes and int(np.argmax(self.beta)) == self.model_index:
+            return belief_reach(env)
+        return self.act
 
     # --- the learner's objective ---------------------------------------------------------------
     def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: tuple) -> torch.Tensor:
@@ -139,8 +163,9 @@ class BPM:
         with torch.no_grad():
             b = torch.as_tensor(self.beta, dtype=torch.float32)[:, None, None]
             actions = self.ensemble.actions(batch[0])
-            if self.config.learner_proposes:
-                actions = torch.cat([actions, pi.detach()[None]])
+            own = self.config.learner_proposes + self.config.model_proposes  # their shares: no pull
+            if own:
+                actions = torch.cat([actions, pi.detach()[None].expand(own, -1, -1)])
             target = (b * actions).sum(0)
             scale = self.learner.critic(s, pi).abs().mean()
         distance = ((pi - target) ** 2).sum(-1, keepdim=True)
@@ -179,6 +204,11 @@ class BPM:
         if self.config.learner_proposes:
             learner = learner_one_step if td_steps == 1 else self._learner_residuals(batch, td_steps)
             residuals = np.concatenate([residuals, learner.numpy()])
+        if self.config.model_proposes:
+            # the model has no critic, so the TD targets cannot count against it: per transition it
+            # gets the smallest residual of any critic (its fate is left to the outcome evidence)
+            best = residuals[np.abs(residuals).argmin(axis=0), np.arange(residuals.shape[1])]
+            residuals = np.concatenate([residuals, best[None]])
         self.belief.update(residuals, self.config.td_evidence_weight)
         self._track_sigmas(one_step, learner_one_step)
 
@@ -197,9 +227,12 @@ class BPM:
         share of the executed actions."""
         share = np.zeros(self.belief.k)
         accepted = float(np.mean(accepted_flags))
-        share[self.proposer] += accepted
-        if self.config.learner_proposes:  # otherwise the learner's steps speak for no candidate
-            share[self.ensemble.k] += 1.0 - accepted
+        if self.model_proposing:
+            share[self.proposer] = 1.0
+        else:
+            share[self.proposer] += accepted
+            if self.config.learner_proposes:  # otherwise the learner's steps speak for no candidate
+                share[self.ensemble.k] += 1.0 - accepted
         c = self.config
         if c.outcome_evidence == "error":
             evidence = error_log_likelihood(share, float(info["position_error_m"]), c.outcome_suited_m,
@@ -237,6 +270,11 @@ class BPM:
         """Adapt for `episodes` more episodes on `env` (whatever faults it carries)."""
         c = self.config
         relabel = getattr(env.unwrapped, "relabel", None)
+        if c.model_proposes and self._model_env is not env.unwrapped:
+            if getattr(env.unwrapped, "controller", None) is None:
+                raise ValueError(f"BPMConfig.model_proposes needs an env with the QP controller's fault belief "
+                                 f"(a ReachEnv); {type(env.unwrapped).__name__} has none")
+            self._model_policy, self._model_env = belief_reach(env), env.unwrapped
         for _ in tqdm(range(episodes), disable=not progress, desc="bpm", unit="ep"):
             episode = len(self.episodes)
             obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
@@ -249,7 +287,8 @@ class BPM:
                 action = np.clip(action + c.noise_sigma * self.rng.standard_normal(action.shape), -1, 1)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 self.learner.normalizer.update(torch.from_numpy(np.asarray(next_obs)))
-                flag = OWN if self.learner_proposing and c.own_episodes_plain else float(accepted)
+                plain = self.model_proposing or (self.learner_proposing and c.own_episodes_plain)
+                flag = OWN if plain else float(accepted)
                 self.learner.buffer.add(obs, action, reward, next_obs, terminated, flag)
                 transitions.append((obs, action, reward, next_obs, terminated))
                 flagged.append((obs, action, next_obs, flag))

@@ -46,6 +46,15 @@ class BPMConfig:
     # offset AUC gap to fine-tuning −0.09 → −0.02; development seeds in docs/design.md)
     learner_proposes: bool = True
     learner_belief: float = 0.5
+    # the safety layer's fault belief as a candidate (model_candidate.py): drawn, the fault-aware IK
+    # under the estimator's belief reaches for the episode; β starts with `model_belief` on it, and
+    # BPM deploys it after adaptation when β believes in it most. Measured on development seeds 10–14
+    # (AUC / success after 10, with vs without): offset 1 0.98 / 1.00 vs 0.83 / 0.82, offset 2
+    # 0.99 / 1.00 vs 0.68 / 0.74, frozen 1 0.92 / 0.96 vs 0.82 / 0.88, frozen 2 0.44 / 0.48 vs
+    # 0.36 / 0.35 (DDPG fine-tuning 0.79 / 0.74, 0.71 / 0.66, 0.87 / 0.86, 0.23 / 0.20). Off until
+    # the campaign is rerun with it (the shipped report ran without it; ≈ 90 s per run with it here)
+    model_proposes: bool = False
+    model_belief: float = 0.25
     # True: the learner's own episodes bootstrap without Q0 (no proposal was rejected there); False:
     # they count as rejected states (what the shipped campaign ran). Measured on six development cells
     # where π0 fails: AUC 0.60 vs 0.58, success after 10 0.75 vs 0.72 — within the seeds' spread
@@ -104,6 +113,8 @@ class BPMConfig:
                              f"{self.outcome_suited_m}, {self.outcome_unsuited_m}")
         if not 0 < self.learner_belief < 1:
             raise ValueError(f"BPMConfig.learner_belief must be in (0, 1), got {self.learner_belief}")
+        if self.model_proposes and not 0 < self.model_belief < 1 - self.learner_belief * self.learner_proposes:
+            raise ValueError(f"BPMConfig.model_belief must be in (0, 1 − learner_belief), got {self.model_belief}")
         if not 0 <= self.fixed_critic_weight <= 1:
             raise ValueError(f"BPMConfig.fixed_critic_weight must be in [0, 1], got {self.fixed_critic_weight}")
         if self.td_evidence_weight < 0:

@@ -1,0 +1,42 @@
+"""A model-based candidate behaviour for BPM: the reach the safety layer's own fault belief implies.
+
+The QP's fault estimator infers, from the encoders and the camera, which joints are frozen and how
+far each link sits from its encoder (`FaultBelief`; never the injected faults). This candidate
+plans the reach with the fault-aware IK under that belief (`ModelReach`) and replans as the belief
+moves within the episode (it starts empty at each reset). Drawn by Thompson sampling, it acts alone
+for the episode, like the learner; what it achieves is evidence in β and its transitions train the
+learner (plain DDPG transitions).
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from bpm_control.learning.common.model_reach import FaultModel, ModelReach
+from bpm_control.models import NQ
+
+REPLAN_TOLERANCE_RAD = math.radians(2.0)  # an offset estimate moving further replans the goal pose
+
+
+def belief_fault_model(env) -> Callable[[np.ndarray], FaultModel]:
+    """The controller's latest fault belief as a FaultModel (frozen joints held where their encoders read)."""
+    controller = env.unwrapped.controller
+
+    def model(q: np.ndarray) -> FaultModel:
+        result = controller.last_result
+        if result is None or result.belief is None:
+            return FaultModel()
+        faults = result.belief.faults()
+        offsets = np.zeros(NQ)
+        for f in faults.of_mode("offset"):
+            offsets[f.index] = f.magnitude
+        return FaultModel(offsets, {f.joint: float(q[f.index]) for f in faults.of_mode("frozen")})
+
+    return model
+
+
+def belief_reach(env) -> ModelReach:
+    """The model candidate's policy on `env`."""
+    return ModelReach(env, belief_fault_model(env), replan_tolerance_rad=REPLAN_TOLERANCE_RAD)

@@ -1,0 +1,129 @@
+"""A reach behaviour from a fault model instead of a network: fault-aware IK to a goal pose once per
+target, then each period the servo angles toward it plus a Jacobian step for what the model still
+misses on the observed hand (closed loop on the camera).
+
+The fault model says which joints are frozen (and where) and how far each link sits from its encoder
+(the offsets); the oracle is told the injected faults, BPM's model candidate asks the safety layer's
+fault estimator (`FaultBelief`: from encoders and the camera, never the injected faults).
+
+The goal pose is the nearest (in joint space) of the IK solutions — orientation-weighted and
+tilt-bounded, from the current posture and HOME, then seeded random starts — that puts the hand on
+the target within the success tilt with every link `CLEARANCE_SLACK_M` beyond the QP's margin; an IK
+pose inside the margin is first slid along the hand's null space out of it. A goal inside the margin
+is one the safety layer never lets the arm reach (the arm stops short of the target).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from bpm_control.controllers.ik import FaultAwareIK
+from bpm_control.learning.tasks.layout import OBS
+from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
+from bpm_control.models import NQ, Fault, FaultSet
+
+IK_RANDOM_STARTS = 24  # seeded starts tried after the current posture and HOME
+IK_START_SEED = 0
+CLEARANCE_SLACK_M = 0.003  # a goal pose this far beyond the QP's margin, so the dampers let the arm settle there
+CLEARING_STEPS, CLEARING_GAIN = 40, 2.0
+DOWN = np.array([0.0, 0.0, -1.0])
+
+
+@dataclass
+class FaultModel:
+    """What a model-based reach plans with: offsets (rad, per joint, links at servo + offset) and
+    frozen joints (numbered 1..7) with the angles they are held at."""
+
+    offsets: np.ndarray = field(default_factory=lambda: np.zeros(NQ))
+    frozen_at: dict[int, float] = field(default_factory=dict)
+
+    def fault_set(self) -> FaultSet:
+        faults = [Fault("frozen", j) for j in sorted(self.frozen_at)]
+        faults += [Fault("offset", i + 1, float(d)) for i, d in enumerate(self.offsets[:NQ - 1])
+                   if d != 0.0 and (i + 1) not in self.frozen_at]
+        return FaultSet(faults)
+
+
+class ModelReach:
+    """A policy for ReachEnv from a fault model: `fault_model(q)` is asked once per target."""
+
+    def __init__(self, env, fault_model: Callable[[np.ndarray], FaultModel], correction_gain: float = 1.0,
+                 replan_tolerance_rad: float | None = None) -> None:
+        self.env = env.unwrapped
+        self.fault_model = fault_model
+        self.replan_tolerance = replan_tolerance_rad  # None: the model is asked once per target
+        self.ik = FaultAwareIK(self.env.arm)
+        self.tilt_ik = FaultAwareIK(self.env.arm, max_tilt_deg=SUCCESS_ANGLE_DEG)
+        self.clearance = self.env.controller.config.margin + CLEARANCE_SLACK_M
+        self.gain = correction_gain
+        self._goal: np.ndarray | None = None
+        self._q_goal: np.ndarray | None = None
+        self._model = FaultModel()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        env = self.env
+        q = OBS.joints(obs)
+        target = OBS.target_position(obs)
+        new_target = self._goal is None or not np.allclose(self._goal, target)
+        model = self.fault_model(q) if new_target or self.replan_tolerance is not None else self._model
+        if new_target or self._changed(model):
+            self._model = model
+            self._q_goal = self.goal_pose(target, model, q)
+            self._goal = target.copy()
+        q_goal = self._q_goal.copy()
+        delta, locked = self._model.offsets, sorted(self._model.frozen_at)
+        model_hand = np.array(self.ik.fk(q + delta)[0]).reshape(-1)
+        q_goal += self.gain * env.arm.hand_step(q + delta, model_hand - OBS.hand_position(obs), locked=locked)
+        return np.clip((q_goal - q) / env.action_scale, -1.0, 1.0)
+
+    def _changed(self, model: FaultModel) -> bool:
+        """A fault model that moved past the replanning tolerance (a joint found frozen or released,
+        an offset estimate moved): the goal pose planned with the old one no longer holds."""
+        if self.replan_tolerance is None:
+            return False
+        if set(model.frozen_at) != set(self._model.frozen_at):
+            return True
+        return float(np.max(np.abs(model.offsets - self._model.offsets))) > self.replan_tolerance
+
+    def goal_pose(self, target: np.ndarray, model: FaultModel, q: np.ndarray) -> np.ndarray:
+        """Servo angles to go to for `target` (see the module's docstring); the best found when none
+        is on target and clear: on target first, then the clearest."""
+        arm, faults = self.env.arm, model.fault_set()
+        rng = np.random.default_rng(IK_START_SEED)
+        best, best_key = None, None
+        for starts in ((), tuple(rng.uniform(arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)))):
+            found = [c for ik in (self.ik, self.tilt_ik)
+                     for c, e in ik.candidates(target, faults, q, model.frozen_at, starts) if np.isfinite(e)]
+            for ik_pose in sorted(found, key=lambda c: float(np.linalg.norm(c - q))):
+                # the IK pose, then the same slid clear (with few free joints the slide can cost the tilt)
+                for c in (ik_pose, self._clear(ik_pose, model, target)):
+                    key = self._score(c, model.offsets, target)
+                    if key[0] and key[1] >= self.clearance:
+                        return c
+                    if best_key is None or key > best_key:
+                        best, best_key = c, key
+        return best if best is not None else q.copy()
+
+    def _score(self, q: np.ndarray, delta: np.ndarray, target: np.ndarray) -> tuple[bool, float, float]:
+        """(hand on target within the success tilt, clearance capped at the wanted one, −error)."""
+        position, rotation = self.ik.fk(q + delta)
+        err = float(np.linalg.norm(np.array(position).reshape(-1) - target))
+        tilt_ok = -float(rotation[2, 2]) >= np.cos(np.radians(SUCCESS_ANGLE_DEG))
+        gap = float(self.env.arm.collision_distances(q + delta).min())
+        return tilt_ok and err <= SUCCESS_POSITION_M / 4, min(gap, self.clearance), -err
+
+    def _clear(self, q: np.ndarray, model: FaultModel, target: np.ndarray) -> np.ndarray:
+        """Slide an IK pose along the hand's null space (position and approach axis held) until every
+        link clears the margin: the IK knows the joint limits, not the distances."""
+        arm, delta, locked = self.env.arm, model.offsets, sorted(model.frozen_at)
+        lo, hi = np.maximum(arm.lower, arm.lower - delta), np.minimum(arm.upper, arm.upper - delta)
+        for _ in range(CLEARING_STEPS):
+            links = q + delta
+            if arm.collision_distances(links).min() >= self.clearance:
+                break
+            hand = np.array(self.ik.fk(links)[0]).reshape(-1)
+            push = arm.clearance_step(links, self.clearance + CLEARANCE_SLACK_M, gain=CLEARING_GAIN)
+            q = np.clip(q + arm.hand_step(links, target - hand, locked, align=(2, DOWN), preferred=push), lo, hi)
+        return q
