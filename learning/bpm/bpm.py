@@ -96,7 +96,7 @@ class BPM:
 
     @property
     def member_names(self) -> list[str]:
-        """The candidates β ranks: the ensemble's members, then "learner" when it proposes too."""
+        """The candidates β ranks: the ensemble's members, then "learner" and "model" when they propose."""
         c = self.config
         return [i.name for i in self.ensemble.infos] + ["learner"] * c.learner_proposes + ["model"] * c.model_proposes
 
