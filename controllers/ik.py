@@ -70,14 +70,11 @@ class FaultAwareIK:
                    starts: tuple[np.ndarray, ...] = ()) -> list[tuple[np.ndarray, float]]:
         """One IK solution (q_s, position error) per start: `q_start`, HOME, then `starts`."""
         arm = self.arm
-        delta = np.zeros(arm.nq)
+        delta = faults.offset_vector(arm.nq)
         lbx, ubx = arm.lower.copy(), arm.upper.copy()
-        for f in faults:
-            if f.mode == "offset":
-                delta[f.index] = f.magnitude
-            if f.mode == "frozen":
-                angle = (frozen_at or {}).get(f.joint, f.magnitude if f.magnitude is not None else q_start[f.index])
-                lbx[f.index] = ubx[f.index] = angle
+        for f in faults.of_mode("frozen"):
+            angle = (frozen_at or {}).get(f.joint, f.magnitude if f.magnitude is not None else q_start[f.index])
+            lbx[f.index] = ubx[f.index] = angle
         lbg, ubg = arm.lower, arm.upper
         if self._tilt_bound is not None:
             lbg, ubg = np.r_[lbg, -1.0], np.r_[ubg, self._tilt_bound]

@@ -168,6 +168,13 @@ class FaultSet:
     def of_mode(self, mode: str) -> list[Fault]:
         return [f for f in self.faults if f.mode == mode]
 
+    def offset_vector(self, n: int) -> np.ndarray:
+        """δ (rad) per joint of the offset faults, 0 elsewhere (n entries): links sit at encoder + δ."""
+        out = np.zeros(n)
+        for f in self.of_mode("offset"):
+            out[f.index] = f.magnitude
+        return out
+
     def __iter__(self) -> Iterator[Fault]:
         return iter(self.faults)
 

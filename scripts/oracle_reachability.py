@@ -33,9 +33,7 @@ def reachable(faults: FaultSet, seed: int, episodes: int, ik: FaultAwareIK) -> l
         env.reset(seed=evaluation_episode_seed(seed, k))
         q = env.plant.link_positions
         frozen_at = {f.joint: q[f.index] for f in faults.of_mode("frozen")}
-        delta = np.zeros(env.arm.nq)  # the links sit at the servo angles plus the offsets
-        for f in faults.of_mode("offset"):
-            delta[f.index] = f.magnitude
+        delta = faults.offset_vector(env.arm.nq)  # the links sit at the servo angles plus the offsets
         ok = False
         for start in (q, *(rng.uniform(env.arm.lower, env.arm.upper) for _ in range(RANDOM_STARTS))):
             pose, err = ik.solve(env.target, faults, start, frozen_at)

@@ -87,3 +87,10 @@ def test_explicit_sets_up_to_seven():
     assert len(FaultSet.parse("frozen:1,2,3,4,5,6,7")) == 7
     with pytest.raises(ValueError, match="onset"):
         Fault("frozen", 2, None, onset=-1.0)
+
+
+def test_offset_vector_holds_each_offset_at_its_joint_and_nothing_else():
+    faults = FaultSet.parse("offset:2@30+frozen:4+imprecise:6@10+offset:7@-45")
+    v = faults.offset_vector(8)
+    assert v.shape == (8,)
+    np.testing.assert_allclose(np.degrees(v), [0, 30, 0, 0, 0, 0, -45, 0], atol=1e-12)

@@ -58,7 +58,4 @@ class Oracle(ModelReach):
         faults = env.faults if self.faults is None else self.faults
         frozen = [f.joint for f in faults.of_mode("frozen")]
         env.controller.declare_frozen(frozen)
-        offsets = np.zeros(NQ)
-        for f in faults.of_mode("offset"):
-            offsets[f.index] = f.magnitude
-        return FaultModel(offsets, {j: float(env.plant.link_positions[j - 1]) for j in frozen})
+        return FaultModel(faults.offset_vector(NQ), {j: float(env.plant.link_positions[j - 1]) for j in frozen})

@@ -67,8 +67,7 @@ class BPM:
         if own:
             initial = np.append(np.full(k, (1 - sum(own)) / k), own)
         self.belief = make_belief(k + len(own), c, episode_steps, initial)
-        self._model_policy = None
-        self._model_env = None
+        self._model_policy = None  # the model candidate's ModelReach, bound to the env being adapted on
         self.learner = self._learner_from(prior)
         self.learner_prior = 0
         self.q0 = copy.deepcopy(prior.critic).eval()  # the fixed critic Q0, never updated
@@ -270,11 +269,11 @@ class BPM:
         """Adapt for `episodes` more episodes on `env` (whatever faults it carries)."""
         c = self.config
         relabel = getattr(env.unwrapped, "relabel", None)
-        if c.model_proposes and self._model_env is not env.unwrapped:
+        if c.model_proposes and (self._model_policy is None or self._model_policy.env is not env.unwrapped):
             if getattr(env.unwrapped, "controller", None) is None:
                 raise ValueError(f"BPMConfig.model_proposes needs an env with the QP controller's fault belief "
                                  f"(a ReachEnv); {type(env.unwrapped).__name__} has none")
-            self._model_policy, self._model_env = belief_reach(env), env.unwrapped
+            self._model_policy = belief_reach(env)
         for _ in tqdm(range(episodes), disable=not progress, desc="bpm", unit="ep"):
             episode = len(self.episodes)
             obs, info = env.reset(seed=training_episode_seed(self.seed, episode))

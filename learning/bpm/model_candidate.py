@@ -29,10 +29,7 @@ def belief_fault_model(env) -> Callable[[np.ndarray], FaultModel]:
         if result is None or result.belief is None:
             return FaultModel()
         faults = result.belief.faults()
-        offsets = np.zeros(NQ)
-        for f in faults.of_mode("offset"):
-            offsets[f.index] = f.magnitude
-        return FaultModel(offsets, {f.joint: float(q[f.index]) for f in faults.of_mode("frozen")})
+        return FaultModel(faults.offset_vector(NQ), {f.joint: float(q[f.index]) for f in faults.of_mode("frozen")})
 
     return model
 
