@@ -1,12 +1,14 @@
 """The online fault estimator under the QP: encoders, commands and camera frames → FaultBelief.
 
 Every control period it weighs stall evidence (commanded motion against encoder motion) and looks for
-encoder jumps: an encoder step that the commanded motion does not explain is the servo's error
+encoder jumps: an encoder step that the link's measured motion does not explain is the servo's error
 changing under a still link (an imprecise joint's new draw), so the offset estimate moves by it at
 once. At every camera frame it refits the sparse hidden offsets that explain the observed hand pose.
 An offset that takes different values over time is an imprecise joint: its bound m is estimated from
 the draws seen by the method of moments (E|ε| = m/2 for ε ~ U(−m, m), so m̂ = 2·mean|ε̂|, which
-single wrong estimates barely move). Nothing here knows the injected fault.
+single wrong estimates barely move); a bound past the largest a fault can have is no imprecision
+but a fit that wandered. The offsets' std is the larger of the sparse fit's and the dense one's (what
+the frames pin down when any joint may be off). Nothing here knows the injected fault.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import math
 
 import numpy as np
 
-from bpm_control.controllers.fault_belief import FAULTABLE, FaultBelief
+from bpm_control.controllers.fault_belief import FAULTABLE, MAX_IMPRECISION_RAD, FaultBelief
 from bpm_control.controllers.frozen_evidence import FrozenEvidence
 from bpm_control.controllers.offset_fit import OffsetFit
 from bpm_control.models.arm import Arm
@@ -27,7 +29,7 @@ ORIENTATION_SIGMA_FLOOR = 1e-2  # rad
 DRAW_CHANGE = math.radians(2.0)  # a joint's offset moving more than this between windows is a new draw
 CONVERGED_RESIDUAL = 3.0  # position residual within this many σ: the belief explains the camera
 LOST_CAMERA_RESIDUAL = 0.02  # m: what an unreadable frame counts as (the most the margins widen)
-JUMP = math.radians(0.25)  # an encoder step this far from the commanded motion is an encoder jump
+JUMP = math.radians(0.25)  # an encoder step this far from the link's measured motion is an encoder jump
 PREDICTION_SLACK = 0.25  # ... plus this fraction of the velocity change over the period (integration)
 MIN_JUMPS = 3  # a joint is imprecise once its encoder jumped this often (or its windows disagree)
 MIN_DRAWS = 3  # ... and this many of its errors were seen
@@ -47,10 +49,9 @@ class FaultEstimator:
         self.frozen = FrozenEvidence(FAULTABLE, self.dt)
         self.fit = OffsetFit(arm, sigma_p, sigma_r, window=window, max_faults=max_faults)
         self._sigma_p = sigma_p
-        # what moves the links: "torque" (the planned torques: an encoder step is compared with the
-        # planned velocity, and an imprecise joint's redraw only changes its encoder reading) or
-        # "servo" (a position loop on the encoder: a step is compared with the link's own velocity,
-        # since the servo lags its plan, and each new goal moves the link to goal + a new error)
+        # what moves the links: "torque" (the planned torques: an imprecise joint's redraw only
+        # changes its encoder reading, which shows it) or "servo" (a position loop on the encoder:
+        # each new goal moves the link to goal + a new error, which no encoder step shows)
         self.actuation = "torque"
         self.reset()
 
@@ -69,6 +70,11 @@ class FaultEstimator:
         self.belief = FaultBelief()
 
     @property
+    def jumps(self) -> np.ndarray:
+        """Encoder jumps seen per joint 1..7 since the reset (steps the link's motion cannot explain)."""
+        return self._jumps.copy()
+
+    @property
     def probe_duration(self) -> float:
         """Seconds a locked joint is probed for (the QP widens margins by the probe's travel)."""
         return self.frozen.probe_for * self.dt
@@ -80,20 +86,25 @@ class FaultEstimator:
     def update(self, measurement: Measurement, command: Command | None) -> FaultBelief:
         """Weigh this period's evidence. `command` is what the controller sent one period ago."""
         q, n = measurement.q, FAULTABLE
-        predicted = None
+        expected = moved_link = None
         if command is not None and self._last_dq is not None:
-            # the link's motion over the period: velocity from the last reading to the commanded
-            # one (or, following a servo, to the one measured now)
-            reference = measurement.dq[:n] if self.actuation == "servo" else command.dq_des[:n]
             # over the time that really passed: a bus period is not exactly dt, and at 2 rad/s a
             # 2 ms jitter is a 0.23° step the motion "cannot explain" (read as an encoder jump)
             elapsed = measurement.t - self._last_t if self._last_t is not None else self.dt
             elapsed = elapsed if 0 < elapsed < 10 * self.dt else self.dt
-            predicted = 0.5 * (self._last_dq[:n] + reference) * elapsed
-            tolerance = JUMP + PREDICTION_SLACK * np.abs(reference - self._last_dq[:n]) * elapsed
-        self.frozen.observe(q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], predicted)
-        if predicted is not None and command.dq_des.any():
-            self._follow_jumps(q[:n] - self._last_q[:n], predicted, tolerance)
+            # what the command should have moved the joint (the stall evidence): toward the planned
+            # velocity, or, following a servo that lags its plan, the velocity measured now
+            reference = measurement.dq[:n] if self.actuation == "servo" else command.dq_des[:n]
+            expected = 0.5 * (self._last_dq[:n] + reference) * elapsed
+            # what the link itself moved, from its measured velocities (a redraw steps the encoder,
+            # not them): the reference for encoder jumps. Not the plan: under a wrong model (45°
+            # offsets on four joints mis-predict gravity) the links miss the plan by more than a
+            # jump every period, and each miss shifted the fit as a "redraw"
+            moved_link = 0.5 * (self._last_dq[:n] + measurement.dq[:n]) * elapsed
+            tolerance = JUMP + PREDICTION_SLACK * np.abs(measurement.dq[:n] - self._last_dq[:n]) * elapsed
+        self.frozen.observe(q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], expected)
+        if moved_link is not None and command.dq_des.any():
+            self._follow_jumps(q[:n] - self._last_q[:n], moved_link, tolerance)
         self._last_q, self._last_dq, self._last_t = q.copy(), measurement.dq.copy(), float(measurement.t)
         frame = self.camera.observe(measurement)
         if frame is not None:
@@ -111,7 +122,7 @@ class FaultEstimator:
             unexplained = max(unexplained, LOST_CAMERA_RESIDUAL)  # a blind camera is no evidence of health
         self.belief = FaultBelief(
             frozen_probability=self.frozen.probability.copy(),
-            offset_rad=fit.delta.copy(), offset_std_rad=np.where(self._jumps > 0, np.maximum(fit.std, JUMP), fit.std),
+            offset_rad=fit.delta.copy(), offset_std_rad=np.maximum(np.where(self._jumps > 0, np.maximum(fit.std, JUMP), fit.std), fit.dense_std),
             imprecision_rad=self._bound.copy(),
             locked=self.frozen.locked.copy(), probing=self.frozen.probing.copy(), stale=stale,
             proven=self.frozen.proven | self.frozen.declared,
@@ -150,7 +161,9 @@ class FaultEstimator:
         mean_abs = (d.abs_sum + np.abs(current) * has) / np.maximum(n, 1)
         varies = (n >= MIN_DRAWS) & ((self._jumps >= MIN_JUMPS) | (high - low > DRAW_CHANGE))
         bound = 2.0 * mean_abs
-        return np.where(varies & (bound >= MIN_IMPRECISION), bound, 0.0)
+        # beyond the largest servo error a fault can have, the estimates did not see draws: the fit
+        # wandered (a wrong set of joints explained the first frames) and the current one stands
+        return np.where(varies & (bound >= MIN_IMPRECISION) & (bound <= MAX_IMPRECISION_RAD), bound, 0.0)
 
 
 class DrawStats:

@@ -6,7 +6,9 @@ exact Jacobians from Pinocchio (frame Jacobian, Jlog₃). Most joints are health
 joints enter the fit by a score test (the cost drop a joint would give, χ²₁ against `add_threshold`,
 the best of the top candidates chosen by a real fit) and leave it by a Wald test (δ_j² / var_j below
 `drop_threshold`). A frame the current estimate cannot explain (χ²₆ above `change_threshold`) starts a
-new window: the fault changed (an onset, or an imprecise joint's new draw).
+new window: the fault changed (an onset, or an imprecise joint's new draw). Offsets are kept where the
+links stay within their hard stops over the window. `std` is the sparse fit's (given its joints),
+`dense_std` what the frames pin down when any joint may be off (the elbow the hand cannot show).
 """
 from __future__ import annotations
 
@@ -19,6 +21,8 @@ from bpm_control.models.camera import PoseFrame
 MAX_STEP = 0.5  # rad: one Gauss–Newton step moves an offset at most this far
 DAMPING = 1e-9  # Levenberg–Marquardt damping of the normal equations
 CONVERGED_STEP = 1e-7  # rad: a step this small ends the iterations
+LIMIT_SLACK = 0.02  # rad: how far past a hard stop a link may seem (its compliance, the fit's noise)
+DENSE_FROM = 2  # offsets the fit needs before its dense std counts (another set of joints could do)
 CANDIDATES = 3  # joints tried by a real fit when the score test says one should enter
 
 
@@ -27,7 +31,7 @@ class OffsetFit:
 
     def __init__(self, arm: Arm, position_sigma: float = 1e-3, orientation_sigma: float = 1e-2,
                  window: int = 8, max_faults: int = 4, iterations: int = 8, add_threshold: float = 30.0,
-                 drop_threshold: float = 9.0, change_threshold: float = 60.0) -> None:
+                 drop_threshold: float = 9.0, change_threshold: float = 60.0, prior_std: float = 0.5) -> None:
         self.arm, self.model = arm, arm.model
         self.data = arm.model.createData()  # its own: the controller's data holds the step's kinematics
         self.frame = arm.model.getFrameId(arm.ee_frame)
@@ -36,6 +40,7 @@ class OffsetFit:
         self.window, self.max_faults, self.iterations = window, max_faults, iterations
         self.add_threshold, self.drop_threshold = add_threshold, drop_threshold
         self.change_threshold = change_threshold
+        self.prior_std = prior_std  # rad: how large an offset may be before any frame (dense_std)
         self.reset()
 
     def reset(self) -> None:
@@ -43,6 +48,7 @@ class OffsetFit:
         self.delta = np.zeros(self.n)
         self.active: list[int] = []
         self.std = np.zeros(self.n)
+        self.dense_std = np.zeros(self.n)
         self.cost = 0.0
         self.position_residual = 0.0
 
@@ -67,16 +73,25 @@ class OffsetFit:
     def _gauss_newton(self, active: list[int], delta: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
         """Fit δ on `active` (others fixed at 0) from `delta`: (δ, cost, r, J) at the result."""
         delta = delta.copy()
+        low, high = self._physical_bounds()
         r, J = self._linearize(self.samples, delta)
         for _ in range(self.iterations if active else 0):
             JA = J[:, active]
             step = -np.linalg.solve(JA.T @ JA + DAMPING * np.eye(len(active)), JA.T @ r)
             step = np.clip(step, -MAX_STEP, MAX_STEP)
             delta[active] = np.angle(np.exp(1j * (delta[active] + step)))  # wrapped to (−π, π]
+            delta[active] = np.clip(delta[active], low[active], high[active])
             r, J = self._linearize(self.samples, delta)
             if np.abs(step).max() < CONVERGED_STEP:
                 break
         return delta, float(r @ r), r, J
+
+    def _physical_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The offsets that keep every window frame's links within their hard stops (a link cannot
+        sit past its stop: a fit that puts it there is another arm's, e.g. an elbow-flipped branch)."""
+        q = np.array([s[0][: self.n] for s in self.samples])
+        return (self.arm.lower[: self.n] - q.min(axis=0) - LIMIT_SLACK,
+                self.arm.upper[: self.n] - q.max(axis=0) + LIMIT_SLACK)
 
     def shift(self, joint: int, change: float) -> None:
         """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer
@@ -109,6 +124,7 @@ class OffsetFit:
         self.delta, self.cost = delta, cost
         self.position_residual = float(np.linalg.norm(r[-6:-3] * self.sigma[:3]))
         self._update_std(J)
+        self._update_dense_std(J, excluded)
         return changed
 
     def _add_joints(self, delta, cost, r, J, excluded):
@@ -145,6 +161,18 @@ class OffsetFit:
             del self.active[weakest]
             delta, cost, r, J = self._gauss_newton(self.active, delta)
         return delta, cost, r, J
+
+    def _update_dense_std(self, J: np.ndarray, excluded: np.ndarray) -> None:
+        """Each joint's std as if any free joint could carry an offset (prior std `prior_std`): what
+        the window's frames themselves pin down. The sparse fit's std holds only given its joints; a
+        wrong set of joints that explains the hand (the elbow elsewhere) is invisible to it. Only once
+        the fit needs `DENSE_FROM` joints: a healthy arm or one offset is what sparsity expects."""
+        self.dense_std = np.zeros(self.n)
+        free = np.flatnonzero(~np.asarray(excluded[: self.n], dtype=bool))
+        if len(free) and self.samples and len(self.active) >= DENSE_FROM:
+            JF = J[:, free]
+            information = JF.T @ JF + np.eye(len(free)) / self.prior_std**2
+            self.dense_std[free] = np.sqrt(np.diag(np.linalg.inv(information)))
 
     def _update_std(self, J: np.ndarray) -> None:
         self.std = np.zeros(self.n)

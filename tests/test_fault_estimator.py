@@ -8,6 +8,7 @@ import pytest
 from bpm_control import Arm
 from bpm_control.controllers import FaultBelief, FaultEstimator, QPController
 from bpm_control.models import HOME, Camera, FaultSet
+from bpm_control.models.faults import MAX_IMPRECISION_DEG
 from bpm_control.sim import DartPlant
 
 
@@ -52,6 +53,28 @@ def test_offset_found_through_a_noisy_camera(arm, spec, joint):
     true = float(spec.split("@")[1])
     assert abs(math.degrees(belief.offset_rad[joint - 1]) - true) <= 2.0
     assert math.degrees(belief.offset_std_rad[joint - 1]) <= 2.0
+
+
+@pytest.mark.parametrize("spec,seed", [("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4)])
+def test_four_offsets_give_no_redraws_and_no_link_past_its_stop(arm, spec, seed):
+    """Four 45° offsets mis-predict gravity, so the links miss the plan every period: that is the
+    links' own motion, no encoder jump (each miss was once read as a redraw and shifted the fit, and
+    the wandering estimates looked like joints imprecise by 60–180°). No fit may put a link past its
+    hard stop (the elbow-flipped branches that explain the hand as well)."""
+    plant = DartPlant(arm, with_object=False, seed=seed)
+    plant.reset()
+    plant.inject(FaultSet.parse(spec))
+    m = plant.step()  # the encoders show the offsets from the first reading on (as in ReachEnv)
+    controller = QPController(arm, dt=plant.dt)
+    worst = -np.inf
+    for target in wandering(arm, np.random.default_rng(seed), int(round(2.0 / plant.dt))):
+        r = controller.solve(m, target)
+        plant.apply(r.command)
+        m = plant.step()
+        links = m.q + controller.belief.model_offset()
+        worst = max(worst, float(np.max(links - arm.upper)), float(np.max(arm.lower - links)))
+    assert worst <= 0.02 + 1e-9  # the fit's slack past a stop
+    assert controller.belief.imprecision_rad.max() <= math.radians(MAX_IMPRECISION_DEG)
 
 
 def test_two_offsets_at_once(arm):

@@ -77,6 +77,21 @@ def test_imprecision_bound_is_estimated(results, spec, seed):
     assert all(bound[i] == 0.0 for i in range(7) if i + 1 not in joints)
 
 
+# The campaign's three- and four-offset cells where π0's evaluation touched the table or itself
+# (390–1,005 DART contacts in 10 episodes): reaching, the estimator relearning the faults at each reset.
+REACH_CASES = [("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4), ("offset:1,3,5,7@45", 1)]
+
+
+@pytest.mark.parametrize("spec,seed", REACH_CASES)
+def test_no_contact_reaching_under_three_and_four_offsets(spec, seed):
+    from bpm_control.learning.common.evaluation import evaluate
+    from bpm_control.learning.ddpg.shipped import load_pretrained
+    from bpm_control.learning.tasks.reach_env import ReachEnv
+
+    result = evaluate(load_pretrained().act, ReachEnv(), 10, seed=seed, faults=spec)
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0, result
+
+
 # onsets chosen where the blind controller does collide within the first 0.5 s (seed 0)
 ONSETS = ["offset:3@45:t=4.6", "offset:5@45:t=4.6", "offset:5@45:t=4.1", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
 AFTER = 2.0  # s simulated after the onset
