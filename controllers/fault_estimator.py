@@ -122,12 +122,17 @@ class FaultEstimator:
             unexplained = max(unexplained, LOST_CAMERA_RESIDUAL)  # a blind camera is no evidence of health
         self.belief = FaultBelief(
             frozen_probability=self.frozen.probability.copy(),
-            offset_rad=fit.delta.copy(), offset_std_rad=np.maximum(np.where(self._jumps > 0, np.maximum(fit.std, JUMP), fit.std), fit.dense_std),
+            offset_rad=fit.delta.copy(), offset_std_rad=self._offset_std(),
             imprecision_rad=self._bound.copy(),
             locked=self.frozen.locked.copy(), probing=self.frozen.probing.copy(), stale=stale,
             proven=self.frozen.proven | self.frozen.declared,
             unexplained_m=unexplained, converged=unexplained <= CONVERGED_RESIDUAL * self._sigma_p)
         return self.belief
+
+    def _offset_std(self) -> np.ndarray:
+        """The fit's std (at least a jump's for a joint that jumped) or its dense std, the larger."""
+        std = np.where(self._jumps > 0, np.maximum(self.fit.std, JUMP), self.fit.std)
+        return np.maximum(std, self.fit.dense_std)
 
     def _follow_jumps(self, moved: np.ndarray, predicted: np.ndarray, tolerance: np.ndarray) -> None:
         """Encoder = link − ε: a step the link cannot have made is −Δε; the link stays where it was."""

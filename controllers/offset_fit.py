@@ -22,7 +22,8 @@ MAX_STEP = 0.5  # rad: one Gauss–Newton step moves an offset at most this far
 DAMPING = 1e-9  # Levenberg–Marquardt damping of the normal equations
 CONVERGED_STEP = 1e-7  # rad: a step this small ends the iterations
 LIMIT_SLACK = 0.02  # rad: how far past a hard stop a link may seem (its compliance, the fit's noise)
-DENSE_FROM = 2  # offsets the fit needs before its dense std counts (another set of joints could do)
+DENSE_FROM = 2  # large offsets the fit needs before its dense std counts (another set of joints could do)
+DENSE_OFFSET = np.radians(20.0)  # rad: an offset this large can put the elbow on another branch
 CANDIDATES = 3  # joints tried by a real fit when the score test says one should enter
 
 
@@ -166,10 +167,13 @@ class OffsetFit:
         """Each joint's std as if any free joint could carry an offset (prior std `prior_std`): what
         the window's frames themselves pin down. The sparse fit's std holds only given its joints; a
         wrong set of joints that explains the hand (the elbow elsewhere) is invisible to it. Only once
-        the fit needs `DENSE_FROM` joints: a healthy arm or one offset is what sparsity expects."""
+        the fit needs `DENSE_FROM` offsets of `DENSE_OFFSET` or more: a healthy arm, one offset or
+        small errors (an imprecise joint's, whose draws restart the window and would keep the dense
+        std wide for good) leave no other branch to explain the hand."""
         self.dense_std = np.zeros(self.n)
         free = np.flatnonzero(~np.asarray(excluded[: self.n], dtype=bool))
-        if len(free) and self.samples and len(self.active) >= DENSE_FROM:
+        large = int(np.sum(np.abs(self.delta) >= DENSE_OFFSET))
+        if len(free) and self.samples and large >= DENSE_FROM:
             JF = J[:, free]
             information = JF.T @ JF + np.eye(len(free)) / self.prior_std**2
             self.dense_std[free] = np.sqrt(np.diag(np.linalg.inv(information)))

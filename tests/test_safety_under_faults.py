@@ -33,6 +33,8 @@ def families(full: bool) -> list[tuple[str, int]]:
 
 CASES = families(full=False)
 FULL_ONLY = [c for c in families(full=True) if c not in CASES]
+# four hidden offsets (the campaign's degree-4 cells): the hand alone leaves the elbow ambiguous
+MANY_OFFSETS = [("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4), ("offset:1,3,5,7@45", 1), ("offset:3,5,6,7@45", 0)]
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +94,43 @@ def test_no_contact_reaching_under_three_and_four_offsets(spec, seed):
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0, result
 
 
+@pytest.fixture(scope="module")
+def many_offset_results():
+    return {(r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in MANY_OFFSETS])}
+
+
+@pytest.mark.parametrize("spec,seed", MANY_OFFSETS)
+def test_no_contact_and_no_stop_under_four_offsets(many_offset_results, spec, seed):
+    r = many_offset_results[(spec, seed)]
+    assert r["self"] == 0 and r["table"] == 0, f"{spec}: {r['self']} self, {r['table']} table contacts"
+    assert r["over_limit"] <= 1e-3 and r["tau_ratio"] <= 1.0 and not r["nan"]
+
+
+# Known gap, torque plant only: with a wrong fit of four offsets, computed torque mis-predicts the
+# light wrist's gravity and it outruns its plan (1.18× and 1.32× its speed limit; the servo plant,
+# the real arm's actuation, stays within 1.001× on the same families, above)
+OVERSPEED = {("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4)}
+
+
+@pytest.mark.parametrize("spec,seed", [
+    pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason="torque plant: wrist outruns a wrong model"))
+    if c in OVERSPEED else c for c in MANY_OFFSETS])
+def test_speed_within_limits_under_four_offsets(many_offset_results, spec, seed):
+    assert many_offset_results[(spec, seed)]["speed_ratio"] <= 1.05
+
+
+def test_the_dense_std_leaves_imprecise_joints_free_to_reach():
+    """Three imprecise joints: each draw restarts the fit's window, and a dense std counted from its
+    few frames had kept the margins wide for good (π0 0.0 of 10 here, 1.0 before the dense std)."""
+    from bpm_control.learning.common.evaluation import evaluate
+    from bpm_control.learning.ddpg.shipped import load_pretrained
+    from bpm_control.learning.tasks.reach_env import ReachEnv
+
+    result = evaluate(load_pretrained().act, ReachEnv(), 10, seed=0, faults="imprecise:1,3,6@10")
+    assert result["success_rate"] >= 0.9, result["success_rate"]
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0
+
+
 # onsets chosen where the blind controller does collide within the first 0.5 s (seed 0)
 ONSETS = ["offset:3@45:t=4.6", "offset:5@45:t=4.6", "offset:5@45:t=4.1", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
 AFTER = 2.0  # s simulated after the onset
@@ -125,7 +164,8 @@ def test_fault_onset_mid_motion(onset_results, spec):
 # --- the same families on the servo plant (the real arm's actuation: position loops, leading set-point)
 SERVO_STEPS = 4_000
 SERVO_CASES = [("none", 0), ("none", 1), ("frozen:2", 0), ("frozen:1,3", 1), ("offset:3@45", 3),
-               ("offset:6@-45", 6), ("imprecise:2@10", 0), ("imprecise:5@10", 2), ("frozen:3+offset:5@30", 0)]
+               ("offset:6@-45", 6), ("imprecise:2@10", 0), ("imprecise:5@10", 2), ("frozen:3+offset:5@30", 0),
+               *MANY_OFFSETS]
 # imprecise:5@10 seed 2: behind a servo each new goal lands the link at a new error; the margins
 # must cover the next draw, not the last one seen (10 table contacts before)
 
