@@ -51,7 +51,8 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     before = evaluate(prior.act, ReachEnv(faults=faults), eval_episodes, seed=seed)
     agent = BPM(prior, seed=seed)
     curve = agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=progress)
-    after = evaluate(agent.act, ReachEnv(faults=faults), eval_episodes, seed=seed)
+    eval_env = ReachEnv(faults=faults)
+    after = evaluate(agent.policy(eval_env), eval_env, eval_episodes, seed=seed)  # what BPM deploys
     grasp = grasp_and_lift(agent.act, faults, seed=seed)
     report = {
         "faults": str(faults), "seed": seed, "adaptation_episodes": episodes, "screened": screened,
