@@ -70,11 +70,6 @@ class FaultEstimator:
         self.belief = FaultBelief()
 
     @property
-    def jumps(self) -> np.ndarray:
-        """Encoder jumps seen per joint 1..7 since the reset (steps the link's motion cannot explain)."""
-        return self._jumps.copy()
-
-    @property
     def probe_duration(self) -> float:
         """Seconds a locked joint is probed for (the QP widens margins by the probe's travel)."""
         return self.frozen.probe_for * self.dt

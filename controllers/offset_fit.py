@@ -50,6 +50,7 @@ class OffsetFit:
         self.active: list[int] = []
         self.std = np.zeros(self.n)
         self.dense_std = np.zeros(self.n)
+        self._bounds = (np.full(self.n, -np.inf), np.full(self.n, np.inf))  # _physical_bounds, per frame
         self.cost = 0.0
         self.position_residual = 0.0
 
@@ -74,7 +75,7 @@ class OffsetFit:
     def _gauss_newton(self, active: list[int], delta: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
         """Fit δ on `active` (others fixed at 0) from `delta`: (δ, cost, r, J) at the result."""
         delta = delta.copy()
-        low, high = self._physical_bounds()
+        low, high = self._bounds
         r, J = self._linearize(self.samples, delta)
         for _ in range(self.iterations if active else 0):
             JA = J[:, active]
@@ -119,6 +120,7 @@ class OffsetFit:
         for j in [j for j in self.active if excluded[j]]:
             self.active.remove(j)
             self.delta[j] = 0.0
+        self._bounds = self._physical_bounds()  # the window's, for every fit of this frame
         delta, cost, r, J = self._gauss_newton(self.active, self.delta)
         delta, cost, r, J = self._add_joints(delta, cost, r, J, excluded)
         delta, cost, r, J = self._drop_joints(delta, cost, r, J)

@@ -21,16 +21,22 @@ def wandering(arm, rng, steps, every=40, spread=0.25):
     return targets
 
 
-def drive(arm, spec, seconds, camera=None, seed=0):
+def drive(arm, spec, seconds, camera=None, seed=0, settled=False, watch=None):
+    """Wandering targets under `spec` for `seconds`. `settled`: the first reading already shows the
+    faults (as in ReachEnv), else the encoders step at the first one; `watch(m, controller)` each step."""
     plant = DartPlant(arm, with_object=False, seed=seed)
     m = plant.reset()
     plant.inject(FaultSet.parse(spec))
+    if settled:
+        m = plant.step()
     estimator = FaultEstimator(arm, plant.dt, camera=camera) if camera is not None else "default"
     controller = QPController(arm, dt=plant.dt, estimator=estimator)
     for target in wandering(arm, np.random.default_rng(seed), int(round(seconds / plant.dt))):
         r = controller.solve(m, target)
         plant.apply(r.command)
         m = plant.step()
+        if watch is not None:
+            watch(m, controller)
     return controller.belief, plant
 
 
@@ -58,23 +64,18 @@ def test_offset_found_through_a_noisy_camera(arm, spec, joint):
 @pytest.mark.parametrize("spec,seed", [("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4)])
 def test_four_offsets_give_no_redraws_and_no_link_past_its_stop(arm, spec, seed):
     """Four 45° offsets mis-predict gravity, so the links miss the plan every period: that is the
-    links' own motion, no encoder jump (each miss was once read as a redraw and shifted the fit, and
-    the wandering estimates looked like joints imprecise by 60–180°). No fit may put a link past its
+    links' own motion, not an imprecise redraw (each miss was once read as one and shifted the fit, and
+    the wandering estimates looked like joints imprecise by 60–300°). No fit may put a link past its
     hard stop (the elbow-flipped branches that explain the hand as well)."""
-    plant = DartPlant(arm, with_object=False, seed=seed)
-    plant.reset()
-    plant.inject(FaultSet.parse(spec))
-    m = plant.step()  # the encoders show the offsets from the first reading on (as in ReachEnv)
-    controller = QPController(arm, dt=plant.dt)
-    worst = -np.inf
-    for target in wandering(arm, np.random.default_rng(seed), int(round(2.0 / plant.dt))):
-        r = controller.solve(m, target)
-        plant.apply(r.command)
-        m = plant.step()
+    worst = [-np.inf]
+
+    def past_stop(m, controller):
         links = m.q + controller.belief.model_offset()
-        worst = max(worst, float(np.max(links - arm.upper)), float(np.max(arm.lower - links)))
-    assert worst <= 0.02 + 1e-9  # the fit's slack past a stop
-    assert controller.belief.imprecision_rad.max() <= math.radians(MAX_IMPRECISION_DEG)
+        worst[0] = max(worst[0], float(np.max(links - arm.upper)), float(np.max(arm.lower - links)))
+
+    belief, _ = drive(arm, spec, 2.0, seed=seed, settled=True, watch=past_stop)
+    assert worst[0] <= 0.02 + 1e-9  # the fit's slack past a stop
+    assert belief.imprecision_rad.max() <= math.radians(MAX_IMPRECISION_DEG)
 
 
 def test_two_offsets_at_once(arm):

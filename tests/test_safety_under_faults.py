@@ -7,6 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from bpm_control.learning.common.evaluation import evaluate
+from bpm_control.learning.ddpg.shipped import load_pretrained
+from bpm_control.learning.tasks.reach_env import ReachEnv
 from safety_runs import run_cases
 
 STEPS = 10_000  # inner steps per case (50 s at 200 Hz)
@@ -79,18 +82,19 @@ def test_imprecision_bound_is_estimated(results, spec, seed):
     assert all(bound[i] == 0.0 for i in range(7) if i + 1 not in joints)
 
 
+@pytest.fixture(scope="module")
+def pi0():
+    return load_pretrained()
+
+
 # The campaign's three- and four-offset cells where π0's evaluation touched the table or itself
 # (390–1,005 DART contacts in 10 episodes): reaching, the estimator relearning the faults at each reset.
 REACH_CASES = [("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4), ("offset:1,3,5,7@45", 1)]
 
 
 @pytest.mark.parametrize("spec,seed", REACH_CASES)
-def test_no_contact_reaching_under_three_and_four_offsets(spec, seed):
-    from bpm_control.learning.common.evaluation import evaluate
-    from bpm_control.learning.ddpg.shipped import load_pretrained
-    from bpm_control.learning.tasks.reach_env import ReachEnv
-
-    result = evaluate(load_pretrained().act, ReachEnv(), 10, seed=seed, faults=spec)
+def test_no_contact_reaching_under_three_and_four_offsets(pi0, spec, seed):
+    result = evaluate(pi0.act, ReachEnv(), 10, seed=seed, faults=spec)
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0, result
 
 
@@ -119,14 +123,10 @@ def test_speed_within_limits_under_four_offsets(many_offset_results, spec, seed)
     assert many_offset_results[(spec, seed)]["speed_ratio"] <= 1.05
 
 
-def test_the_dense_std_leaves_imprecise_joints_free_to_reach():
+def test_the_dense_std_leaves_imprecise_joints_free_to_reach(pi0):
     """Three imprecise joints: each draw restarts the fit's window, and a dense std counted from its
     few frames had kept the margins wide for good (π0 0.0 of 10 here, 1.0 before the dense std)."""
-    from bpm_control.learning.common.evaluation import evaluate
-    from bpm_control.learning.ddpg.shipped import load_pretrained
-    from bpm_control.learning.tasks.reach_env import ReachEnv
-
-    result = evaluate(load_pretrained().act, ReachEnv(), 10, seed=0, faults="imprecise:1,3,6@10")
+    result = evaluate(pi0.act, ReachEnv(), 10, seed=0, faults="imprecise:1,3,6@10")
     assert result["success_rate"] >= 0.9, result["success_rate"]
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0
 
