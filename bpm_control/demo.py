@@ -1,4 +1,4 @@
-"""The demo, the main job: a sudden fault, π0 before, BPM adapting, π0 after, and a grasp."""
+"""The demo, the main job: a sudden fault, π0 before, BPM adapting, what it deploys after, and a grasp."""
 from __future__ import annotations
 
 import json
@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bpm_control.campaign.report import write_json_atomic
+from bpm_control.learning.tasks.policy import Deployable, Policy, policy_on
 from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
 from bpm_control.models import FaultSet
 
@@ -53,7 +54,7 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     curve = agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=progress)
     eval_env = ReachEnv(faults=faults)
     after = evaluate(agent.policy(eval_env), eval_env, eval_episodes, seed=seed)  # what BPM deploys
-    grasp = grasp_and_lift(agent.act, faults, seed=seed)
+    grasp = grasp_and_lift(agent, faults, seed=seed)  # its reach: what BPM deploys on the grasp's env
     report = {
         "faults": str(faults), "seed": seed, "adaptation_episodes": episodes, "screened": screened,
         "before_success": before["success_rate"], "after_success": after["success_rate"],
@@ -67,7 +68,7 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     }
     if out is not None:
         out = Path(out)
-        report["animation"] = str(record_before_after(prior.act, agent.act, faults, seed, out / "demo.gif"))
+        report["animation"] = str(record_before_after(prior.act, agent, faults, seed, out / "demo.gif"))
     report["wall_s"] = time.perf_counter() - t0
     if out is not None:
         write_json_atomic(report, out / "demo.json")
@@ -75,17 +76,20 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     return report
 
 
-def record_before_after(before, after, faults: FaultSet, seed: int, path: str | Path) -> Path:
-    """One reach toward the same fresh target under `faults`: π0 on the left, the adapted policy on
-    the right, side by side in a GIF (the env's offscreen rgb_array frames, written with imageio)."""
+def record_before_after(before: Policy | Deployable, after: Policy | Deployable, faults: FaultSet, seed: int,
+                        path: str | Path) -> Path:
+    """One reach toward the same fresh target under `faults`: π0 on the left, the adapted policy (or
+    what an agent deploys) on the right, side by side in a GIF (the env's offscreen rgb_array
+    frames, written with imageio)."""
     import imageio.v3 as iio
 
     from bpm_control.learning import ReachEnv
     from bpm_control.learning.common.files import atomic_write
 
     halves, frame_ms = [], 0
-    for policy in (before, after):
+    for shown in (before, after):
         env = ReachEnv(faults=faults, render_mode="rgb_array")
+        policy = policy_on(shown, env)
         frame_ms = int(1000 * env.config.policy_dt * ANIMATION_EVERY)
         obs, _ = env.reset(seed=seed)
         frames, done, step = [env.render()], False, 0

@@ -38,7 +38,8 @@ def main(count: int, episodes: int, seed: int, first: int = PLACEMENT_SEEDS) -> 
         faults = FaultSet.sample(mode, 1, rng)
         agent = BPM(prior, seed=seed)
         agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=False)
-        out[mode] = placements(agent.act, faults, count, str(faults), first)
+        out[mode] = placements(agent, faults, count, str(faults), first)  # what BPM deploys
+        out[mode]["deployed"] = "model candidate" if agent.deploys_model else "pi_theta"
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     return out
 

@@ -27,6 +27,31 @@ def test_the_grasp_lifts_under_a_frozen_joint_it_only_believes_in(policy):
     assert r["object_rise_m"] >= LIFTED
 
 
+class ModelReachAgent:
+    """Deploys the model candidate's reach on the env it is given (as BPM does when β favours it)."""
+
+    def __init__(self):
+        self.envs = []
+
+    def policy(self, env):
+        from bpm_control.learning.bpm.model_candidate import belief_reach
+        self.envs.append(env)
+        return belief_reach(env)
+
+
+def test_an_agent_reaches_for_the_grasp_with_what_it_deploys_on_the_grasps_env(policy):
+    agent = ModelReachAgent()
+    deployed = grasp_and_lift(agent, FaultSet.parse("offset:2@45"), seed=0)
+    assert len(agent.envs) == 1 and agent.envs[0].plant.object is not None  # asked on the grasp's env
+    assert deployed["reached"] and deployed["reach_error_m"] < 0.03, deployed
+    assert not grasp_and_lift(policy, FaultSet.parse("offset:2@45"), seed=0)["reached"]  # π0's reach misses
+
+
+def test_a_policy_that_is_neither_callable_nor_an_agent_is_refused():
+    with pytest.raises(TypeError, match="policy"):
+        grasp_and_lift("pi0", FaultSet(), seed=0)
+
+
 def test_the_grasp_orientation_points_down_with_the_jaws_square_to_a_face():
     yaw = np.radians(30.0)
     obj = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1.0]])

@@ -144,12 +144,15 @@ class BPM:
         """The adapted policy π_θ, greedy."""
         return self.learner.act(obs)
 
+    @property
+    def deploys_model(self) -> bool:
+        """Whether `policy` deploys the model candidate (β believes in it most)."""
+        return bool(self.config.model_proposes and int(np.argmax(self.beta)) == self.model_index)
+
     def policy(self, env: gym.Env) -> Callable[[np.ndarray], np.ndarray]:
         """What BPM deploys on `env` after adaptation (what is evaluated): the model candidate's
         reach on that env's fault belief when β believes in it most, else π_θ greedy."""
-        if self.config.model_proposes and int(np.argmax(self.beta)) == self.model_index:
-            return belief_reach(env)
-        return self.act
+        return belief_reach(env) if self.deploys_model else self.act
 
     # --- the learner's objective ---------------------------------------------------------------
     def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: tuple) -> torch.Tensor:

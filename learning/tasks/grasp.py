@@ -22,11 +22,10 @@ on for the descent, the close and the lift, on a branch planned again for where 
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
 from bpm_control.learning.tasks.layout import OBS
+from bpm_control.learning.tasks.policy import Deployable, Policy, policy_on
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import GRIPPER, HOME, FaultSet
 from bpm_control.models.faults import Fault
@@ -243,10 +242,12 @@ class Grasp:
                 float(np.arccos(np.clip(hand[:, 0] @ self.rotation[:, 0], -1.0, 1.0))))
 
 
-def grasp_and_lift(policy: Callable[[np.ndarray], np.ndarray], faults: FaultSet, seed: int = 0) -> dict:
-    """One placement: the learned reach to the pre-grasp point, then transit, line up, descend,
-    close, lift and hold (DART's own object position decides `lifted`)."""
+def grasp_and_lift(policy: Policy | Deployable, faults: FaultSet, seed: int = 0) -> dict:
+    """One placement: the learned reach to the pre-grasp point (`policy`, or what an agent deploys on
+    this env), then transit, line up, descend, close, lift and hold (DART's own object position
+    decides `lifted`)."""
     env = ReachEnv(faults=faults, with_object=True, terminate_on_success=True)
+    policy = policy_on(policy, env)
     env.reset(seed=seed)
     pre = env.target + np.array([0.0, 0.0, PRE_GRASP_HEIGHT])
     obs, info = env.reset(seed=seed, options={"target": pre})  # the object stands under `pre`
