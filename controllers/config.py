@@ -26,6 +26,9 @@ class QPConfig:
     detection_distance: float = 0.25  # m: pairs farther apart give no row (far enough to brake from full speed)
     damper_time: float = 0.05  # s
     approach_brake: float = 10.0  # m/s², deceleration in reserve for an approaching pair
+    # m/s: the most a pair closer than `margin` (where the dampers alone never let it go: its motion
+    # missed the plan, a wrong fit's gravity sagging the jaw onto the table) is asked to separate at
+    separation_speed: float = 0.02
     # faults the controller can see
     stall_detection: bool = True
     # rad/s²: a joint that has not yet followed a command since the reset accelerates at most this
@@ -81,7 +84,8 @@ class QPConfig:
             if not (math.isfinite(value) and 0 < value <= 1):
                 raise ValueError(f"QP setting {name} must be in (0, 1], got {value!r}")
         for name in ("margin", "regularization", "hidden_fault_margin", "recovery_slack_limit",
-                     "unproven_acceleration", "imprecise_acceleration", "approach_brake", "detection_distance", "gripper_force",
+                     "unproven_acceleration", "imprecise_acceleration", "approach_brake", "separation_speed",
+                     "detection_distance", "gripper_force",
                      "disturbance_observer_hz"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):

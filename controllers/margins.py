@@ -4,7 +4,7 @@ For each pair closer than the detection distance, with distance d, margin d_s, �
 gradient row J_d (ḋ = J_d·q̇, from coal witness points and normals), require
 
     J_d·(q̇ + q̈·dt) ≥ −min(sqrt(2·a_d·Δ), Δ/τ_d)            (Δ ≥ 0)
-    J_d·(q̇ + q̈·dt) ≥ min(−Δ/τ_d, v_sep)                    (Δ < 0: move apart)
+    J_d·(q̇ + q̈·dt) ≥ max(0, min((d_b − d)/τ_d, v_sep))      (Δ < 0: no closer; below d_b apart)
 
 Far from the margin the approach speed is capped by what a deceleration a_d can still stop before
 it (braking distance); near it the classic damper Δ/τ_d makes d⁺ − d_s ≥ (d − d_s)(1 − dt/τ_d), so
@@ -26,15 +26,19 @@ def damper_rows(
     a_brake: float,
     dt: float,
     max_separation_speed: float = 0.0,
+    separate_below: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G, h) for G·q̈ ≤ h, one row per near pair.
 
-    Inside the margin (not yet in contact) the pair is asked to separate, at most at
-    `max_separation_speed`, so that a margin that widens at once does not demand a violent move.
+    Inside the margin a pair may not come closer; closer than `separate_below` (the base margin,
+    inside which the dampers alone never let a pair go: the motion missed the plan) it is asked to
+    separate, at most at `max_separation_speed`. A margin that widens at once (the model's
+    uncertainty grew) only stops the approach: pushing every pair out of it would drive the hand
+    off targets near the table.
     """
     J = rows.jacobian
     gap = rows.distance - margin
     braking = np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0))
-    allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time),
-                                np.maximum(gap / damper_time, -max_separation_speed))
+    separation = np.minimum((separate_below - rows.distance) / damper_time, max_separation_speed)
+    allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time), -np.maximum(separation, 0.0))
     return -J * dt, J @ dq + allowed_approach

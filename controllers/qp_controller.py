@@ -173,7 +173,8 @@ class QPController:
         q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)  # encoders
         P, cost = tracking_objective(q_ref, c.regularization)
         G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
-        G_d, h_d = damper_rows(rows, dq, margin + np.abs(rows.jacobian) @ plan.u, c.damper_time, c.approach_brake, dt)
+        G_d, h_d = damper_rows(rows, dq, margin + np.abs(rows.jacobian) @ plan.u, c.damper_time, c.approach_brake, dt,
+                               c.separation_speed, c.margin)
         t_build = time.perf_counter()
         x, slack, status = self._solve_or_recover(P, cost, G_tau, h_tau, G_d, h_d, lb, ub)
         t_solve = time.perf_counter()

@@ -259,3 +259,18 @@ def test_the_disturbance_observer_holds_the_light_wrist_against_an_unmodelled_lo
     without, with_observer = _hold_against_a_load(arm, 0.0), _hold_against_a_load(arm, 10.0)
     assert without > 0.1  # computed torque alone: as stiff as the wrist's inertia
     assert with_observer < 0.1 * without
+
+
+def test_pairs_inside_the_widened_margin_stop_and_only_those_below_the_base_margin_separate():
+    from bpm_control.controllers.margins import damper_rows
+    from bpm_control.models.arm import DistanceRows
+    J = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    rows = DistanceRows(distance=np.array([0.05, 0.009, 0.0]), jacobian=J, pair_index=np.arange(3))
+    dq, dt, tau = np.array([-0.1, -0.1]), 0.005, 0.05
+    G, h = damper_rows(rows, dq, np.array([0.08, 0.08, 0.08]), tau, 10.0, dt, 0.02, 0.01)
+    # G q̈ ≤ h  ⇔  J (q̇ + q̈ dt) ≥ −h + J q̇ : the least next-step separation speed each pair must have
+    least = -(h - J @ dq)
+    assert least[0] == 0.0  # inside the widened margin, above the base one: no closer, not pushed
+    assert least[1] == pytest.approx((0.01 - 0.009) / tau)  # just below the base margin: a gentle push
+    assert least[2] == pytest.approx(0.02)  # in contact: at most the separation speed
+    np.testing.assert_allclose(G, -J * dt)
