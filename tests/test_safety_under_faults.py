@@ -10,6 +10,7 @@ import pytest
 from bpm_control.learning.common.evaluation import evaluate
 from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
+from bpm_control.models import FaultSet
 from safety_runs import run_cases
 
 STEPS = 10_000  # inner steps per case (50 s at 200 Hz)
@@ -98,6 +99,18 @@ def test_no_contact_reaching_under_three_and_four_offsets(pi0, spec, seed):
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0, result
 
 
+def test_a_policy_fine_tuned_under_four_offsets_keeps_the_jaw_off_the_table():
+    """The campaign's fine-tuning cell offset:2,3,4,6@45 seed 4: after 10 episodes its policy pressed
+    the jaw onto the table in the evaluations (440 contact steps). The fit's wrong branch mispredicts
+    the gravity, the jaw sags below the base margin, and the dampers there only stopped the approach;
+    now such a pair is asked to separate (QPConfig.separation_speed)."""
+    from bpm_control.campaign.run import run_adaptation
+
+    r = run_adaptation("ddpg-finetune", FaultSet.parse("offset:2,3,4,6@45"), 10, seed=4, eval_episodes=10,
+                       prior=load_pretrained(), progress=False)
+    assert r["eval_self_contacts"] == 0 and r["eval_table_contacts"] == 0, r["eval_after"]
+
+
 @pytest.fixture(scope="module")
 def many_offset_results():
     return {(r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in MANY_OFFSETS])}
@@ -132,7 +145,7 @@ def test_the_dense_std_leaves_imprecise_joints_free_to_reach(pi0):
 
 
 # onsets chosen where the blind controller does collide within the first 0.5 s (seed 0)
-ONSETS = ["offset:3@45:t=4.6", "offset:5@45:t=4.6", "offset:5@45:t=4.1", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
+ONSETS = ["offset:3@45:t=4.8", "offset:5@45:t=4.6", "offset:5@45:t=4.1", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
 AFTER = 2.0  # s simulated after the onset
 
 
