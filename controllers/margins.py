@@ -4,7 +4,9 @@ For each pair closer than the detection distance, with distance d, margin d_s, �
 gradient row J_d (ḋ = J_d·q̇, from coal witness points and normals), require
 
     J_d·(q̇ + q̈·dt) ≥ −min(sqrt(2·a_d·Δ), Δ/τ_d)            (Δ ≥ 0)
-    J_d·(q̇ + q̈·dt) ≥ max(0, min((d_b − d)/τ_d, v_sep))      (Δ < 0: no closer; below d_b apart)
+    J_d·(q̇ + q̈·dt) ≥ max(0, min((d_b − d)/τ_d, v_sep·w))    (Δ < 0: no closer; below d_b apart)
+
+with d_b the base margin and w = min(1, (d_s − d_b)/1 mm): how far the model's doubt widened the margin.
 
 Far from the margin the approach speed is capped by what a deceleration a_d can still stop before
 it (braking distance); near it the classic damper Δ/τ_d makes d⁺ − d_s ≥ (d − d_s)(1 − dt/τ_d), so
@@ -16,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from bpm_control.models.arm import DistanceRows
+
+DOUBT_FULL_M = 1e-3  # a margin widened by this much or more (the model in doubt) gets the full separation speed
 
 
 def damper_rows(
@@ -30,15 +34,17 @@ def damper_rows(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G, h) for G·q̈ ≤ h, one row per near pair.
 
-    Inside the margin a pair may not come closer; closer than `separate_below` (the base margin,
-    inside which the dampers alone never let a pair go: the motion missed the plan) it is asked to
-    separate, at most at `max_separation_speed`. A margin that widens at once (the model's
-    uncertainty grew) only stops the approach: pushing every pair out of it would drive the hand
-    off targets near the table.
+    Inside the margin a pair may not come closer. Closer than `separate_below` (the base margin)
+    it is asked to separate, at most at `max_separation_speed` scaled by how far the model's doubt
+    widened its margin (× min(1, widening / DOUBT_FULL_M)): where the model is doubtful its motion
+    can miss the plan (a wrong fit's gravity sags the jaw onto the table); where it is sure, the
+    dampers' first-order slack of a millimetre is left alone. A margin that widens at once only
+    stops the approach: pushing every pair out of it would drive the hand off targets near the table.
     """
     J = rows.jacobian
     gap = rows.distance - margin
     braking = np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0))
-    separation = np.minimum((separate_below - rows.distance) / damper_time, max_separation_speed)
+    doubt = np.clip((margin - separate_below) / DOUBT_FULL_M, 0.0, 1.0)
+    separation = np.minimum((separate_below - rows.distance) / damper_time, max_separation_speed * doubt)
     allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time), -np.maximum(separation, 0.0))
     return -J * dt, J @ dq + allowed_approach

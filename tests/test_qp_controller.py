@@ -261,7 +261,7 @@ def test_the_disturbance_observer_holds_the_light_wrist_against_an_unmodelled_lo
     assert with_observer < 0.1 * without
 
 
-def test_pairs_inside_the_widened_margin_stop_and_only_those_below_the_base_margin_separate():
+def test_pairs_inside_the_widened_margin_stop_and_only_doubtful_ones_below_the_base_margin_separate():
     from bpm_control.controllers.margins import damper_rows
     from bpm_control.models.arm import DistanceRows
     J = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
@@ -274,3 +274,9 @@ def test_pairs_inside_the_widened_margin_stop_and_only_those_below_the_base_marg
     assert least[1] == pytest.approx((0.01 - 0.009) / tau)  # just below the base margin: a gentle push
     assert least[2] == pytest.approx(0.02)  # in contact: at most the separation speed
     np.testing.assert_allclose(G, -J * dt)
+    # a model without doubt (margin not widened) leaves the dampers' millimetre of slack alone ...
+    _, h_sure = damper_rows(rows, dq, np.full(3, 0.01), tau, 10.0, dt, 0.02, 0.01)
+    np.testing.assert_allclose(-(h_sure - J @ dq)[1:], 0.0, atol=1e-12)
+    # ... and a margin widened by half a millimetre asks half the separation speed at most
+    _, h_half = damper_rows(rows, dq, np.full(3, 0.0105), tau, 10.0, dt, 0.02, 0.01)
+    assert -(h_half - J @ dq)[2] == pytest.approx(0.01)
