@@ -124,9 +124,10 @@ def test_no_contact_and_no_stop_under_four_offsets(many_offset_results, spec, se
 
 
 # Known gap, torque plant only: with a wrong fit of four offsets, computed torque mis-predicts the
-# light wrist's gravity and it outruns its plan (1.18× and 1.32× its speed limit; the servo plant,
-# the real arm's actuation, stays within 1.001× on the same families, above)
-OVERSPEED = {("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4)}
+# light wrist's gravity and it outruns its plan (1.18× its speed limit; the servo plant, the real
+# arm's actuation, stays within 1.001× on the same families, above). offset:2,3,4,6@45 seed 4 was
+# 1.32× before pairs below the base margin were asked to separate; now within 1.05×
+OVERSPEED = {("offset:1,2,4,5@45", 2)}
 
 
 @pytest.mark.parametrize("spec,seed", [
