@@ -52,7 +52,7 @@ class BPMConfig:
     # (AUC / success after 10, with vs without): offset 1 0.98 / 1.00 vs 0.83 / 0.82, offset 2
     # 0.99 / 1.00 vs 0.68 / 0.74, frozen 1 0.92 / 0.96 vs 0.82 / 0.88, frozen 2 0.44 / 0.48 vs
     # 0.36 / 0.35 (DDPG fine-tuning 0.79 / 0.74, 0.71 / 0.66, 0.87 / 0.86, 0.23 / 0.20); in the
-    # campaign, AUC over fine-tuning +0.07 [+0.02, +0.13] frozen, +0.18 [+0.11, +0.25] offset
+    # campaign, AUC over fine-tuning +0.07 [+0.02, +0.13] frozen, +0.17 [+0.10, +0.24] offset
     # (+0.00 / +0.00 without it). 77 s a run with it here against 24 s without, most of it the IK
     # pose search
     model_proposes: bool = True
