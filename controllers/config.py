@@ -26,8 +26,9 @@ class QPConfig:
     detection_distance: float = 0.25  # m: pairs farther apart give no row (far enough to brake from full speed)
     damper_time: float = 0.05  # s
     approach_brake: float = 10.0  # m/s², deceleration in reserve for an approaching pair
-    # m/s: the most a pair closer than `margin` (where the dampers alone never let it go: its motion
-    # missed the plan, a wrong fit's gravity sagging the jaw onto the table) is asked to separate at
+    # m/s: the most a pair closer than `margin` is asked to separate at, where the model's doubt
+    # widened its margin (there its motion can miss the plan: a wrong fit's gravity sags the jaw
+    # onto the table); with a sure model the dampers' millimetre of slack is left alone (margins.py)
     separation_speed: float = 0.02
     # faults the controller can see
     stall_detection: bool = True
