@@ -140,7 +140,7 @@ def hardware_reach(port: str, seed: int = 0, realtime: bool = True, config: str 
     from bpm_control.learning.tasks.reach_env import ReachEnv
 
     agent = load_pretrained()
-    plant = plant if plant is not None else DynamixelPlant(port, dt=0.01, realtime=realtime, config=config)
+    plant = plant if plant is not None else DynamixelPlant(port, realtime=realtime, config=config)
     try:
         env = ReachEnv(plant=plant)
         obs, info = env.reset(seed=seed)

@@ -1,9 +1,18 @@
 """The real arm behind the Plant protocol: Dynamixel servos on one bus, through dynamixel-sdk.
 
-Each period: the goals (and moving speeds) go out in one sync write per protocol, then the present
-positions come back (protocol 2.0: one sync read; protocol 1.0: one read per servo — sync read is a
-2.0 instruction, and dynamixel-sdk 4.1.0's GroupBulkRead is broken on 1.0). Servos close their own
-position loops, so `Command.q_des` / `dq_des` drive them and `tau` is ignored.
+Each period: the goals (and moving speeds) go out in one sync write per protocol, then every
+servo's status block (position, load, voltage, temperature) comes back (protocol 2.0: one sync
+read; protocol 1.0: one read per servo — sync read is a 2.0 instruction, and dynamixel-sdk 4.1.0's
+GroupBulkRead is broken on 1.0). The error byte of every status packet is looked at (on 2.0 with
+Hardware Error Status behind its alert flag): a servo reporting an error holds and the step raises
+one BusError. Servos close their own position loops, so `Command.q_des` / `dq_des` drive them and
+`tau` is ignored.
+
+The driver never assumes the servos' state: at open it reads every servo's Torque Enable and
+present position; `close()` turns off every servo whose Torque Enable reads on, whoever turned it
+on; `step()` / `apply()` before `reset()` are refused. While the plant is open a stop signal or the
+interpreter's exit runs `close()` (hardware/safe_stop.py).
+
 Faults are emulated in the driver (the paper disabled joints on purpose) with the same FaultSchedule
 the DART plant uses, on the plant's own clock (periods stepped × dt), so both behave alike.
 """
@@ -11,6 +20,7 @@ from __future__ import annotations
 
 import termios
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -18,8 +28,9 @@ import dynamixel_sdk as sdk
 import numpy as np
 import serial
 
+from bpm_control.hardware import safe_stop
 from bpm_control.hardware.config import BusConfig, ServoConfig, load_config
-from bpm_control.hardware.servos import decode_error, decode_status
+from bpm_control.hardware.servos import HARDWARE_ALERT, decode_error, decode_hardware_error, decode_status
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import FaultSet
@@ -32,15 +43,31 @@ RESET_TOLERANCE = 0.1  # rad: the arm has settled near its start pose (position 
 RESET_STILL = 0.002  # rad per period: settled
 RESET_TIMEOUT = 10.0  # s
 MIN_SPEED = 0.05  # rad/s: a moving speed of 0 means "as fast as possible" on a Dynamixel
+DEFAULT_DT = 0.025  # s: 40 Hz, a divisor of the reach task's 50 ms policy period; eight servos'
+#                     status reads at 1 Mbps with a 1 ms latency timer take ≈ 10 ms of it
+STALE_REPLY_WAIT = 0.01  # s: a signal can land between a request and its reply; let the reply arrive
 
 
 class BusError(RuntimeError):
-    """The bus failed after the configured retries. `safe` / `unsafe`: the joints whose safe-state
-    write was acknowledged, and those whose was not (or could not be sent)."""
+    """The bus failed after the configured retries, or a servo reported an error. `safe` /
+    `unsafe`: the joints whose safe state was confirmed by read-back, and those whose was not."""
 
     def __init__(self, message: str, safe: list[int] | None = None, unsafe: list[int] | None = None) -> None:
         super().__init__(message)
         self.safe, self.unsafe = list(safe or []), list(unsafe or [])
+
+
+class NotResetError(RuntimeError):
+    """step() or apply() before a successful reset(): nothing is written."""
+
+
+@dataclass
+class StopReport:
+    """What the last safe stop confirmed by read-back, by joint."""
+
+    held: list[int] = field(default_factory=list)
+    torque_off: list[int] = field(default_factory=list)
+    unconfirmed: list[int] = field(default_factory=list)
 
 
 BUS_EXCEPTIONS = (OSError, termios.error, serial.SerialException)  # an unplugged adapter raises these
@@ -67,10 +94,14 @@ def open_port(port: str, baudrate: int) -> tuple[sdk.PortHandler, int | None]:
 class DynamixelPlant:
     """Plant over a Dynamixel bus. `dt` is the period `step()` keeps (when `realtime`)."""
 
+    actuation = "servo"  # position servos: the reach env drives them through leading set-points
+
     def __init__(self, port: str, baudrate: int | None = None, config: BusConfig | str | None = None,
-                 arm: Arm | None = None, dt: float = 0.02, seed: int = 0, realtime: bool = True,
+                 arm: Arm | None = None, dt: float = DEFAULT_DT, seed: int = 0, realtime: bool = True,
                  deadband: float = DEFAULT_DEADBAND, pose_source: Callable[[], tuple] | None = None) -> None:
         self.config = config if isinstance(config, BusConfig) else load_config(config)
+        if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         self.arm = arm if arm is not None else Arm.default()
         self.dt, self.realtime = float(dt), realtime
         self.pose_source = pose_source
@@ -78,13 +109,16 @@ class DynamixelPlant:
         self.port, self.latency_timer_ms = open_port(port, baudrate or self.config.baudrate)
         self.handlers = {p: sdk.PacketHandler(p) for p in self.config.protocols}
         self._servos = self.config.servos
-        self._torque: dict[int, bool | None] = {s.id: False for s in self._servos}  # None: not known
+        self._torque: dict[int, bool | None] = {s.id: None for s in self._servos}  # None: not known
         self._present_valid = np.zeros(NQ, dtype=bool)  # a position was read from this servo
         self._checked = False
+        self._ready = False  # a reset() succeeded since the last bus failure
         self._closed = False
+        self.stopping = False  # close() is under way (a stop signal then waits for it)
+        self.last_stop = StopReport()
         self.health: dict[int, dict[str, float]] = {}  # joint -> load, voltage, temperature
         self._t0 = time.monotonic()
-        self._last_step = None
+        self._last_step: float | None = None
         # realtime periods kept since construction: count, summed and longest (s), overruns (> 1.5 dt)
         self._kept_count, self._kept_total, self._kept_longest, self._overruns = 0, 0.0, 0.0, 0
         self._goal = np.zeros(NQ)
@@ -92,14 +126,18 @@ class DynamixelPlant:
         self._present = np.zeros(NQ)
         self._commanded = np.zeros(NQ)  # the last commanded goal (encoder frame)
         self._periods = 0
-        self._q_prev: np.ndarray | None = None
+        self._q_prev: tuple[np.ndarray, float] | None = None
         self.servo_errors: dict[int, list[str]] = {}
         self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
+        self.torque_at_open = self._read_state()  # before anything is written
+        safe_stop.register(self)
 
     # --- Plant protocol ----------------------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None) -> Measurement:
         """Ping and check every servo's model (once), read where the arm is, hold there, then turn
         torque on servo by servo (a failure rolls the enabled ones back to the safe state)."""
+        self._check_open()
+        self._ready = False
         self._schedule.clear()
         self._periods = 0
         if not self._checked:
@@ -126,6 +164,7 @@ class DynamixelPlant:
         self._q_prev = None
         self._last_step = None  # the first period after a reset starts now
         self._t0 = time.monotonic()
+        self._ready = True
         return self._measure(q)
 
     def _wait_until_at(self, goal: np.ndarray) -> np.ndarray:
@@ -145,17 +184,17 @@ class DynamixelPlant:
     def apply(self, command: Command) -> None:
         if not isinstance(command, Command):
             raise ValueError(f"apply() takes a Command, got {type(command).__name__}")
+        self._check_ready("apply")
         self._commanded = command.landing_goal.copy()
         self._update_faults()
         schedule = self._schedule
         goal = command.q_des + schedule.hidden  # offset / imprecise: the link sits δ from the reading
         goal[schedule.frozen] = schedule.frozen_at[schedule.frozen]
-        for joint in self.servo_errors:  # a servo reporting an error stops where it is
-            goal[joint - 1] = self._present[joint - 1]
         self._goal = self._safe_goal(goal)
         self._speed = np.maximum(np.abs(command.dq_des), MIN_SPEED)
 
     def step(self) -> Measurement:
+        self._check_ready("step")
         if self.realtime and self._last_step is not None:
             wait = self._last_step + self.dt - time.monotonic()
             if wait > 0:
@@ -195,25 +234,48 @@ class DynamixelPlant:
         return self._schedule.hidden.copy()
 
     def close(self) -> None:
-        """Hold every servo where it was last read, then turn its torque off, and release the port
-        (idempotent; after a bus failure it still tries every servo not known to be off)."""
-        if self._closed:
+        """Hold every servo whose torque reads on where it was last read, then turn its torque off,
+        each confirmed by read-back, and release the port (idempotent; after a bus failure it still
+        tries every servo not confirmed off). `last_stop` says what was confirmed."""
+        if self._closed or self.stopping:
             return
+        self.stopping = True
         try:
-            self._safe_stop("hold")
-            self._safe_stop("torque_off")
+            self.port.is_using = False  # a request interrupted by a signal left the SDK's port busy
+            time.sleep(STALE_REPLY_WAIT)
+            held, _ = self._safe_stop("hold")
+            off, on = self._safe_stop("torque_off")
+            self.last_stop = StopReport(held=held, torque_off=off, unconfirmed=on)
         finally:
-            self._closed = True
+            self._closed, self._ready = True, False
+            safe_stop.release(self)
             try:
                 self.port.closePort()
             except BUS_EXCEPTIONS:
                 pass
+            self.stopping = False
+
+    def stop_summary(self) -> str:
+        """One line: which joints the last safe stop held and turned off, confirmed by read-back."""
+        r = self.last_stop
+        return (f"safe stop: held joints {r.held or 'none'}, torque off confirmed on joints {r.torque_off or 'none'}, "
+                f"not confirmed on joints {r.unconfirmed or 'none'}")
 
     def __enter__(self) -> "DynamixelPlant":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise NotResetError("the Dynamixel plant is closed; open a new one")
+
+    def _check_ready(self, what: str) -> None:
+        self._check_open()
+        if not self._ready:
+            raise NotResetError(f"DynamixelPlant.{what}() before reset() (or after a bus error): call reset() "
+                                "first; nothing was written")
 
     # --- faults (emulated in the driver) --------------------------------------------------------
     def _now(self) -> float:
@@ -263,38 +325,109 @@ class DynamixelPlant:
             self._retry(lambda: writer.txPacket(), "sync write of goal positions", handler)
 
     def _read_positions(self) -> np.ndarray:
+        """Every servo's status block: joint angles (encoder frame), health, and the error byte of
+        each status packet. A servo reporting an error holds where it is and one BusError says so."""
         q = np.zeros(NQ)
         errors: dict[int, list[str]] = {}
         for protocol, handler in self.handlers.items():
             group = [s for s in self._servos if s.model.protocol == protocol]
-            if protocol == 2.0:  # one sync read for the whole group
-                m = group[0].model
-                reader = sdk.GroupSyncRead(self.port, handler, m.present_position, m.present_size)
-                for s in group:
-                    reader.addParam(s.id)
-                self._retry(lambda: reader.txRxPacket(), "sync read of present positions", handler)
-                for s in group:
-                    if not reader.isAvailable(s.id, m.present_position, m.present_size):
-                        self._fail(f"sync read returned no position for servo {s.id}")
-                    value = reader.getData(s.id, m.present_position, m.present_size)
-                    q[s.joint - 1] = self._joint_angle(s, s.model.ticks_to_rad(_signed(value, m.present_size)))
-                continue
-            for s in group:  # protocol 1.0: one read per servo of registers 36..43 (position and health)
-                block, error = self._retry_read(
-                    lambda s=s: handler.readTxRx(self.port, s.id, s.model.present_position, s.model.status_size), s, handler)
+            if protocol == 2.0:
+                replies = self._retry_sync_read(group, handler)
+            else:  # protocol 1.0: one read per servo
+                replies = [self._retry_read(lambda s=s: handler.readTxRx(
+                    self.port, s.id, s.model.status_address, s.model.status_size), s, handler) for s in group]
+            for s, (block, error) in zip(group, replies):
                 if error:
-                    errors[s.joint] = decode_error(protocol, error)
-                status = decode_status(bytes(block))
+                    errors[s.joint] = decode_error(protocol, error) + self._hardware_errors(s, handler, error)
+                status = decode_status(bytes(block), protocol)
                 self.health[s.joint] = {k: v for k, v in status.items() if k != "position"}
-                q[s.joint - 1] = self._joint_angle(s, s.model.ticks_to_rad(status["position"]))
+                q[s.joint - 1] = self._joint_angle(s, s.model.ticks_to_rad(int(status["position"])))
                 self._present[s.joint - 1] = q[s.joint - 1]  # the last *read* position, servo by servo
                 self._present_valid[s.joint - 1] = True
         self.servo_errors = errors
-        for s in self._servos:
-            if s.model.protocol == 2.0:
-                self._present[s.joint - 1] = q[s.joint - 1]
-                self._present_valid[s.joint - 1] = True
+        if errors:
+            self._servo_error(errors)
         return q
+
+    def _hardware_errors(self, s: ServoConfig, handler, error: int) -> list[str]:
+        """Protocol 2.0: the alert flag says why only in Hardware Error Status (read it)."""
+        if s.model.hardware_error_address is None or not error & HARDWARE_ALERT:
+            return []
+        status = self._read_register(s, s.model.hardware_error_address, 1)
+        return ["hardware_error_status_unreadable"] if status is None else decode_hardware_error(status)
+
+    def _servo_error(self, errors: dict[int, list[str]]) -> None:
+        """The servos reporting errors hold (confirmed by read-back); one BusError names them."""
+        held, not_held = [], []
+        for s in self._servos:
+            if s.joint in errors:
+                (held if self._stop_servo(s, "hold") else not_held).append(s.joint)
+        self._ready = False
+        named = "; ".join(f"servo {s.id} (joint {s.joint}) reports {', '.join(errors[s.joint]) or 'an error'}"
+                          for s in self._servos if s.joint in errors)
+        raise BusError(f"{named}; safe state 'hold' confirmed by read-back on joints {held or 'none'}, "
+                       f"not confirmed on joints {not_held or 'none'}", held, not_held)
+
+    def _retry_sync_read(self, group: list[ServoConfig], handler) -> list[tuple[list[int], int]]:
+        """Protocol 2.0 sync read of the group's status blocks, each reply's error byte kept
+        (dynamixel-sdk's GroupSyncRead drops it): [(block, error)] in group order."""
+        m = group[0].model
+        ids = [s.id for s in group]
+        reason = ""
+        for _ in range(self.config.retries + 1):
+            try:
+                result = handler.syncReadTx(self.port, m.status_address, m.status_size, ids, len(ids), False)
+                replies = []
+                for s in group:
+                    if result != sdk.COMM_SUCCESS:
+                        break
+                    block, result, error = handler.readRx(self.port, s.id, m.status_size)
+                    replies.append((block, error))
+            except BUS_EXCEPTIONS as exc:
+                self._fail(f"sync read of the status blocks failed: the serial adapter raised {type(exc).__name__}: {exc}")
+            if result == sdk.COMM_SUCCESS and len(replies) == len(group):
+                return replies
+            reason = handler.getTxRxResult(result)
+        self._fail(f"sync read of the status blocks failed after {self.config.retries} retries: {reason}")
+        raise AssertionError("unreachable")
+
+    def _read_state(self) -> dict[int, bool | None]:
+        """Torque Enable and present position of every servo, read without writing (None: no answer)."""
+        for s in self._servos:
+            torque = self._read_register(s, s.model.torque_enable, 1)
+            self._torque[s.id] = None if torque is None else bool(torque)
+            position = self._read_register(s, s.model.present_position, s.model.present_size)
+            if position is not None:
+                angle = s.model.ticks_to_rad(_signed(position, s.model.present_size))
+                self._present[s.joint - 1] = self._joint_angle(s, angle)
+                self._present_valid[s.joint - 1] = True
+        return dict(self._torque)
+
+    def _read_register(self, s: ServoConfig, address: int, size: int) -> int | None:
+        """One register of one servo (retried), or None when it does not answer."""
+        handler = self.handlers[s.model.protocol]
+        read = {1: handler.read1ByteTxRx, 2: handler.read2ByteTxRx, 4: handler.read4ByteTxRx}[size]
+        for _ in range(self.config.retries + 1):
+            try:
+                value, result, _ = read(self.port, s.id, address)
+            except BUS_EXCEPTIONS:
+                return None
+            if result == sdk.COMM_SUCCESS:
+                return int(value)
+        return None
+
+    def _write_register(self, s: ServoConfig, address: int, size: int, value: int) -> bool:
+        """One register of one servo (retried); whether a status packet acknowledged it."""
+        handler = self.handlers[s.model.protocol]
+        write = {1: handler.write1ByteTxRx, 2: handler.write2ByteTxRx, 4: handler.write4ByteTxRx}[size]
+        for _ in range(self.config.retries + 1):
+            try:
+                result = write(self.port, s.id, address, value)[0]
+            except BUS_EXCEPTIONS:
+                return False
+            if result == sdk.COMM_SUCCESS:
+                return True
+        return False
 
     def _retry(self, action: Callable[[], int], what: str, handler) -> None:
         reason = ""
@@ -325,36 +458,37 @@ class DynamixelPlant:
     def _fail(self, message: str) -> None:
         state = self.config.safe_state
         safe, unsafe = self._safe_stop(state)
-        raise BusError(f"{message}; safe state {state!r} acknowledged by joints {safe or 'none'}, "
-                       f"not reached by joints {unsafe or 'none'}", safe, unsafe)
+        self._ready = False
+        raise BusError(f"{message}; safe state {state!r} confirmed by read-back on joints {safe or 'none'}, "
+                       f"not confirmed on joints {unsafe or 'none'}", safe, unsafe)
 
     def _safe_stop(self, state: str) -> tuple[list[int], list[int]]:
-        """Best effort, one write per servo: "hold" (goal = its last *read* position; a servo never
-        read is turned off instead, never sent to a default pose) or "torque_off". Returns the
-        joints whose write was acknowledged (or that were already off) and those whose was not."""
+        """Every servo to `state` ("hold" or "torque_off"), best effort: the joints confirmed by
+        read-back, and the others."""
         safe, unsafe = [], []
         for s in self._servos:
-            if self._torque[s.id] is False:
-                safe.append(s.joint)
-                continue
-            handler = self.handlers[s.model.protocol]
-            hold = state == "hold" and self._present_valid[s.joint - 1]
-            try:
-                if hold:
-                    tick = s.model.rad_to_ticks(self._servo_angle(s, self._present[s.joint - 1]))
-                    write = handler.write2ByteTxRx if s.model.goal_size == 2 else handler.write4ByteTxRx
-                    result = write(self.port, s.id, s.model.goal_position, tick)[0]
-                else:
-                    result = handler.write1ByteTxRx(self.port, s.id, s.model.torque_enable, 0)[0]
-            except BUS_EXCEPTIONS:
-                result = None
-            if result == sdk.COMM_SUCCESS:
-                safe.append(s.joint)
-                if not hold:
-                    self._torque[s.id] = False
-            else:
-                unsafe.append(s.joint)
+            (safe if self._stop_servo(s, state) else unsafe).append(s.joint)
         return safe, unsafe
+
+    def _stop_servo(self, s: ServoConfig, state: str) -> bool:
+        """One servo to its safe state, confirmed by read-back. A servo whose Torque Enable reads 0
+        is safe as it is (nothing is written to it). "hold": goal = its last *read* position (a servo
+        never read is turned off instead, never sent to a default pose); "torque_off": Torque Enable
+        0. The write must be acknowledged and the register must read back as written."""
+        torque = self._read_register(s, s.model.torque_enable, 1)
+        if torque is not None:
+            self._torque[s.id] = bool(torque)
+        if torque == 0:
+            return True
+        if state == "hold" and self._present_valid[s.joint - 1]:
+            tick = s.model.rad_to_ticks(self._servo_angle(s, self._present[s.joint - 1]))
+            address, size = s.model.goal_position, s.model.goal_size
+        else:
+            tick, address, size = 0, s.model.torque_enable, 1
+        confirmed = self._write_register(s, address, size, tick) and self._read_register(s, address, size) == tick
+        if confirmed and address == s.model.torque_enable:
+            self._torque[s.id] = False
+        return confirmed
 
     def _measure(self, q_servo: np.ndarray) -> Measurement:
         q = q_servo - self._schedule.hidden  # offset / imprecise: the servo reports its own (unshifted) angle

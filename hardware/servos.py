@@ -22,8 +22,10 @@ class ServoModel:
     present_position: int
     present_size: int
     model_number: int = 0  # what the servo reports at address 0 (2 bytes), checked before any torque
-    # protocol 1.0: position, speed, load (2 B each), voltage, temperature (1 B each) in one read
-    status_size: int = 2
+    # the block read every period: position and health (load, voltage, temperature) in one read
+    status_address: int = 36
+    status_size: int = 8
+    hardware_error_address: int | None = None  # protocol 2.0: Hardware Error Status (1 B)
 
     def ticks_to_rad(self, ticks: int) -> float:
         return math.radians((ticks - self.center_tick) * self.span_deg / (self.ticks - 1))
@@ -59,30 +61,63 @@ def _rpm_per_unit(p) -> float:
     return p.speed_rad_s_per_unit * 60.0 / (2 * math.pi)
 
 
-AX12A = ServoModel("AX-12A", 1.0, _AX.ticks, _AX.span_deg, _AX.center_tick, _rpm_per_unit(_AX), 24, 30, 2, 36, 2, 12, 8)
-MX106 = ServoModel("MX-106", 1.0, _MX.ticks, _MX.span_deg, _MX.center_tick, _rpm_per_unit(_MX), 24, 30, 2, 36, 2, 320, 8)
+AX12A = ServoModel("AX-12A", 1.0, _AX.ticks, _AX.span_deg, _AX.center_tick, _rpm_per_unit(_AX), 24, 30, 2, 36, 2,
+                   model_number=12, status_address=36, status_size=8)
+MX106 = ServoModel("MX-106", 1.0, _MX.ticks, _MX.span_deg, _MX.center_tick, _rpm_per_unit(_MX), 24, 30, 2, 36, 2,
+                   model_number=320, status_address=36, status_size=8)
+# protocol 2.0 block 126..146: present load 126 (2 B), velocity 128, position 132 (4 B each), the two
+# trajectories 136 / 140, input voltage 144 (2 B), temperature 146 (1 B)
 MX106_P2 = ServoModel("MX-106(2.0)", 2.0, _MX2.ticks, _MX2.span_deg, _MX2.center_tick, _rpm_per_unit(_MX2),
-                      64, 116, 4, 132, 4, 321, 4)
+                      64, 116, 4, 132, 4, model_number=321, status_address=126, status_size=21,
+                      hardware_error_address=70)
 MODELS = {m.name: m for m in (AX12A, MX106, MX106_P2)}
 
 # Status-packet error bits, protocol 1.0
 ERROR_BITS = {0x01: "input_voltage", 0x02: "angle_limit", 0x04: "overheating", 0x08: "range",
               0x10: "checksum", 0x20: "overload", 0x40: "instruction"}
-# Hardware error status bits, protocol 2.0 (the status packet's error byte carries an alert flag 0x80)
-ERROR_BITS_P2 = {0x80: "hardware_alert"}
+# Protocol 2.0: the status packet's error byte is an alert flag (0x80: read Hardware Error Status)
+# and, in its low 7 bits, the number of the instruction's error
+HARDWARE_ALERT = 0x80
+ERROR_NUMBERS_P2 = {1: "result_fail", 2: "instruction", 3: "crc", 4: "data_range", 5: "data_length",
+                    6: "data_limit", 7: "access"}
+# Hardware Error Status bits, protocol 2.0 (address 70)
+HARDWARE_ERROR_BITS = {0x01: "input_voltage", 0x04: "overheating", 0x08: "motor_encoder",
+                       0x10: "electrical_shock", 0x20: "overload"}
 
 
 def decode_error(protocol: float, error: int) -> list[str]:
-    table = ERROR_BITS if protocol == 1.0 else ERROR_BITS_P2
-    return [name for bit, name in table.items() if error & bit]
+    """The names of a status packet's error byte (protocol 2.0: the alert flag and the error number)."""
+    if protocol == 1.0:
+        return [name for bit, name in ERROR_BITS.items() if error & bit]
+    names = ["hardware_alert"] if error & HARDWARE_ALERT else []
+    number = error & 0x7F
+    if number:
+        names.append(ERROR_NUMBERS_P2.get(number, f"error_{number}"))
+    return names
 
 
-def decode_status(block: bytes) -> dict[str, float]:
-    """Protocol 1.0 registers 36..43: present position (ticks), speed, load (signed by bit 10, in
-    % of the torque limit), voltage (V), temperature (°C)."""
-    def signed(v: int) -> int:
-        return -(v & 0x3FF) if v & 0x400 else v & 0x3FF
+def decode_hardware_error(status: int) -> list[str]:
+    """The names of a protocol-2.0 Hardware Error Status register."""
+    return [name for bit, name in HARDWARE_ERROR_BITS.items() if status & bit]
 
-    load = signed(block[4] | block[5] << 8)
-    return {"position": block[0] | block[1] << 8, "load_percent": load / 10.23, "voltage_v": block[6] / 10.0,
-            "temperature_c": float(block[7])}
+
+def _signed(value: int, bits: int) -> int:
+    return value - (1 << bits) if value & (1 << (bits - 1)) else value
+
+
+def decode_status(block: bytes, protocol: float = 1.0) -> dict[str, float]:
+    """The status block a servo returns every period: present position (ticks), load (% of the
+    torque limit, signed), input voltage (V), temperature (°C).
+
+    Protocol 1.0, registers 36..43: position, speed, load (sign in bit 10, 0.1 % units), voltage
+    (0.1 V), temperature. Protocol 2.0 (MX-106(2.0)), 126..146: load (signed, 0.1 %), velocity,
+    position (signed 4 B), two trajectories, voltage (0.1 V), temperature."""
+    if protocol == 1.0:
+        raw = block[4] | block[5] << 8
+        load = -(raw & 0x3FF) if raw & 0x400 else raw & 0x3FF
+        return {"position": block[0] | block[1] << 8, "load_percent": load / 10.23, "voltage_v": block[6] / 10.0,
+                "temperature_c": float(block[7])}
+    load = _signed(block[0] | block[1] << 8, 16)
+    position = _signed(int.from_bytes(block[6:10], "little"), 32)
+    return {"position": position, "load_percent": load / 10.0, "voltage_v": (block[18] | block[19] << 8) / 10.0,
+            "temperature_c": float(block[20])}

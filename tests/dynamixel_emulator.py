@@ -82,6 +82,16 @@ class EmulatedServo:
         self.position = self.ticks / 2
         self._write_int(self.goal_address, int(self.position))
         self._write_int(self.present_address, int(self.position))
+        # health registers: input voltage 12.0 V and 36 °C (1.0: 42 / 43; 2.0: 144 (2 B) / 146)
+        voltage, temperature = (42, 43) if self.protocol == 1.0 else (144, 146)
+        self.table[voltage] = 120
+        self.table[temperature] = 36
+
+    def hardware_alert(self, status: int) -> None:
+        """Protocol 2.0: set Hardware Error Status (address 70) and the alert flag of every status packet."""
+        assert self.protocol == 2.0, "Hardware Error Status is a protocol-2.0 register"
+        self.table[70] = status
+        self.error |= 0x80
 
     def _write_int(self, address: int, value: int) -> None:
         self.table[address:address + self.size] = int(value).to_bytes(self.size, "little")

@@ -125,18 +125,21 @@ def test_close_leaves_the_safe_state_even_after_an_exception(bus):
     plant.close()  # idempotent
 
 
-def test_servo_error_bits_surface_and_stop_that_servo(bus):
+def test_servo_error_bits_hold_that_servo_and_raise_one_bus_error(bus):
     plant = DynamixelPlant(bus.port, realtime=False)
     plant.reset()
-    bus.servos[5].error = 0x20  # overload
-    m = plant.step()
-    assert m.servo_errors == {5: ["overload"]}
+    plant.step()
     before = bus.servos[5].goal()
+    bus.servos[5].error = 0x20  # overload
     q = np.zeros(8)
     q[4] = 1.0
     plant.apply(Command(q_des=q))
-    plant.step()
-    assert abs(bus.servos[5].goal() - before) <= 1  # its goal stays at its present position
+    with pytest.raises(BusError, match=r"servo 5 \(joint 5\) reports overload; safe state 'hold' confirmed") as err:
+        plant.step()
+    assert err.value.safe == [5]
+    assert abs(bus.servos[5].goal() - before) <= 1  # its goal is its present position, not the new one
+    with pytest.raises(RuntimeError, match="before reset"):  # after a bus error the plant needs a reset
+        plant.step()
     plant.close()
 
 
@@ -251,9 +254,25 @@ def test_a_partial_torque_enable_is_rolled_back_to_torque_off(bus, tmp_path):
     with pytest.raises(BusError) as err:
         plant.reset()
     assert [sid for sid, s in bus.servos.items() if s.torque()] == []  # 1–4 were enabled, then turned off
-    assert 5 in err.value.unsafe and {1, 2, 3, 4} <= set(err.value.safe)
-    assert "not reached by joints [5]" in str(err.value)
+    assert "torque enable of servo 5 failed" in str(err.value)
+    # servo 5 never took the enable: its Torque Enable reads 0, which is what the report confirms
+    assert set(err.value.safe) == set(range(1, 9)) and err.value.unsafe == []
     plant.close()
+
+
+def test_a_servo_that_is_on_and_ignores_the_torque_off_write_is_reported_unconfirmed(bus, tmp_path):
+    config = tmp_path / "arm.toml"
+    config.write_text(_default_toml().replace('safe_state = "hold"', 'safe_state = "torque_off"'))
+    plant = DynamixelPlant(bus.port, realtime=False, config=str(config))
+    plant.reset()
+    bus.deaf_to_writes = {5}
+    bus.drop = 1 + 4  # the sync write, then every try of the first read: the bus failure stops the arm
+    with pytest.raises(BusError, match=r"not confirmed on joints \[5\]") as err:
+        plant.step()
+    assert err.value.unsafe == [5] and bus.servos[5].torque() == 1
+    assert sorted(sid for sid, s in bus.servos.items() if not s.torque()) == [1, 2, 3, 4, 6, 7, 8]
+    plant.close()
+    assert plant.last_stop.unconfirmed == [5]
 
 
 def test_an_unplugged_adapter_is_a_bus_error_and_close_still_tries(bus):
