@@ -9,6 +9,7 @@ import pinocchio as pin
 from qpsolvers import available_solvers
 
 from bpm_control.controllers import QPController
+from bpm_control.controllers.solver import SolverFailure
 from bpm_control.models import Arm
 from bpm_control.models import HOME, FaultSet
 from bpm_control.sim import DartPlant
@@ -69,17 +70,24 @@ def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = 
     plant.inject(FaultSet.parse(faults))
     controller = QPController(arm, dt=plant.dt, solver=solver, estimator=estimator)
     parts: dict[str, list[float]] = {"estimator": [], "dynamics": [], "distances": [], "build": [], "solve": []}
-    total, rows = [], []
+    total, rows, statuses = [], [], []
     for target in _wandering_targets(arm, steps):
         t = time.perf_counter()
         r = controller.solve(m, target)
         total.append(time.perf_counter() - t)
+        statuses.append(r.status)
         for key, value in r.timings.items():
             parts[key].append(value)
         rows.append(len(r.active_pairs))
         plant.apply(r.command)
         m = plant.step()
     out = {"step": _stats(total), **{k: _stats(v) for k, v in parts.items()}}
+    errors = statuses.count("solver_error")
+    if errors == len(statuses):  # timing a backend that raises every time measures nothing
+        raise SolverFailure(f"every QP solve of the {solver} bench failed ({errors} of {len(statuses)}): "
+                            f"{controller.qp.first_error}")
+    out["solver_errors"], out["brakes"] = errors, statuses.count("brake")
+    out["recoveries"] = statuses.count("recovery")
     out["mean_active_margin_rows"] = float(np.mean(rows))
     out["estimator_mode"] = "on" if estimator is not None else "off (blind)"
     out["faults"] = faults

@@ -176,20 +176,23 @@ class QPController:
         G_d, h_d = damper_rows(rows, dq, margin + np.abs(rows.jacobian) @ plan.u, c.damper_time, c.approach_brake, dt,
                                c.separation_speed, c.margin)
         t_build = time.perf_counter()
+        errors_before = self.qp.errors
         x, slack, status = self._solve_or_recover(P, cost, G_tau, h_tau, G_d, h_d, lb, ub)
+        solver_error = self.qp.last_error if self.qp.errors > errors_before else None
         t_solve = time.perf_counter()
-        if x is None:
+        braking = x is None
+        if x is None:  # the brake; a backend that raised is reported as such, not as infeasibility
             x = brake_solve(self.qp, G_tau, h_tau, lb, ub, dq, locked, dt)
             x = brake_acceleration(M, h, dq, locked, self._tau_max, dt) if x is None else x
-            status = "brake"
-        command = self._command(x, M, h, measurement.q, dq, q_star, status == "brake", velocity_cap)
+            status = "brake" if solver_error is None else "solver_error"
+        command = self._command(x, M, h, measurement.q, dq, q_star, braking, velocity_cap)
         if observer is not None:
             observer.record(command.tau)
-        self._record_command(command, dq + x * dt, status == "brake", measurement.q)
-        active = active_sets(x, status == "brake", lb, ub, v_lo, v_up, velocity_cap, command.tau,
+        self._record_command(command, dq + x * dt, braking, measurement.q)
+        active = active_sets(x, braking, lb, ub, v_lo, v_up, velocity_cap, command.tau,
                              self._tau_max, locked, rows, G_d, h_d, slack)
         self.last_result = ControlResult(
-            command=command, qdd=x, fallback=status == "brake", status=status,
+            command=command, qdd=x, fallback=braking, status=status, solver_error=solver_error,
             active_position=active.position, active_velocity=active.velocity, active_torque=active.torque,
             active_pairs=active.pairs, frozen=locked,
             min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),

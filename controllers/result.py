@@ -20,6 +20,9 @@ SLACK_TOLERANCE = 1e-9  # a recovery slack above this means its margin row was v
 class ControlResult:
     """One inner step: the command, whether it is the brake fallback, and the active constraints.
 
+    status: "ok", "recovery" (margins softened), "brake" (no QP solution), "solver_error" (the
+    backend raised: the brake too, with the exception's text in `solver_error`) or "bad_measurement".
+
     active_* are per joint (position limit / velocity limit / torque limit at its bound);
     active_pairs are indices into `arm.collision_pairs` whose margin row is tight.
     """
@@ -39,6 +42,7 @@ class ControlResult:
     hidden_fault: bool
     timings: dict[str, float]  # seconds: estimator, dynamics (CRBA, RNEA), distances (coal + rows), build, solve
     belief: "FaultBelief | None" = None  # what the step planned with (None: blind)
+    solver_error: str | None = None  # the backend's exception in this step, if it raised
 
     @property
     def active_constraints(self) -> list[str]:

@@ -1,4 +1,8 @@
-"""One QP solve through qpsolvers: the backend's options, warm start, and failure as None."""
+"""One QP solve through qpsolvers: the backend's options, warm start, and failure as None.
+
+Infeasibility and a backend exception both give None (the controller then recovers or brakes),
+but they are told apart: an exception is counted and its first text kept, so that a broken install
+reads as solver errors, never as an arm that cannot move."""
 from __future__ import annotations
 
 import numpy as np
@@ -14,18 +18,45 @@ WARM_STARTED = {"osqp", "proxqp"}
 SPARSE_ONLY = {"osqp", "clarabel", "scs", "ecos", "highs", "piqp"}
 
 
+class SolverFailure(RuntimeError):
+    """Every QP solve of a run raised: the backend is broken, and the run measures nothing."""
+
+
+# min (x0−1)² + (x1−2)² s.t. x0 + x1 ≤ 2: the minimiser (0.5, 1.5); a backend must solve it to be used
+PROBE_P, PROBE_C = 2.0 * np.eye(2), np.array([-2.0, -4.0])
+PROBE_G, PROBE_H = np.array([[1.0, 1.0]]), np.array([2.0])
+PROBE_SOLUTION = np.array([0.5, 1.5])
+PROBE_TOLERANCE = 1e-4
+
+
 class QPSolver:
-    """min ½xᵀPx + cᵀx s.t. Gx ≤ h, lb ≤ x ≤ ub with one qpsolvers backend."""
+    """min ½xᵀPx + cᵀx s.t. Gx ≤ h, lb ≤ x ≤ ub with one qpsolvers backend.
+
+    `errors` counts the solves in which the backend raised; `first_error` and `last_error` keep the
+    first and the latest exception's text (a caller compares `errors` before and after its solves)."""
 
     def __init__(self, solver: str = DEFAULT_SOLVER) -> None:
         if solver not in available_solvers:
             raise ValueError(f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}")
         self.name = solver
         self.warm_start: np.ndarray | None = None
+        self.errors = 0
+        self.first_error: str | None = None
+        self.last_error: str | None = None
+        self._probe()
+
+    def _probe(self) -> None:
+        """Refuse a backend that cannot solve a 2×2 QP, naming it (before any control step)."""
+        inf = np.full(2, np.inf)
+        z = self.solve(PROBE_P, PROBE_C, PROBE_G, PROBE_H, -inf, inf)
+        if z is None or np.abs(z - PROBE_SOLUTION).max() > PROBE_TOLERANCE:
+            why = (self.errors and self.last_error) or (f"it returned {None if z is None else z.tolist()}, not {PROBE_SOLUTION.tolist()}")
+            raise ValueError(f"QP solver {self.name!r} cannot solve a 2×2 test QP: {why}")
+        self.errors, self.first_error, self.last_error = 0, None, None
 
     def solve(self, P: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, lb: np.ndarray,
               ub: np.ndarray) -> np.ndarray | None:
-        """The minimiser, or None when the backend fails or reports infeasibility."""
+        """The minimiser, or None when the backend raises (counted) or reports infeasibility."""
         kwargs = dict(SOLVER_OPTIONS.get(self.name, {}))
         if self.name in WARM_STARTED and self.warm_start is not None and len(self.warm_start) == len(c):
             kwargs["initvals"] = self.warm_start
@@ -33,7 +64,10 @@ class QPSolver:
             P, G = sparse.csc_matrix(P), sparse.csc_matrix(G)
         try:
             z = solve_qp(P, c, G, h, lb=lb, ub=ub, solver=self.name, **kwargs)
-        except Exception:  # noqa: BLE001 — a solver failure is handled like infeasibility
+        except Exception as exc:  # noqa: BLE001 — any backend failure; counted, never taken for infeasibility
+            self.errors += 1
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            self.first_error = self.first_error or self.last_error
             return None
         if z is None or not np.all(np.isfinite(z)):
             return None

@@ -10,8 +10,23 @@ BOOTSTRAP_DRAWS = 2_000
 BOOTSTRAP_SEED = 0
 
 
+def has_solver_errors(run: dict) -> bool:
+    """A run in which the QP backend raised: its numbers measure a broken solver, not the method."""
+    return run.get("controller", {}).get("solver_errors", 0) > 0
+
+
 def _runs(report: dict, **match) -> list[dict]:
-    return [r for r in report["runs"] if all(r[k] == v for k, v in match.items())]
+    """The runs matching `match`, runs with solver errors left out (claims_table lists them)."""
+    return [r for r in report["runs"] if all(r[k] == v for k, v in match.items()) and not has_solver_errors(r)]
+
+
+def solver_error_line(report: dict) -> str:
+    marked = [r for r in report["runs"] if has_solver_errors(r)]
+    if not marked:
+        return ""
+    names = ", ".join(f"{r['method']} {r['mode']} d{r['degree']} s{r['seed']} ({r['controller']['solver_errors']} of "
+                      f"{r['controller']['steps']})" for r in marked)
+    return f"\n\nLeft out of every number above, for QP solver errors: {names}."
 
 
 def auc(run: dict) -> float:
@@ -133,7 +148,7 @@ def claims_table(report: dict) -> str:
                  _verdict(bool(ok), bool(p1["n"] and p2["n"]))))
     lines = ["| claim | our numbers | verdict |", "|---|---|---|"]
     lines += [f"| {c} | {n} | {v} |" for c, n, v in rows]
-    lines += ["", targets_table(report), "", comparisons_table(report), cost_line(report)]
+    lines += ["", targets_table(report), "", comparisons_table(report), cost_line(report), solver_error_line(report)]
     return "\n".join(lines) + "\n"
 
 
@@ -184,7 +199,7 @@ def comparisons_table(report: dict) -> str:
 
 def cost_line(report: dict) -> str:
     lib = report["config"].get("library") or {}
-    runs = report["runs"]
+    runs = [r for r in report["runs"] if not has_solver_errors(r)]
     wall = {m: float(np.mean([r.get("wall_s", np.nan) for r in _runs(report, method=m)]))
             for m in sorted({r["method"] for r in runs})}
     text = "\n\nCost: mean wall time per run (s): " + ", ".join(f"{m} {w:.0f}" for m, w in wall.items() if not np.isnan(w))

@@ -44,9 +44,20 @@ def summarise(runs: list[dict]) -> list[dict]:
     return out
 
 
+CONTROLLER_COUNTS = ("steps", "recoveries", "brakes", "solver_errors")
+
+
+def controller_totals(runs: list[dict]) -> dict:
+    """The controller steps of every run by outcome, and the runs in which the QP backend raised."""
+    totals = {k: sum(r.get("controller", {}).get(k, 0) for r in runs) for k in CONTROLLER_COUNTS}
+    totals["runs_with_solver_errors"] = sum(r.get("controller", {}).get("solver_errors", 0) > 0 for r in runs)
+    return totals
+
+
 def make_report(config: dict, runs: list[dict]) -> dict:
     runs = sorted(runs, key=run_key)
-    return {"version": REPORT_VERSION, "config": config, "runs": runs, "summary": summarise(runs)}
+    return {"version": REPORT_VERSION, "config": config, "runs": runs, "summary": summarise(runs),
+            "controller": controller_totals(runs)}
 
 
 RUN_FIELDS = {"method": str, "mode": str, "degree": int, "seed": int, "joints": list, "episodes": list,

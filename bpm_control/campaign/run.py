@@ -3,9 +3,11 @@ fresh targets after 5, 10 and N episodes."""
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 from bpm_control.campaign.methods import METHODS, check_method
+from bpm_control.controllers.solver import SolverFailure
 from bpm_control.learning.baselines.finetune import LibraryFinetune, ddpg_finetune, ddpg_scratch
 from bpm_control.learning.baselines.itae import ITAE
 from bpm_control.learning.baselines.oracle import Oracle
@@ -154,6 +156,11 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
                       "beta": [e["beta"] for e in agent.episodes]}
     elif isinstance(agent, LibraryFinetune):
         run["selected_prior"] = None if agent.selected is None else agent.ensemble.infos[agent.selected].name
+    counts = env.solve_counts.merged(eval_env.solve_counts)
+    run["controller"] = asdict(counts)
+    if counts.steps and counts.solver_errors == counts.steps:
+        raise SolverFailure(f"every QP solve of the run failed ({counts.solver_errors} of {counts.steps}, "
+                            f"{method} on {faults}): {counts.first_solver_error}")
     if save_policy is not None:
         learner = agent.learner if isinstance(agent, (BPM, LibraryFinetune)) else agent
         learner.save(save_policy, with_buffer=False)

@@ -70,6 +70,7 @@ class ReachEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS.size,), np.float32)
         self.action_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
         self.target = np.zeros(3)
+        self.solve_counts = SolveCounts()
         self._m: Measurement | None = None
         self._t = 0
         if seed is not None:
@@ -122,6 +123,7 @@ class ReachEnv(gym.Env):
             table_contacts += self._m.table_contacts
             fallbacks += r.fallback
             recoveries += r.status == "recovery"
+            self.solve_counts.add(r.status, r.solver_error)
         self._t += 1
         info = self._info((self_contacts, table_contacts), fallbacks, recoveries)
         reward = reach_reward(info["position_error_m"], info["orientation_error_rad"], self.config.orientation_weight)
@@ -208,6 +210,31 @@ class ReachEnv(gym.Env):
     def achieved_goal(obs: np.ndarray) -> np.ndarray:
         """The end-effector position in an observation."""
         return obs[OBS.hand].copy()
+
+
+@dataclass
+class SolveCounts:
+    """The controller steps this env has run since it was made, by outcome: what a run record
+    reports so that a failing backend is seen as such."""
+
+    steps: int = 0
+    recoveries: int = 0
+    brakes: int = 0
+    solver_errors: int = 0
+    first_solver_error: str | None = None
+
+    def add(self, status: str, solver_error: str | None) -> None:
+        self.steps += 1
+        self.recoveries += status == "recovery"
+        self.brakes += status in ("brake", "solver_error")
+        if solver_error is not None:
+            self.solver_errors += 1
+            self.first_solver_error = self.first_solver_error or solver_error
+
+    def merged(self, other: "SolveCounts") -> "SolveCounts":
+        return SolveCounts(self.steps + other.steps, self.recoveries + other.recoveries, self.brakes + other.brakes,
+                           self.solver_errors + other.solver_errors,
+                           self.first_solver_error or other.first_solver_error)
 
 
 PLANTS = ("dart", "dart-servo")  # by name; any object with the Plant protocol works too
