@@ -198,8 +198,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from bpm_control.campaign import check_writable, plan, run_campaign, spec_config
+    from bpm_control.campaign.campaign import check_resume
     from bpm_control.campaign.claims import claims_table
     from bpm_control.campaign.figures import write_figures
+    from bpm_control.campaign.report import load_report
+    from bpm_control.learning.common.files import atomic_write
 
     from bpm_control.campaign.methods import LIBRARY_METHODS
 
@@ -211,6 +214,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     specs = plan(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes, library_dir,
                  not args.no_leave_out)  # validates first
     check_writable(out)
+    if not args.force_new:  # a report this command cannot resume is refused before minutes of pretraining
+        check_resume(load_report(out / "report.json"),
+                     spec_config(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes))
     t = time.perf_counter()
     library = None
     if any(m in LIBRARY_METHODS for m in methods):  # built on first use, resumed after
@@ -226,10 +232,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     report = run_campaign(out, specs, config, workers=args.workers, executor=args.executor, address=args.address,
                           progress=not args.json, force_new=args.force_new)
     figures = write_figures(report, out)
-    (out / "claims.md").write_text(claims_table(report))
+    claims = claims_table(report)
+    atomic_write(out / "claims.md", lambda f: f.write(claims.encode()))
     summary = {"out": str(out), "runs": len(report["runs"]), "wall_s": time.perf_counter() - t,
                "figures": [str(p) for p in figures], "summary": report["summary"]}
-    print(json.dumps(summary, indent=1) if args.json else (out / "claims.md").read_text())
+    print(json.dumps(summary, indent=1) if args.json else claims)
     return 0
 
 
@@ -338,7 +345,12 @@ def _limit_torch_threads() -> None:
     torch.set_num_threads(TORCH_THREADS)
 
 
+LONG_WORK = ("pretrain", "priors", "evaluate")  # a stop signal ends them with what finished recorded
+
+
 def main(argv: list[str] | None = None) -> int:
+    from bpm_control.learning.common.interrupts import Interrupted, stop_requests
+
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # a bad argument (status 2) or --help (0): already printed
@@ -346,11 +358,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.command in ("demo", "pretrain", "adapt", "evaluate", "priors", "view"):
         _limit_torch_threads()
     try:
+        if args.command in LONG_WORK:  # pretraining stops between episodes; pools at once
+            with stop_requests(raise_at_once=args.command != "pretrain"):
+                return args.func(args)
         return args.func(args)
+    except Interrupted as stop:
+        kept = stop.progress or "nothing had finished"
+        print(f"interrupted: {kept}; rerun the same command to resume", file=sys.stderr)
+        return stop.exit_code
     except ValueError as exc:
         print(f"bpm-control: error: {exc}", file=sys.stderr)
         return 2
-    except RuntimeError as exc:  # a BusError: the bus failed, the safe state was tried
+    except OSError as exc:  # ENOSPC, EISDIR, EACCES on an output: the previous files are intact
+        where = exc.filename2 or exc.filename  # os.replace(tmp, path): the path is the second name
+        print(f"bpm-control: error: {str(where) + ': ' if where else ''}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except RuntimeError as exc:  # a BusError (the bus failed, the safe state was tried), a SolverFailure
         print(f"bpm-control: error: {exc}", file=sys.stderr)
         return 1
 

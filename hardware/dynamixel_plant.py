@@ -27,15 +27,18 @@ from typing import Callable
 import dynamixel_sdk as sdk
 import numpy as np
 import serial
-
 from bpm_control.hardware import safe_stop
 from bpm_control.hardware.config import BusConfig, ServoConfig, load_config
-from bpm_control.hardware.servos import HARDWARE_ALERT, decode_error, decode_hardware_error, decode_status
+from bpm_control.hardware.servos import (
+    HARDWARE_ALERT,
+    decode_error,
+    decode_hardware_error,
+    decode_status,
+)
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import FaultSet
 from bpm_control.models.plant import NQ, Command, Measurement
-
 
 GRIPPER_JOINT = NQ  # joint 8: its servo angle maps to jaw opening (m), not to a joint angle
 RESET_SPEED = 1.0  # rad/s: moving speed toward the reset goal

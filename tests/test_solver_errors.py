@@ -1,15 +1,15 @@
 """A failing QP backend is visible: never read as infeasibility, counted, refused where it cannot work."""
+import bpm_control.controllers.solver as solver_module
 import numpy as np
 import pytest
-
-import bpm_control.controllers.solver as solver_module
-from bpm_control.campaign.claims import claims_table
-from bpm_control.campaign.report import make_report
-from bpm_control.cli import main
 from bpm_control.controllers import QPController
 from bpm_control.controllers.solver import SolverFailure
 from bpm_control.models import HOME, FaultSet
 from bpm_control.sim import DartPlant
+
+from bpm_control.campaign.claims import claims_table
+from bpm_control.campaign.report import make_report
+from bpm_control.cli import main
 
 real_solve_qp = solver_module.solve_qp
 

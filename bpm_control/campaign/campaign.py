@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from functools import lru_cache
 from pathlib import Path
 
@@ -13,8 +12,15 @@ import numpy as np
 from tqdm import tqdm
 
 from bpm_control.campaign.methods import METHODS, check_method
-from bpm_control.campaign.report import load_report, make_report, run_key, write_json_atomic
+from bpm_control.campaign.pool import run_in_pool, worker_setup
+from bpm_control.campaign.report import (
+    load_report,
+    make_report,
+    run_key,
+    write_json_atomic,
+)
 from bpm_control.learning.common.files import directory_lock, remove_stale_temporaries
+from bpm_control.learning.common.interrupts import Interrupted
 from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
 from bpm_control.models import MODES, FaultSet
 from bpm_control.models.faults import check_modes
@@ -64,35 +70,9 @@ def _prior():
     return load_pretrained()
 
 
-PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process receives when its parent dies
-WORKER_TORCH_THREADS = 1  # campaign workers run side by side, one core each
-
-
-def worker_setup() -> None:
-    """Process setup of a campaign worker (pool initializer, Ray task): torch on one thread, and on
-    Linux the worker dies with the campaign process (a killed campaign leaves no workers behind)."""
-    import torch
-
-    torch.set_num_threads(WORKER_TORCH_THREADS)
-    _die_with_parent()
-
-
-def _die_with_parent() -> None:
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-    import signal
-
-    parent = os.getppid()
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent:  # the parent died before the request was in place
-        os._exit(1)
-
-
 def execute(spec: RunSpec) -> dict:
     """One run; the same function under the process pool and under Ray."""
     from bpm_control.campaign.run import run_adaptation
-
     from bpm_control.learning.bpm.library import PriorLibrary
 
     prior = _prior() if METHODS[spec.method].loads_prior else None
@@ -128,7 +108,9 @@ def _run_locked(out: Path, specs: list[RunSpec], config: dict, workers: int | No
                 address: str | None, progress: bool, force_new: bool) -> dict:
     path = out / "report.json"
     remove_stale_temporaries(path)  # a killed campaign's half-written reports (we hold the lock)
-    existing = check_resume(load_report(path), config, force_new)
+    if force_new:
+        set_aside(path)
+    existing = check_resume(load_report(path), config)
     runs = list(existing["runs"]) if existing else []
     done = {run_key(r) for r in runs}
     todo = [s for s in specs if s.key not in done]
@@ -140,22 +122,32 @@ def _run_locked(out: Path, specs: list[RunSpec], config: dict, workers: int | No
         write_json_atomic(make_report(config, runs), path)
         bar.update(1)
 
-    if executor == "ray":
-        _run_with_ray(todo, finished, address)
-    elif executor == "process":
-        workers = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=workers, initializer=worker_setup) as pool:
-            pending = {pool.submit(execute, s) for s in todo}
-            while pending:
-                complete, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in complete:
-                    finished(future.result())
-    else:
-        raise ValueError(f"unknown executor {executor!r}; expected 'process' or 'ray'")
-    bar.close()
+    try:
+        if executor == "ray":
+            _run_with_ray(todo, finished, address)
+        elif executor == "process":
+            run_in_pool(execute, [(s,) for s in todo], finished, workers or os.cpu_count() or 1)
+        else:
+            raise ValueError(f"unknown executor {executor!r}; expected 'process' or 'ray'")
+    except Interrupted as stop:
+        write_json_atomic(make_report(config, runs), path)  # every finished run, whatever the signal cut short
+        stop.progress = f"{len(runs)} of {len(specs)} runs recorded in {path}"
+        raise
+    finally:
+        bar.close()
     report = make_report(config, runs)
     write_json_atomic(report, path)
     return report
+
+
+def set_aside(path: Path) -> Path | None:
+    """Move an old report (readable or not) to `report.json.bak-<UTC time>`; None if there was none."""
+    if not path.exists():
+        return None
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+    backup = path.with_name(f"{path.name}.bak-{stamp}")
+    os.replace(path, backup)
+    return backup
 
 
 def _run_with_ray(todo: list[RunSpec], finished, address: str | None) -> None:
@@ -168,11 +160,17 @@ def _run_with_ray(todo: list[RunSpec], finished, address: str | None) -> None:
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(_execute_on_ray)
     pending = [remote.remote(s) for s in todo]
-    while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        finished(ray.get(ready[0]))
-    if started_here:
-        ray.shutdown()
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            finished(ray.get(ready[0]))
+    except BaseException:
+        for ref in pending:  # queued and running tasks alike; finished ones were recorded
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if started_here:
+            ray.shutdown()
 
 
 def _execute_on_ray(spec: RunSpec) -> dict:
@@ -197,14 +195,17 @@ SETTINGS_COMPARED = ("modes", "degrees", "seeds", "methods", "episodes", "eval_e
 
 
 def check_resume(existing: dict | None, config: dict, force_new: bool = False) -> dict | None:
-    """The report to resume, or None; one error when it was made with other settings."""
+    """The report to resume, or None; one error when it was made with other settings. Every
+    compared setting must be present and equal: a report that does not record one cannot show that
+    its runs were made with this one."""
     if existing is None or force_new:
         return None
     old = existing.get("config", {})
     for key in SETTINGS_COMPARED:
-        if key in old and old[key] != config.get(key):
+        if key not in old:
+            raise ValueError(f"report.json records no {key!r} setting, so its runs may have been made with "
+                             f"another; use another --out, or --force-new to start over")
+        if old[key] != config.get(key):
             raise ValueError(f"report.json was made with {key}={old[key]!r}, not {config.get(key)!r}; "
                              "use another --out, or --force-new to start over")
     return existing
-
-

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bpm_control.campaign.claims import bootstrap_ci
+from bpm_control.learning.common.files import atomic_write
 
 DPI = 150
 STYLE = {"bpm": "C0", "bpm-nofilter": "C1", "ddpg-finetune": "C2", "ddpg-finetune-library": "C3",
@@ -33,9 +34,11 @@ def _methods(report: dict) -> list[str]:
 
 
 def _save(fig, path: Path) -> list[Path]:
-    fig.savefig(path.with_suffix(".png"), dpi=DPI, bbox_inches="tight", metadata={"Software": None})
-    fig.savefig(path.with_suffix(".svg"), bbox_inches="tight", metadata={"Date": None})
-    return [path.with_suffix(".png"), path.with_suffix(".svg")]
+    """PNG and SVG, each written atomically (a failed write leaves the previous figure intact)."""
+    png, svg = path.with_suffix(".png"), path.with_suffix(".svg")
+    atomic_write(png, lambda f: fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None}))
+    atomic_write(svg, lambda f: fig.savefig(f, format="svg", bbox_inches="tight", metadata={"Date": None}))
+    return [png, svg]
 
 
 def curve_data(report: dict, window: int = WINDOW) -> dict:
@@ -157,5 +160,6 @@ def write_figures(report: dict, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = learning_curves(report, out / "learning_curves") + success_boxes(report, out / "success_boxes")
     numbers = out / "figures.json"
-    numbers.write_text(json.dumps({"learning_curves": curve_data(report), "success_boxes": box_data(report)}, indent=1))
+    text = json.dumps({"learning_curves": curve_data(report), "success_boxes": box_data(report)}, indent=1)
+    atomic_write(numbers, lambda f: f.write(text.encode()))
     return paths + [numbers]

@@ -5,16 +5,22 @@ from __future__ import annotations
 import os
 import shutil
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from tqdm import tqdm
 
-from bpm_control.learning.common.files import directory_lock, remove_stale_temporaries
-from bpm_control.learning.bpm.library import INDEX, PriorEntry, PriorLibrary, prior_name, sha256_of
 from bpm_control.campaign.methods import DEFAULT_PRIOR_STEPS
+from bpm_control.campaign.pool import run_in_pool
+from bpm_control.learning.bpm.library import (
+    INDEX,
+    PriorEntry,
+    PriorLibrary,
+    prior_name,
+    sha256_of,
+)
+from bpm_control.learning.common.files import directory_lock, remove_stale_temporaries
+from bpm_control.learning.common.interrupts import Interrupted
 from bpm_control.models import FaultSet
-
 
 
 def pretrain_prior(directory: str, faults: str, steps: int, seed: int) -> dict:
@@ -36,8 +42,6 @@ def build_library(directory: str | Path, faults: list[str], steps: int = DEFAULT
                   workers: int | None = None, progress: bool = True) -> PriorLibrary:
     """Pretrain the priors of `faults` that `directory` does not hold yet; the index is rewritten
     after each one, so an interrupted build resumes where it stopped."""
-    from bpm_control.campaign.campaign import worker_setup
-
     directory = Path(directory)
     for spec in faults:
         FaultSet.parse(spec)  # every spec checked before any work
@@ -48,16 +52,20 @@ def build_library(directory: str | Path, faults: list[str], steps: int = DEFAULT
         library = PriorLibrary(directory)
         todo = [f for f in faults if not library.check_recipe(f, steps, seed)]
         bar = tqdm(total=len(faults), initial=len(faults) - len(todo), disable=not progress, desc="priors", unit="prior")
-        if todo:
-            workers = min(workers or os.cpu_count() or 1, len(todo))
-            with ProcessPoolExecutor(max_workers=workers, initializer=worker_setup) as pool:
-                pending = {pool.submit(pretrain_prior, str(directory), f, steps, seed) for f in todo}
-                while pending:
-                    complete, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in complete:
-                        library.add(PriorEntry(**future.result()))
-                        bar.update(1)
-        bar.close()
+        def finished(result: dict) -> None:
+            library.add(PriorEntry(**result))
+            bar.update(1)
+
+        try:
+            if todo:
+                run_in_pool(pretrain_prior, [(str(directory), f, steps, seed) for f in todo], finished,
+                            min(workers or os.cpu_count() or 1, len(todo)))
+        except Interrupted as stop:
+            stop.progress = (f"{len(library)} of {len(faults)} priors recorded in "
+                             f"{directory / INDEX}")
+            raise
+        finally:
+            bar.close()
     return library
 
 

@@ -8,7 +8,11 @@ from pathlib import Path
 
 from bpm_control.campaign.methods import METHODS, check_method
 from bpm_control.controllers.solver import SolverFailure
-from bpm_control.learning.baselines.finetune import LibraryFinetune, ddpg_finetune, ddpg_scratch
+from bpm_control.learning.baselines.finetune import (
+    LibraryFinetune,
+    ddpg_finetune,
+    ddpg_scratch,
+)
 from bpm_control.learning.baselines.itae import ITAE
 from bpm_control.learning.baselines.oracle import Oracle
 from bpm_control.learning.bpm.bpm import BPM
@@ -93,6 +97,10 @@ def make_adapter(method: str, faults: FaultSet, seed: int, prior: DDPG | None, l
         return _Fixed(lambda env: prior.act, seed), 0.0
     members, infos, cost = _library_members(library, faults, leave_out) if METHODS[method].uses_library else ([], [], 0.0)
     if METHODS[method].uses_library and not members:
+        if library is not None and len(library):
+            raise ValueError(f"leave-one-out removed every prior of the library {str(library.directory)!r} for "
+                             f"{faults} (each was trained on this fault's mode and joints); add priors of other "
+                             f"faults, or use --no-leave-out")
         raise ValueError(f"method {method!r} needs a prior library (--library DIR)")
     if method in ("bpm", "bpm-nofilter"):
         config = bpm_config or BPMConfig()

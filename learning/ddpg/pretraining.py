@@ -5,9 +5,10 @@ import hashlib
 from dataclasses import asdict
 from pathlib import Path
 
+from bpm_control.learning.common import interrupts
+from bpm_control.learning.common.files import remove_stale_temporaries
 from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from bpm_control.learning.tasks.reach_env import ReachEnv
-
 
 # a faulted prior starts from π0: no random warm-up, a short start (BPM's ensemble holds one member per prior)
 PRIOR_CHANGES = {"learning_starts": 200, "random_warmup": False, "ensemble_size": 0, "noise_sigma": 0.1}
@@ -55,11 +56,14 @@ def pretrain(
     With `faults` the arm is faulted (a prior for BPM's library); with `init` the run
     starts from that policy (e.g. π0) instead of from scratch, without random warm-up.
     A checkpoint made with other settings (seed, faults, init policy, config, env) is refused,
-    naming the fields that differ; `force_new` discards it and starts over.
+    naming the fields that differ; `force_new` discards it and starts over. A stop requested through
+    `interrupts.stop_requests` checkpoints after the episode in progress and raises Interrupted.
     """
     out = Path(out)
     env = ReachEnv(faults=faults, **(env_kwargs or {}))
     ckpt = checkpoint_path(out)
+    for path in (ckpt, out):  # half-written checkpoints of a killed run
+        remove_stale_temporaries(path)
     init_agent = DDPG.load(init) if init is not None and not isinstance(init, DDPG) else init
     settings = run_settings(seed, faults, init_agent, config, env_kwargs)
     if ckpt.exists() and force_new:
@@ -80,8 +84,12 @@ def pretrain(
     agent.state.settings = settings
 
     def save_periodically(a: DDPG) -> None:
-        if len(a.state.episodes) % checkpoint_every == 0:
+        stop = interrupts.requested()
+        if stop is not None or len(a.state.episodes) % checkpoint_every == 0:
             a.save(ckpt)
+        if stop is not None:  # between episodes: the resume repeats what an unbroken run would do
+            raise interrupts.Interrupted(stop, f"{len(a.state.episodes)} episodes ({a.state.steps} of {steps} steps) "
+                                               f"checkpointed in {ckpt}")
 
     agent.learn(env, steps, callback=save_periodically, progress=progress)
     agent.save(ckpt)
