@@ -266,7 +266,7 @@ def test_a_servo_that_is_on_and_ignores_the_torque_off_write_is_reported_unconfi
     plant = DynamixelPlant(bus.port, realtime=False, config=str(config))
     plant.reset()
     bus.deaf_to_writes = {5}
-    bus.drop = 1 + 4  # the sync write, then every try of the first read: the bus failure stops the arm
+    bus.drop_reads = 4  # every try of the next period's first read: the bus failure stops the arm
     with pytest.raises(BusError, match=r"not confirmed on joints \[5\]") as err:
         plant.step()
     assert err.value.unsafe == [5] and bus.servos[5].torque() == 1

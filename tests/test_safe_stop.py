@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bpm_control.hardware import BusError, DynamixelPlant
+from bpm_control.hardware import BusError, DynamixelPlant, safe_stop
 from bpm_control.hardware.servos import MX106_P2
 from bpm_control.sim import Command
 from dynamixel_emulator import paper_arm_bus
@@ -156,8 +156,8 @@ def test_protocol_2_health_reads_signed_load(tmp_path):
 def test_the_safe_stop_handlers_are_restored_at_close(bus):
     before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)}
     plant = DynamixelPlant(bus.port, realtime=False)
-    assert all(signal.getsignal(s) is not before[s] for s in before)
-    plant.close()
+    assert all(signal.getsignal(s) is safe_stop._on_signal for s in before)
+    plant.close()  # (another test's plant left open keeps them installed: then `before` is ours too)
     assert {s: signal.getsignal(s) for s in before} == before
 
 
@@ -181,3 +181,35 @@ def test_the_reach_env_runs_on_the_bus_with_the_driver_defaults():
         bus.close()
     assert info["position_error_m"] <= 0.03, info  # measured 1.2 cm; a loaded machine may lag
     assert [sid for sid, s in bus.servos.items() if s.torque()] == []
+
+
+CHILD = """
+import sys
+import numpy as np
+from bpm_control.hardware import DynamixelPlant
+from bpm_control.sim import Command
+
+plant = DynamixelPlant(sys.argv[1], dt=0.01)
+plant.reset()
+for k in range(20):
+    plant.apply(Command(q_des=np.full(8, 0.01 * k), dq_des=np.full(8, 1.0)))
+    plant.step()
+if sys.argv[2] == "raise":
+    raise RuntimeError("the user's code failed")
+"""
+
+
+@pytest.mark.parametrize("ending", ["raise", "exit"])
+def test_an_uncaught_exception_or_a_normal_exit_without_close_turns_every_servo_off(ending, tmp_path):
+    """atexit, the second line: user code that never calls close() still leaves the arm limp."""
+    bus = paper_arm_bus()
+    script = tmp_path / "child.py"
+    script.write_text(CHILD)
+    try:
+        done = subprocess.run([sys.executable, str(script), bus.port, ending], capture_output=True, timeout=60,
+                              cwd=ROOT)
+    finally:
+        bus.close()
+    assert done.returncode == (1 if ending == "raise" else 0), done.stderr.decode()
+    assert all(s.torque() == 0 for s in bus.servos.values())
+    assert {sid for sid, value in bus.torque_writes() if value == 0} == set(range(1, 9))
