@@ -5,10 +5,10 @@ rows; the fault estimator and its belief, which the QP plans with; tracking obje
 (recovery QP, brake), monitors and the fault-aware IK beside them.
 """
 from bpm_control.controllers.config import QPConfig
-from bpm_control.controllers.fault_belief import FaultBelief
-from bpm_control.controllers.fault_estimator import FaultEstimator
 from bpm_control.controllers.qp_controller import QPController
 from bpm_control.controllers.result import ControlResult
 from bpm_control.controllers.solver import DEFAULT_SOLVER
+from bpm_control.estimation.fault_belief import FaultBelief
+from bpm_control.estimation.fault_estimator import FaultEstimator
 
 __all__ = ["QPController", "QPConfig", "ControlResult", "DEFAULT_SOLVER", "FaultEstimator", "FaultBelief"]

@@ -29,25 +29,33 @@ from typing import Any, Iterable
 
 import numpy as np
 import pinocchio as pin
-
 from bpm_control.controllers.config import QPConfig, per_joint
 from bpm_control.controllers.disturbance import DisturbanceObserver
-from bpm_control.controllers.fault_belief import FaultBelief
-from bpm_control.controllers.fault_estimator import FaultEstimator
-from bpm_control.controllers.fallback import brake_acceleration, brake_solve, recovery_solve
+from bpm_control.controllers.fallback import (
+    brake_acceleration,
+    brake_solve,
+    recovery_solve,
+)
 from bpm_control.controllers.hidden_fault import HiddenFaultResponse
 from bpm_control.controllers.limits import acceleration_bounds
 from bpm_control.controllers.margins import damper_rows
 from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
-from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.controllers.result import ControlResult, active_sets
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
 from bpm_control.controllers.torque import torque_rows
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
+from bpm_control.estimation.fault_belief import FaultBelief
+from bpm_control.estimation.fault_estimator import FaultEstimator
 from bpm_control.models.arm import Arm
+from bpm_control.models.gripper_servo import GripperServo
+from bpm_control.models.plant import (
+    DEFAULT_DT,
+    GRIPPER,
+    Actuation,
+    Command,
+    Measurement,
+)
 from bpm_control.models.servo_models import servo_loop_constants
-from bpm_control.models.plant import DEFAULT_DT, GRIPPER, Command, Measurement
-
 
 PROBE_SPEED = 0.2  # rad/s: the most a probed joint moves (0.7° over a 60 ms probe) ...
 PROBE_ACCELERATION = 10.0  # rad/s²: ... and accelerates (a frozen one then shakes the arm little)
@@ -92,10 +100,11 @@ class QPController:
         self.kp = per_joint(c.kp, nv, "kp")
         self.kd = 2.0 * np.sqrt(self.kp) if c.kd is None else per_joint(c.kd, nv, "kd")
         self.a_brake = per_joint(c.a_brake, nv, "a_brake")
-        self.estimator = FaultEstimator(arm, self.dt) if isinstance(estimator, str) and estimator == "default" \
-            else estimator
-        if c.setpoint == "leading" and hasattr(self.estimator, "actuation"):
-            self.estimator.actuation = "servo"  # a position servo does not move as planned
+        # a position servo (the leading set-point) does not move its link as planned: the estimator
+        # must know which actuation it watches
+        actuation = Actuation.SERVO if c.setpoint == "leading" else Actuation.TORQUE
+        self.estimator = FaultEstimator(arm, self.dt, actuation=actuation) \
+            if isinstance(estimator, str) and estimator == "default" else estimator
         self.belief: FaultBelief | None = None
         self.declared_frozen = np.zeros(nv, dtype=bool)
         self.declare_frozen(frozen_joints)

@@ -10,7 +10,7 @@ from bpm_control.models.arm import DistanceRows
 from bpm_control.models.plant import Command
 
 if TYPE_CHECKING:
-    from bpm_control.controllers.fault_belief import FaultBelief
+    from bpm_control.estimation.fault_belief import FaultBelief
 
 ACTIVE_TOLERANCE = 1e-6  # a bound or row this close to tight counts as active
 SLACK_TOLERANCE = 1e-9  # a recovery slack above this means its margin row was violated

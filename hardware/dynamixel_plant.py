@@ -38,7 +38,7 @@ from bpm_control.hardware.servos import (
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import FaultSet
-from bpm_control.models.plant import NQ, Command, Measurement
+from bpm_control.models.plant import NQ, Actuation, Command, Measurement
 
 GRIPPER_JOINT = NQ  # joint 8: its servo angle maps to jaw opening (m), not to a joint angle
 RESET_SPEED = 1.0  # rad/s: moving speed toward the reset goal
@@ -97,7 +97,7 @@ def open_port(port: str, baudrate: int) -> tuple[sdk.PortHandler, int | None]:
 class DynamixelPlant:
     """Plant over a Dynamixel bus. `dt` is the period `step()` keeps (when `realtime`)."""
 
-    actuation = "servo"  # position servos: the reach env drives them through leading set-points
+    actuation = Actuation.SERVO  # position servos: the reach env drives them through leading set-points
 
     def __init__(self, port: str, baudrate: int | None = None, config: BusConfig | str | None = None,
                  arm: Arm | None = None, dt: float = DEFAULT_DT, seed: int = 0, realtime: bool = True,
@@ -144,7 +144,7 @@ class DynamixelPlant:
         self._schedule.clear()
         self._periods = 0
         if not self._checked:
-            mismatch = [r for r in scan_bus(self.port, self.handlers, self._servos) if not r["ok"]]
+            mismatch = [r for r in scan_bus(self.port, self.handlers, self._servos, self.config.retries) if not r["ok"]]
             if mismatch:
                 raise ValueError("servo check failed before any torque: " + "; ".join(r["problem"] for r in mismatch))
             self._checked = True
@@ -503,19 +503,23 @@ class DynamixelPlant:
                            servo_health={j: dict(h) for j, h in self.health.items()})
 
 
-def scan_bus(port, handlers: dict, servos: tuple[ServoConfig, ...]) -> list[dict]:
-    """Ping every configured servo and compare its model number with the configuration (no torque
-    write): one row per servo with `ok` and, if not, the `problem`."""
+def scan_bus(port, handlers: dict, servos: tuple[ServoConfig, ...], retries: int = 0) -> list[dict]:
+    """Ping every configured servo (`retries` more tries for one that does not answer) and compare
+    its model number with the configuration (no torque write): one row per servo with `ok` and, if
+    not, the `problem`."""
     rows = []
     for s in servos:
         handler = handlers[s.model.protocol]
-        try:
-            number, result, _ = handler.ping(port, s.id)
-        except BUS_EXCEPTIONS as exc:
-            number, result = None, None
-            problem = f"servo {s.id}: the serial adapter raised {type(exc).__name__}: {exc}"
-        else:
+        for _ in range(retries + 1):
+            try:
+                number, result, _ = handler.ping(port, s.id)
+            except BUS_EXCEPTIONS as exc:
+                number, result = None, None
+                problem = f"servo {s.id}: the serial adapter raised {type(exc).__name__}: {exc}"
+                break
             problem = None if result == sdk.COMM_SUCCESS else f"servo {s.id} (joint {s.joint}) does not answer a ping"
+            if problem is None:
+                break
         if problem is None and number != s.model.model_number:
             problem = (f"servo {s.id} (joint {s.joint}) reports model number {number}, the configuration says "
                        f"{s.model.name} ({s.model.model_number})")

@@ -47,7 +47,7 @@ class Bus:
 def scan(port: str, config: BusConfig | str | None = None) -> dict:
     """Ping every configured servo and check its model number; never writes."""
     with Bus(port, config) as bus:
-        rows = scan_bus(bus.port, bus.handlers, bus.config.servos)
+        rows = scan_bus(bus.port, bus.handlers, bus.config.servos, bus.config.retries)
         return {"port": port, "latency_timer_ms": bus.latency_timer_ms, "servos": rows,
                 "ok": all(r["ok"] for r in rows)}
 

@@ -2,12 +2,17 @@
 the baselines (baselines/: DDPG fine-tune / scratch, IT&E, the fault-aware oracle).
 
 Names resolve lazily: `import bpm_control.learning` loads neither torch nor the simulator until
-one of them is used.
+one of them is used. Importing it registers the Gymnasium ids `bpm_control/Reach-v0` and
+`bpm_control/ReachGoal-v0` (`gym.make("bpm_control.learning:bpm_control/Reach-v0")` imports it itself).
 """
 from __future__ import annotations
 
 import importlib
 from typing import Any
+
+from bpm_control.learning.tasks.registration import register_envs
+
+register_envs()
 
 _LAZY = {
     "ReachEnv": "bpm_control.learning.tasks.reach_env",

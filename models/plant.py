@@ -3,6 +3,7 @@ the Dynamixel bus plant both implement."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
@@ -24,6 +25,22 @@ def _vector(value: object, name: str, owner: str) -> np.ndarray:
         raise ValueError(f"{owner}.{name} contains NaN or inf: {arr.tolist()}")
     arr.flags.writeable = False
     return arr
+
+
+class Actuation(StrEnum):
+    """What moves a plant's links: the planned joint torques, or position servos closing their own
+    loops on goals (the real arm). A str: `Actuation.SERVO == "servo"`, and it prints as "servo"."""
+
+    TORQUE = "torque"
+    SERVO = "servo"
+
+    @classmethod
+    def parse(cls, value: "Actuation | str") -> "Actuation":
+        """The member for `value`; one ValueError naming it otherwise."""
+        try:
+            return cls(value)
+        except ValueError:
+            raise ValueError(f"actuation={value!r}; expected one of {', '.join(a.value for a in cls)}") from None
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-import bpm_control  # noqa: F401  (registers the envs)
+import bpm_control.learning  # noqa: F401  (registers the envs)
 from bpm_control.learning import DDPG, ReachEnv
 from bpm_control.learning.common.seeds import evaluation_episode_seed
 

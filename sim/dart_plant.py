@@ -2,28 +2,37 @@
 servos' position loops (actuation="servo", the real arm), with faults acting on its physics."""
 from __future__ import annotations
 
-
 import math
 
 import dartpy as dart
 import numpy as np
-
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
-from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.models.faults import Fault, FaultSet
-from bpm_control.models.plant import DEFAULT_DT, GRIPPER, Command, Measurement
+from bpm_control.models.gripper_servo import GripperServo
+from bpm_control.models.plant import (
+    DEFAULT_DT,
+    GRIPPER,
+    Actuation,
+    Command,
+    Measurement,
+)
 from bpm_control.models.rotations import quaternion_xyzw
 from bpm_control.models.scene import HOME, OBJECT
 from bpm_control.models.servo_models import ARM_SERVOS, ServoBank, servo_loop_constants
-from bpm_control.sim.world import exclude_pairs, load_arm_skeleton, make_object, make_table
+from bpm_control.sim.world import (
+    exclude_pairs,
+    load_arm_skeleton,
+    make_object,
+    make_table,
+)
 
 DEFAULT_SIM_DT = 0.0025  # DART time step (2 per control period)
 # servo actuation: 8 per period — the stiff loops of the light AX-12A wrist joints are a step artefact
 # away from overshooting their motors' no-load speed: measured on the adversarial families, 6 % at
 # 2.5 ms, up to 15 % (and 28 table contacts) at 1.25 ms under imprecise faults, ≤ 4.5 % and none at 0.625 ms
 SERVO_SIM_DT = 0.000625
-ACTUATIONS = ("torque", "servo")
+ACTUATIONS = tuple(a.value for a in Actuation)
 
 
 class DartPlant:
@@ -44,13 +53,12 @@ class DartPlant:
         deadband: float = DEFAULT_DEADBAND,
         encoder_resolution: np.ndarray | None = None,
         encoder_noise: float = 0.0,
-        actuation: str = "torque",
+        actuation: Actuation | str = Actuation.TORQUE,
         servo_models: tuple[str, ...] = ARM_SERVOS,
     ) -> None:
-        if actuation not in ACTUATIONS:
-            raise ValueError(f"actuation={actuation!r}; expected one of {', '.join(ACTUATIONS)}")
+        actuation = Actuation.parse(actuation)
         if sim_dt is None:
-            sim_dt = SERVO_SIM_DT if actuation == "servo" else DEFAULT_SIM_DT
+            sim_dt = SERVO_SIM_DT if actuation is Actuation.SERVO else DEFAULT_SIM_DT
         substeps = dt / sim_dt
         if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
             raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
@@ -81,7 +89,7 @@ class DartPlant:
         self._arm_bodies = {self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())}
         self._effort = self.arm.effort_limit
         self.actuation = actuation
-        self.servos = ServoBank(servo_models) if actuation == "servo" else None
+        self.servos = ServoBank(servo_models) if actuation is Actuation.SERVO else None
         self._gripper = GripperServo(self.arm.velocity_limit[GRIPPER], max_force=float(self._effort[GRIPPER]))
         # dartpy exposes no joint armature: the servos' reflected rotor inertia is not modelled
         self._urdf_damping = np.array([self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)])

@@ -474,7 +474,7 @@ def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_
 
 
 def test_the_belief_fault_model_follows_the_estimators_belief_not_the_injected_faults():
-    from bpm_control.controllers.fault_belief import FaultBelief
+    from bpm_control.estimation.fault_belief import FaultBelief
     from bpm_control.learning import ReachEnv
     from bpm_control.learning.bpm.model_candidate import belief_fault_model
     from bpm_control.learning.ddpg.shipped import load_pretrained

@@ -7,7 +7,8 @@ import pytest
 
 from bpm_control import Arm
 from bpm_control.controllers import FaultBelief, FaultEstimator, QPController
-from bpm_control.models import HOME, Camera, FaultSet
+from bpm_control.estimation import Camera
+from bpm_control.models import HOME, FaultSet
 from bpm_control.models.faults import MAX_IMPRECISION_DEG
 from bpm_control.sim import DartPlant
 
@@ -194,8 +195,7 @@ def test_a_bus_period_that_is_not_exactly_dt_is_no_encoder_jump(arm):
     passed, not over the nominal dt (read as jumps, they made a healthy arm "imprecise")."""
     from bpm_control.models import Command, Measurement
 
-    estimator = FaultEstimator(arm, dt=0.01)
-    estimator.actuation = "servo"
+    estimator = FaultEstimator(arm, dt=0.01, actuation="servo")
     rng = np.random.default_rng(0)
     speed = np.r_[np.full(7, 1.5), 0.0]  # every joint moving at 1.5 rad/s, a finite-difference reading
     q, t = HOME.copy(), 0.0

@@ -3,7 +3,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import bpm_control  # noqa: F401  (registers the envs)
+import bpm_control.learning  # noqa: F401  (registers the envs)
 
 
 def test_goal_env_passes_the_checker_and_has_a_time_limit():

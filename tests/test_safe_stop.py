@@ -131,7 +131,7 @@ def test_a_protocol_2_hardware_alert_holds_that_servo_and_names_it(tmp_path):
         # the alert shows in the status read that follows the period's sync write; the hold then
         # puts the goal back at where the servo was read, short of the commanded 0.8 rad
         servo = bus.servos[2]
-        time.sleep(0.1)
+        time.sleep(0.5)  # the servo's lag settles on the hold goal
         assert abs(servo.goal() - before) <= 30 and abs(servo.goal() - servo.position) <= 2
         assert abs(servo.goal() - MX106_P2.rad_to_ticks(0.8)) > 400
         plant.close()

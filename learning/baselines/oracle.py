@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bpm_control.controllers.fault_belief import FAULTABLE, FaultBelief
+from bpm_control.estimation.fault_belief import FAULTABLE, FaultBelief
 from bpm_control.learning.common.model_reach import FaultModel, ModelReach
 from bpm_control.models import NQ, Command, FaultSet, Measurement
 from bpm_control.sim import DartPlant

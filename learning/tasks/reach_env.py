@@ -7,15 +7,21 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-
 from bpm_control.controllers import QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
-from bpm_control.models import Arm
-from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
-from bpm_control.models import HOME, FaultSet, Measurement, Plant
 from bpm_control.learning.tasks.layout import OBS
-from bpm_control.learning.tasks.success import (EPISODE_STEPS, GRASP_HEIGHT, ORIENTATION_WEIGHT, SUCCESS_ANGLE_DEG,
-                                                SUCCESS_POSITION_M, is_success, orientation_error, reach_reward)
+from bpm_control.learning.tasks.success import (
+    EPISODE_STEPS,
+    GRASP_HEIGHT,
+    ORIENTATION_WEIGHT,
+    SUCCESS_ANGLE_DEG,
+    SUCCESS_POSITION_M,
+    is_success,
+    orientation_error,
+    reach_reward,
+)
+from bpm_control.models import HOME, Actuation, Arm, FaultSet, Measurement, Plant
+from bpm_control.models.scene import WORKSPACE_X, WORKSPACE_Y
 from bpm_control.sim import DartPlant
 
 
@@ -245,12 +251,12 @@ def make_plant(plant: str | Plant, arm: Arm, with_object: bool, seed: int) -> tu
     if isinstance(plant, str):
         if plant not in PLANTS:
             raise ValueError(f"unknown plant {plant!r}; expected one of {', '.join(PLANTS)} or a Plant object")
-        actuation = "servo" if plant == "dart-servo" else "torque"
-        return DartPlant(arm, with_object=with_object, seed=seed, actuation=actuation), actuation == "servo"
+        actuation = Actuation.SERVO if plant == "dart-servo" else Actuation.TORQUE
+        return DartPlant(arm, with_object=with_object, seed=seed, actuation=actuation), actuation is Actuation.SERVO
     for name in ("reset", "apply", "step", "inject", "close"):
         if not callable(getattr(plant, name, None)):
             raise ValueError(f"plant {type(plant).__name__} has no {name}() (the Plant protocol)")
-    return plant, getattr(plant, "actuation", "servo") == "servo"
+    return plant, Actuation.parse(getattr(plant, "actuation", Actuation.SERVO)) is Actuation.SERVO
 
 
 def _as_faults(faults: FaultSet | str | None) -> FaultSet:

@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 
-
 FAST_RATIO = 0.02  # "neither velocity nor motion": below this fraction of the commanded speed
 
 

@@ -5,7 +5,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from bpm_control.models.faults import MAX_IMPRECISION_DEG, Fault, FaultSet
 
 MAX_IMPRECISION_RAD = math.radians(MAX_IMPRECISION_DEG)

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
 from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, Measurement
 
 TIME_TOLERANCE = 1e-9

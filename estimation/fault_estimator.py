@@ -15,14 +15,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from bpm_control.controllers.fault_belief import FAULTABLE, MAX_IMPRECISION_RAD, FaultBelief
-from bpm_control.controllers.frozen_evidence import FrozenEvidence
-from bpm_control.controllers.offset_fit import OffsetFit
+from bpm_control.estimation.camera import Camera
+from bpm_control.estimation.fault_belief import (
+    FAULTABLE,
+    MAX_IMPRECISION_RAD,
+    FaultBelief,
+)
+from bpm_control.estimation.frozen_evidence import FrozenEvidence
+from bpm_control.estimation.offset_fit import OffsetFit
 from bpm_control.models.arm import Arm
-from bpm_control.models.camera import Camera
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND
-from bpm_control.models.plant import DEFAULT_DT, Command, Measurement
+from bpm_control.models.plant import DEFAULT_DT, Actuation, Command, Measurement
 
 POSITION_SIGMA_FLOOR = 1e-3  # m: the fit's position noise when the camera is noise-free
 ORIENTATION_SIGMA_FLOOR = 1e-2  # rad
@@ -40,8 +43,13 @@ class FaultEstimator:
     """`update(measurement, command)` once per control period; returns the current FaultBelief."""
 
     def __init__(self, arm: Arm, dt: float = DEFAULT_DT, camera: Camera | None = None,
-                 deadband: float = DEFAULT_DEADBAND, max_faults: int = 4, window: int = 8) -> None:
+                 deadband: float = DEFAULT_DEADBAND, max_faults: int = 4, window: int = 8,
+                 actuation: Actuation | str = Actuation.TORQUE) -> None:
         self.arm, self.dt = arm, float(dt)
+        # what moves the links: "torque" (the planned torques: an imprecise joint's redraw only
+        # changes its encoder reading, which shows it) or "servo" (a position loop on the encoder:
+        # each new goal moves the link to goal + a new error, which no encoder step shows)
+        self.actuation = Actuation.parse(actuation)
         self.camera = camera if camera is not None else Camera()
         self.deadband = float(deadband)
         sigma_p = max(self.camera.position_noise, POSITION_SIGMA_FLOOR)
@@ -49,10 +57,6 @@ class FaultEstimator:
         self.frozen = FrozenEvidence(FAULTABLE, self.dt)
         self.fit = OffsetFit(arm, sigma_p, sigma_r, window=window, max_faults=max_faults)
         self._sigma_p = sigma_p
-        # what moves the links: "torque" (the planned torques: an imprecise joint's redraw only
-        # changes its encoder reading, which shows it) or "servo" (a position loop on the encoder:
-        # each new goal moves the link to goal + a new error, which no encoder step shows)
-        self.actuation = "torque"
         self.reset()
 
     def reset(self) -> None:
@@ -89,7 +93,7 @@ class FaultEstimator:
             elapsed = elapsed if 0 < elapsed < 10 * self.dt else self.dt
             # what the command should have moved the joint (the stall evidence): toward the planned
             # velocity, or, following a servo that lags its plan, the velocity measured now
-            reference = measurement.dq[:n] if self.actuation == "servo" else command.dq_des[:n]
+            reference = measurement.dq[:n] if self.actuation is Actuation.SERVO else command.dq_des[:n]
             expected = 0.5 * (self._last_dq[:n] + reference) * elapsed
             # what the link itself moved, from its measured velocities (a redraw steps the encoder,
             # not them): the reference for encoder jumps. Not the plan: under a wrong model (45°
@@ -109,7 +113,7 @@ class FaultEstimator:
             travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])
             # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame.
             # Behind a servo a seen draw is no help: the next goal moves the link to a new unknown error.
-            unseen = self._jumps < MIN_JUMPS if self.actuation == "torque" else np.ones(FAULTABLE, dtype=bool)
+            unseen = self._jumps < MIN_JUMPS if self.actuation is Actuation.TORQUE else np.ones(FAULTABLE, dtype=bool)
             stale = (travelled > self.deadband) & (self._bound > 0) & unseen
         fit = self.fit
         unexplained = fit.position_residual

@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
+from bpm_control.estimation.camera import PoseFrame
 from bpm_control.models.arm import Arm
-from bpm_control.models.camera import PoseFrame
 
 MAX_STEP = 0.5  # rad: one Gauss–Newton step moves an offset at most this far
 DAMPING = 1e-9  # Levenberg–Marquardt damping of the normal equations
