@@ -151,7 +151,7 @@ def hardware_reach(port: str, seed: int = 0, realtime: bool = True, config: str 
         hand, _, source = env.hand_pose()
         return {"target": env.target.tolist(), "final_hand": hand.tolist(), "error_m": info["position_error_m"],
                 "success": bool(info["is_success"]), "hand_pose_source": source,
-                "servo_errors": env._m.servo_errors, "servo_health": env._m.servo_health}
+                "servo_errors": env.last_measurement.servo_errors, "servo_health": env.last_measurement.servo_health}
     finally:
         plant.close()
 

@@ -136,6 +136,15 @@ class QPController:
         if self.estimator is not None:
             self.estimator.declare_frozen(self.declared_frozen)
 
+    def use_grasp_mode(self, disturbance_observer_hz: float) -> None:
+        """Grasping: the gripper servo's own loop drives the jaws with its force (computed torque on
+        a 15 g jaw never squeezes), and the joint-torque disturbance observer at this bandwidth (Hz)
+        plans with the contact load the model does not explain."""
+        if not (np.isfinite(disturbance_observer_hz) and disturbance_observer_hz > 0):
+            raise ValueError(f"disturbance_observer_hz must be positive, got {disturbance_observer_hz!r}")
+        self.config.gripper_servo = True
+        self.config.disturbance_observer_hz = float(disturbance_observer_hz)
+
     def reset(self) -> None:
         """Forget the fault evidence and the warm start (a new episode); declared joints stay."""
         self.stall.reset()

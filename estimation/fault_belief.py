@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from bpm_control.models.faults import MAX_IMPRECISION_DEG, Fault, FaultSet
@@ -19,7 +19,7 @@ def _zeros() -> np.ndarray:
     return np.zeros(FAULTABLE)
 
 
-@dataclass
+@dataclass(eq=False)
 class FaultBelief:
     """Per joint 1..7 (index 0..6): the probability that it is frozen, the estimate of its hidden
     link − encoder angle with its standard deviation, and its imprecision bound (0: precise).
@@ -41,6 +41,14 @@ class FaultBelief:
     proven: np.ndarray = field(default_factory=lambda: np.ones(FAULTABLE, dtype=bool))
     unexplained_m: float = 0.0
     converged: bool = True
+
+    def __eq__(self, other: object) -> bool:
+        """Field by field, arrays element-wise (two beliefs of the same evidence are equal)."""
+        if not isinstance(other, FaultBelief):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    __hash__ = None  # type: ignore[assignment]  (mutable, like the dataclass it was)
 
     def model_offset(self) -> np.ndarray:
         """The angle to add to the encoders (8 entries, gripper 0) for the model the QP plans with."""

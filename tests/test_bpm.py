@@ -266,7 +266,7 @@ def test_bad_bpm_settings_are_refused_by_name():
 def test_oracle_ik_and_execution_with_a_frozen_joint(arm):
     from bpm_control.learning import ReachEnv
     from bpm_control.controllers.ik import FaultAwareIK
-    from bpm_control.learning.baselines.oracle import Oracle
+    from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
     from bpm_control.sim import HOME, FaultSet
 
     target = np.array([0.27, 0.05, 0.05])
@@ -274,7 +274,7 @@ def test_oracle_ik_and_execution_with_a_frozen_joint(arm):
     ik = FaultAwareIK(arm)
     q, err = ik.solve(target, faults, HOME)
     assert err <= 1e-3 and q[3] == pytest.approx(HOME[3])
-    env = ReachEnv(faults=faults)
+    env = ReachEnv(faults=faults, fault_model=TrueFaultModel)
     obs, info = env.reset(seed=0, options={"target": target})
     oracle = Oracle(env)
     done = False
@@ -290,9 +290,11 @@ def test_oracle_plans_with_the_true_fault_model_and_reaches(spec):
     from bpm_control.learning import ReachEnv, evaluate
     from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
 
-    env = ReachEnv(faults=spec)
+    env = ReachEnv(faults=spec, fault_model=TrueFaultModel)
     oracle = Oracle(env)
     assert isinstance(env.controller.estimator, TrueFaultModel)
+    with pytest.raises(ValueError, match="fault_model=TrueFaultModel"):
+        Oracle(ReachEnv(faults=spec))  # an env whose safety layer estimates cannot host the oracle
     result = evaluate(oracle, env, 6, seed=3)
     assert result["success_rate"] >= 5 / 6
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0
@@ -305,10 +307,10 @@ def test_oracle_goal_poses_clear_the_qp_margin_where_the_nearest_ik_pose_does_no
     the QP's 1 cm margin, so the arm stopped short (3 of 10 within 2 cm); the oracle's goal pose
     clears the margin and the hand arrives."""
     from bpm_control.learning import ReachEnv, evaluate
-    from bpm_control.learning.baselines.oracle import Oracle
+    from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
     from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
 
-    env = ReachEnv(faults="frozen:7")
+    env = ReachEnv(faults="frozen:7", fault_model=TrueFaultModel)
     oracle = Oracle(env)
     plan, poses = oracle.goal_pose, []
     oracle.goal_pose = lambda *a: poses.append(plan(*a)) or poses[-1]

@@ -32,9 +32,11 @@ def test_env_step_runs_the_qp_layer_on_dart(arm):
     assert reward == pytest.approx(-(info["position_error_m"] + 0.05 * info["orientation_error_rad"]))
     assert info["self_contacts"] == 0 and info["table_contacts"] == 0
     assert np.allclose(obs[8:11], env.plant._measure(0, 0, 0).ee_pose[0], atol=1e-6)
-    assert info["faults"] == "frozen:2"
+    assert "faults" not in info  # the injected faults are no observation (reports take them from the run)
+    assert info["fault_belief"] is env.fault_belief and info["fault_belief"].locked[1]  # the belief saw it
+    assert str(env.faults) == "frozen:2"
     env.reset(options={"faults": "none"})
-    assert info["faults"] == "frozen:2" and str(env.faults) == "none"
+    assert str(env.faults) == "none"
 
 
 def test_env_seeding_gives_the_same_targets():

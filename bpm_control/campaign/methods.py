@@ -12,6 +12,7 @@ class Method:
     loads_prior: bool  # needs the shipped π0 (to start from, or for its observation / action sizes)
     uses_library: bool = False  # draws on the prior library (its pretraining counts in the cost)
     learns_ddpg: bool = False  # ends with a DDPG policy (what `adapt --save-policy` writes)
+    told_faults: bool = False  # its safety layer plans with the plant's true faults (the oracle's envs)
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
@@ -22,7 +23,7 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            True, True, True),
     Method("ddpg-scratch", "DDPG from scratch on the faulted arm", True, False, True),
     Method("itae", "Intelligent Trial and Error: MAP-Elites map of the healthy arm + GP", False),
-    Method("oracle", "told the faults: fault-aware IK, the QP with the true fault model", False),
+    Method("oracle", "told the faults: fault-aware IK, the QP with the true fault model", False, told_faults=True),
     Method("pi0", "π0 without adaptation", True),
 )}
 METHOD_NAMES: tuple[str, ...] = tuple(METHODS)

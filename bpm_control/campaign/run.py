@@ -14,7 +14,7 @@ from bpm_control.learning.baselines.finetune import (
     ddpg_scratch,
 )
 from bpm_control.learning.baselines.itae import ITAE
-from bpm_control.learning.baselines.oracle import Oracle
+from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
 from bpm_control.learning.bpm.bpm import BPM
 from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.ensemble import MemberInfo
@@ -127,7 +127,8 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
         raise ValueError(f"--save-policy: method {method!r} has no DDPG policy to save")
     t = time.perf_counter()
     adapter, library_cost = make_adapter(method, faults, seed, prior, library, leave_out, bpm_config)
-    env, eval_env = ReachEnv(faults=faults, seed=seed), ReachEnv(faults=faults)
+    told = {"fault_model": TrueFaultModel} if METHODS[method].told_faults else {}
+    env, eval_env = ReachEnv(faults=faults, seed=seed, **told), ReachEnv(faults=faults, **told)
     done, evals, records = 0, {}, []
     fixed = isinstance(adapter, _Fixed)
     for c in checkpoints(episodes):

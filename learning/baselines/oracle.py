@@ -46,16 +46,19 @@ class TrueFaultModel:
 class Oracle(ModelReach):
     """A policy for ReachEnv that knows the faults: the model-based reach (`ModelReach`: IK to a goal
     pose clear of the QP's margin once per target, then closed-loop steps) with the true offsets and
-    frozen angles, its QP planning with the true fault state."""
+    frozen angles, its QP planning with the true fault state (the env is made with
+    `fault_model=TrueFaultModel`)."""
 
     def __init__(self, env, faults: FaultSet | None = None, correction_gain: float = 1.0) -> None:
+        if not isinstance(env.unwrapped.fault_model, TrueFaultModel):
+            raise ValueError("the oracle plans with the true fault model: make its env with "
+                             "ReachEnv(..., fault_model=TrueFaultModel)")
         super().__init__(env, self._told, correction_gain)
-        self.env.controller.estimator = TrueFaultModel(self.env.plant)
         self.faults = faults
 
     def _told(self, q: np.ndarray) -> FaultModel:
         env = self.env
         faults = env.faults if self.faults is None else self.faults
         frozen = [f.joint for f in faults.of_mode("frozen")]
-        env.controller.declare_frozen(frozen)
+        env.declare_frozen(frozen)
         return FaultModel(faults.offset_vector(NQ), {j: float(env.plant.link_positions[j - 1]) for j in frozen})

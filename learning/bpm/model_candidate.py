@@ -21,14 +21,15 @@ REPLAN_TOLERANCE_RAD = math.radians(2.0)  # an offset estimate moving further re
 
 
 def belief_fault_model(env) -> Callable[[np.ndarray], FaultModel]:
-    """The controller's latest fault belief as a FaultModel (frozen joints held where their encoders read)."""
-    controller = env.unwrapped.controller
+    """The safety layer's latest fault belief (`env.fault_belief`, what `info["fault_belief"]` holds)
+    as a FaultModel (frozen joints held where their encoders read)."""
+    reach_env = env.unwrapped
 
     def model(q: np.ndarray) -> FaultModel:
-        result = controller.last_result
-        if result is None or result.belief is None:
+        belief = reach_env.fault_belief
+        if belief is None:
             return FaultModel()
-        faults = result.belief.faults()
+        faults = belief.faults()
         return FaultModel(faults.offset_vector(NQ), {f.joint: float(q[f.index]) for f in faults.of_mode("frozen")})
 
     return model

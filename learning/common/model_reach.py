@@ -56,7 +56,7 @@ class ModelReach:
         self.replan_tolerance = replan_tolerance_rad  # None: the model is asked once per target
         self.ik = FaultAwareIK(self.env.arm)
         self.tilt_ik = FaultAwareIK(self.env.arm, max_tilt_deg=SUCCESS_ANGLE_DEG)
-        self.clearance = self.env.controller.config.margin + CLEARANCE_SLACK_M
+        self.clearance = self.env.qp_config.margin + CLEARANCE_SLACK_M
         self.gain = correction_gain
         self._goal: np.ndarray | None = None
         self._q_goal: np.ndarray | None = None

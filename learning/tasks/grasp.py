@@ -101,9 +101,8 @@ class Grasp:
 
     def __init__(self, env: ReachEnv, pre: np.ndarray, seed: int) -> None:
         self.env, self.arm, self.pre, self.seed = env, env.arm, pre, seed
-        env.controller.config.gripper_servo = True  # the gripper servo drives the jaws with its force
-        env.controller.config.disturbance_observer_hz = OBSERVER_HZ  # ... and the wrist holds the squeeze
-        belief = env.controller.belief
+        env.use_grasp_mode(OBSERVER_HZ)  # the gripper servo squeezes, the wrist holds the squeeze
+        belief = env.fault_belief
         self.believed = belief.faults() if belief is not None else FaultSet()
         self.frozen = [f.joint for f in self.believed if f.mode == "frozen"]
         self.imprecise = [f.joint for f in self.believed if f.mode == "imprecise"]
@@ -159,7 +158,7 @@ class Grasp:
         self.locked = self.frozen
         for _ in range(LINE_UP_MAX_STEPS):
             if self.imprecise:  # the model follows each landing (no contact yet to make it flicker)
-                self.offsets = self.env.controller.belief.model_offset()
+                self.offsets = self.env.fault_belief.model_offset()
             obs = self.move(obs, self.lined_up(self.pre[2]), self.open_jaws)
             distance, angle = self.off_line(obs, self.pre[2])
             if distance <= LINED_UP[0] and angle <= LINED_UP[1]:
@@ -167,7 +166,7 @@ class Grasp:
         self.locked = self.frozen + self.imprecise
         if self.imprecise:
             self.held = self.sent.copy()
-            self.offsets = self.env.controller.belief.model_offset()
+            self.offsets = self.env.fault_belief.model_offset()
             self.replan_branch(obs)
         return obs
 

@@ -3,11 +3,12 @@ run underneath at the inner rate."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from bpm_control.controllers import QPController
+from bpm_control.controllers import ControlResult, FaultBelief, QPConfig, QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
 from bpm_control.learning.tasks.layout import OBS
 from bpm_control.learning.tasks.success import (
@@ -55,7 +56,7 @@ class ReachEnv(gym.Env):
 
     def __init__(self, faults: FaultSet | str | None = None, seed: int | None = None, arm: Arm | None = None,
                  with_object: bool = False, plant: str | Plant = "dart", render_mode: str | None = None,
-                 **config: Any) -> None:
+                 fault_model: Callable[[Plant], Any] | None = None, **config: Any) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode={render_mode!r}; expected one of {self.metadata['render_modes']} or None")
         self.render_mode = render_mode
@@ -69,7 +70,13 @@ class ReachEnv(gym.Env):
         if abs(inner - round(inner)) > 1e-9:
             raise ValueError(f"policy_dt={self.config.policy_dt} is not a multiple of the plant's dt={self.plant.dt}")
         self.inner_steps = int(round(inner))
-        self.controller = QPController(self.arm, dt=self.plant.dt, **self.config.controller)
+        self.qp_config = QPConfig.with_overrides(None, self.config.controller)  # what the safety layer plans with
+        # fault_model(plant): what the safety layer plans with instead of its own fault estimator
+        # (the oracle's TrueFaultModel, told the plant's faults); None: the estimator
+        self.fault_model = None if fault_model is None else fault_model(self.plant)
+        self.controller = QPController(self.arm, dt=self.plant.dt, config=self.qp_config,
+                                       estimator="default" if self.fault_model is None else self.fault_model)
+        self._last_result: ControlResult | None = None
         self.faults = _as_faults(faults)
         n = self.arm.nq
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
@@ -77,7 +84,7 @@ class ReachEnv(gym.Env):
         self.action_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
         self.target = np.zeros(3)
         self.solve_counts = SolveCounts()
-        self._m: Measurement | None = None
+        self._measurement: Measurement | None = None
         self._t = 0
         if seed is not None:
             self.reset(seed=seed)
@@ -97,12 +104,13 @@ class ReachEnv(gym.Env):
         if target.shape != (3,) or not np.isfinite(target).all():
             raise ValueError(f"reset option target must be 3 finite coordinates (m), got {options.get('target')!r}")
         self.target = target
-        self._m = self.plant.reset(options.get("q0", HOME))
+        self._measurement = self.plant.reset(options.get("q0", HOME))
         if getattr(self.plant, "object", None) is not None:  # the object to grasp stands where the target is
             self.plant.place_object(self.target[:2])
         self.plant.inject(self.faults)
         self.controller.reset()
-        self._m = self.plant.step()  # faults due at once take effect, the encoders show them
+        self._last_result = None
+        self._measurement = self.plant.step()  # faults due at once take effect, the encoders show them
         self._t = 0
         return self._observation(), self._info(contacts=(0, 0), fallbacks=0, recoveries=0)
 
@@ -113,20 +121,20 @@ class ReachEnv(gym.Env):
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a.tolist()}")
-        if self._m is None:
+        if self._measurement is None:
             raise RuntimeError("call reset() before step()")
         a = np.clip(a, -1.0, 1.0)
-        return self.track(np.clip(self._m.q + a * self.action_scale, self.arm.lower, self.arm.upper))
+        return self.track(np.clip(self._measurement.q + a * self.action_scale, self.arm.lower, self.arm.upper))
 
     def track(self, q_target: np.ndarray):
         """One policy period toward a joint target (what `step` does after scaling the action)."""
         self_contacts = table_contacts = fallbacks = recoveries = 0
         for _ in range(self.inner_steps):
-            r = self.controller.solve(self._m, q_target)
+            r = self._last_result = self.controller.solve(self._measurement, q_target)
             self.plant.apply(r.command)
-            self._m = self.plant.step()
-            self_contacts += self._m.self_contacts
-            table_contacts += self._m.table_contacts
+            self._measurement = self.plant.step()
+            self_contacts += self._measurement.self_contacts
+            table_contacts += self._measurement.table_contacts
             fallbacks += r.fallback
             recoveries += r.status == "recovery"
             self.solve_counts.add(r.status, r.solver_error)
@@ -148,7 +156,7 @@ class ReachEnv(gym.Env):
         if skeleton is not None:  # the physical links, hidden faults and all
             q = skeleton.getPositions()
         else:
-            q = np.clip(self._m.q if self._m is not None else HOME, self.arm.lower, self.arm.upper)
+            q = np.clip(self._measurement.q if self._measurement is not None else HOME, self.arm.lower, self.arm.upper)
         points = np.array([[0.0, 0.0, 0.0]] + [self.arm.frame_placement(q, f).translation for f in self._render_frames])
         faulty = np.zeros(self.arm.nq, dtype=bool)
         for j in self.faults.joints:
@@ -170,21 +178,41 @@ class ReachEnv(gym.Env):
     def hand_pose(self) -> tuple[np.ndarray, np.ndarray, str]:
         """(position, quaternion xyzw, source): the plant's pose measurement (camera, simulator), or
         where FK of the encoders puts the hand on a plant without one (blind to hidden offsets)."""
-        if self._m.ee_pose is not None:
-            p, quat = self._m.ee_pose
+        if self._measurement.ee_pose is not None:
+            p, quat = self._measurement.ee_pose
             return np.asarray(p), np.asarray(quat), "measured"
-        p, quat = self.arm.ee_pose(self._m.q)
+        p, quat = self.arm.ee_pose(self._measurement.q)
         return p, quat, "encoder_fk"
 
     def _observation(self) -> np.ndarray:
         p, quat, _ = self.hand_pose()
-        return OBS.build(self._m.q, p, quat, self.target)
+        return OBS.build(self._measurement.q, p, quat, self.target)
+
+    @property
+    def last_measurement(self) -> Measurement | None:
+        """What the plant reported at the end of the last period (None before the first reset)."""
+        return self._measurement
+
+    @property
+    def fault_belief(self) -> FaultBelief | None:
+        """The fault belief the safety layer planned the last inner step with (None before the first
+        step of an episode, or when it plans blind): the same object as `info["fault_belief"]`."""
+        return None if self._last_result is None else self._last_result.belief
+
+    def declare_frozen(self, joints: list[int]) -> None:
+        """Tell the safety layer that these joints (1..7) are locked (what a told method knows)."""
+        self.controller.declare_frozen(joints)
+
+    def use_grasp_mode(self, disturbance_observer_hz: float) -> None:
+        """The safety layer's grasp mode for the rest of the episode: the gripper servo drives the
+        jaws with its force, and a disturbance observer at this bandwidth holds the squeeze."""
+        self.controller.use_grasp_mode(disturbance_observer_hz)
 
     def _info(self, contacts: tuple[int, int], fallbacks: int, recoveries: int) -> dict:
         p, quat, source = self.hand_pose()
         pos_err = float(np.linalg.norm(p - self.target))
         ang_err = orientation_error(quat)
-        r = self.controller.last_result
+        r = self._last_result
         return {
             "position_error_m": pos_err,
             "orientation_error_rad": ang_err,
@@ -195,8 +223,7 @@ class ReachEnv(gym.Env):
             "controller_recoveries": recoveries,
             "active_constraints": [] if r is None else r.active_constraints,
             "hidden_fault": False if r is None else bool(r.hidden_fault),
-            "fault_belief": None if r is None or r.belief is None else r.belief.summary(),
-            "faults": str(self.faults),
+            "fault_belief": self.fault_belief,  # what the safety layer believes (never the injected faults)
             "plant": self.plant_name,
             "hand_pose_source": source,  # "encoder_fk": no pose sensor, offsets are invisible to the task
         }
