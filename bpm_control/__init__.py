@@ -7,6 +7,7 @@ importing it registers the Gymnasium env `bpm_control/Reach-v0`); `bpm_control.h
 This package has no side effects: every subpackage imports it first, so it imports none of them
 (re-exports resolve lazily, loading neither the simulator nor torch nor Gymnasium).
 """
+
 from __future__ import annotations
 
 import importlib

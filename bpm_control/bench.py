@@ -1,8 +1,9 @@
 """Benchmarks (printed as JSON by `bpm-control bench`): DART, Pinocchio, the QP step, pink as peer."""
+
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -10,8 +11,7 @@ from qpsolvers import available_solvers
 
 from bpm_control.controllers import QPController
 from bpm_control.controllers.solver import SolverFailure
-from bpm_control.models import Arm
-from bpm_control.models import HOME, FaultSet
+from bpm_control.models import HOME, Arm, FaultSet
 from bpm_control.sim import DartPlant
 
 POLICY_PERIOD = 0.05
@@ -36,7 +36,9 @@ def _time_calls(fn: Callable[[], object], n: int) -> dict[str, float]:
 def _wandering_targets(arm: Arm, steps: int, seed: int = 0) -> list[np.ndarray]:
     """A smooth sweep through the workspace, with folds toward the arm and the table."""
     rng = np.random.default_rng(seed)
-    waypoints = [HOME + rng.uniform(-0.8, 0.8, arm.nq) * (arm.upper - arm.lower) / 6 for _ in range(steps // 100 + 2)]
+    waypoints = [
+        HOME + rng.uniform(-0.8, 0.8, arm.nq) * (arm.upper - arm.lower) / 6 for _ in range(steps // 100 + 2)
+    ]
     return [waypoints[k // 100] for k in range(steps)]
 
 
@@ -56,20 +58,32 @@ def bench_pinocchio(arm: Arm, n: int) -> dict:
     fid = model.getFrameId(arm.ee_frame)
     return {
         "forward_kinematics": _time_calls(lambda: pin.framesForwardKinematics(model, data, q), n),
-        "frame_jacobian": _time_calls(lambda: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), n),
+        "frame_jacobian": _time_calls(
+            lambda: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), n
+        ),
         "rnea": _time_calls(lambda: pin.rnea(model, data, q, v, v), n),
         "crba": _time_calls(lambda: pin.crba(model, data, q), n),
-        f"collision_distances_{len(arm.collision_pairs)}_pairs": _time_calls(lambda: arm.collision_distances(q), n),
+        f"collision_distances_{len(arm.collision_pairs)}_pairs": _time_calls(
+            lambda: arm.collision_distances(q), n
+        ),
     }
 
 
-def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = "default", faults: str = "none") -> dict:
+def bench_controller(
+    arm: Arm, solver: str, steps: int, estimator: str | None = "default", faults: str = "none"
+) -> dict:
     """One controller step split by part, with the fault estimator (default) or blind (None)."""
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
     plant.inject(FaultSet.parse(faults))
     controller = QPController(arm, dt=plant.dt, solver=solver, estimator=estimator)
-    parts: dict[str, list[float]] = {"estimator": [], "dynamics": [], "distances": [], "build": [], "solve": []}
+    parts: dict[str, list[float]] = {
+        "estimator": [],
+        "dynamics": [],
+        "distances": [],
+        "build": [],
+        "solve": [],
+    }
     total, rows, statuses = [], [], []
     for target in _wandering_targets(arm, steps):
         t = time.perf_counter()
@@ -84,8 +98,10 @@ def bench_controller(arm: Arm, solver: str, steps: int, estimator: str | None = 
     out = {"step": _stats(total), **{k: _stats(v) for k, v in parts.items()}}
     errors = statuses.count("solver_error")
     if errors == len(statuses):  # timing a backend that raises every time measures nothing
-        raise SolverFailure(f"every QP solve of the {solver} bench failed ({errors} of {len(statuses)}): "
-                            f"{controller.qp.first_error}")
+        raise SolverFailure(
+            f"every QP solve of the {solver} bench failed ({errors} of {len(statuses)}): "
+            f"{controller.qp.first_error}"
+        )
     out["solver_errors"], out["brakes"] = errors, statuses.count("brake")
     out["recoveries"] = statuses.count("recovery")
     out["mean_active_margin_rows"] = float(np.mean(rows))
@@ -141,15 +157,16 @@ def bench_pink(arm: Arm, steps: int, solver: str = "daqp") -> dict | None:
         return None
     dt = DartPlant(arm, with_object=False).dt
     cdata = pin.GeometryData(arm.geometry)
-    config = pink.Configuration(arm.model, arm.model.createData(), HOME.copy(), collision_model=arm.geometry,
-                                collision_data=cdata)
+    config = pink.Configuration(
+        arm.model, arm.model.createData(), HOME.copy(), collision_model=arm.geometry, collision_data=cdata
+    )
     task = FrameTask(arm.ee_frame, position_cost=1.0, orientation_cost=0.5)
     posture = PostureTask(cost=1e-3)
     posture.set_target(HOME)
     limits = [ConfigurationLimit(arm.model), VelocityLimit(arm.model)]
     barrier = SelfCollisionBarrier(n_collision_pairs=len(arm.collision_pairs), d_min=0.01)
     samples, failures = [], 0
-    for k, target in enumerate(_wandering_targets(arm, steps)):
+    for _k, target in enumerate(_wandering_targets(arm, steps)):
         p, _ = arm.ee_pose(target)
         task.set_target(pin.SE3(arm.frame_placement(target).rotation, p))
         t = time.perf_counter()
@@ -179,7 +196,8 @@ def run_all(steps: int = 2000) -> dict:
             report["controller"][solver] = bench_controller(arm, solver, steps)
     report["controller_blind"] = bench_controller(arm, "daqp", steps, estimator=None)
     report["controller_under_fault"] = {
-        spec: bench_controller(arm, "daqp", steps, faults=spec) for spec in ("offset:3@45", "imprecise:2@10")}
+        spec: bench_controller(arm, "daqp", steps, faults=spec) for spec in ("offset:3@45", "imprecise:2@10")
+    }
     report["reach_env"] = bench_env(max(50, steps // 10))
     pink_stats = bench_pink(arm, steps)
     if pink_stats is not None:

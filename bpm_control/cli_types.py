@@ -1,9 +1,11 @@
 """Argument types of the command line: each refuses a bad value before any work, naming it."""
+
 from __future__ import annotations
 
 import argparse
 import sys
-from typing import Callable, NoReturn
+from collections.abc import Callable
+from typing import NoReturn
 
 MAX_SEED = 2**32 - 1  # numpy's SeedSequence takes more, torch's manual_seed does not
 MAX_SEEDS = 1000  # campaign seeds: more is a typo (each is a full set of runs)

@@ -1,4 +1,5 @@
 """The demo, the main job: a sudden fault, π0 before, BPM adapting, what it deploys after, and a grasp."""
+
 from __future__ import annotations
 
 import json
@@ -11,7 +12,6 @@ from bpm_control.campaign.report import write_json_atomic
 from bpm_control.learning.tasks.policy import Deployable, Policy, policy_on
 from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
 from bpm_control.models import FaultSet
-
 
 SCREEN_CANDIDATES = 8  # faults tried when none is given ...
 SCREEN_TARGETS = 5  # ... each on this many targets (not the evaluation's)
@@ -28,7 +28,9 @@ def pick_failing_fault(prior, seed: int) -> tuple[FaultSet, list[dict]]:
     screened = []
     for _ in range(SCREEN_CANDIDATES):
         faults = FaultSet.sample(str(rng.choice(["frozen", "offset"])), 1, rng)
-        rate = evaluate(prior.act, ReachEnv(faults=faults), SCREEN_TARGETS, seed=seed + ORACLE_TRIAL_OFFSET)["success_rate"]
+        rate = evaluate(prior.act, ReachEnv(faults=faults), SCREEN_TARGETS, seed=seed + ORACLE_TRIAL_OFFSET)[
+            "success_rate"
+        ]
         screened.append({"faults": str(faults), "pi0_success": rate})
         if rate <= SCREEN_MAX_SUCCESS:
             return faults, screened
@@ -36,8 +38,14 @@ def pick_failing_fault(prior, seed: int) -> tuple[FaultSet, list[dict]]:
     return FaultSet.parse(worst["faults"]), screened
 
 
-def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 10, seed: int = 0,
-             out: str | Path | None = None, progress: bool = True) -> dict:
+def bpm_demo(
+    fault: str | None = None,
+    episodes: int = 10,
+    eval_episodes: int = 10,
+    seed: int = 0,
+    out: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
     """Before/after reach errors on the same fresh targets, BPM's adaptation curve, and a grasp.
     Without `fault`, a single-joint fault on which π0 fails is picked (screened on other targets)."""
     from bpm_control.learning import BPM, ReachEnv, evaluate, load_pretrained
@@ -56,12 +64,22 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     after = evaluate(agent.policy(eval_env), eval_env, eval_episodes, seed=seed)  # what BPM deploys
     grasp = grasp_and_lift(agent, faults, seed=seed)  # its reach: what BPM deploys on the grasp's env
     report = {
-        "faults": str(faults), "seed": seed, "adaptation_episodes": episodes, "screened": screened,
-        "before_success": before["success_rate"], "after_success": after["success_rate"],
-        "before": {"success_rate": before["success_rate"], "median_error_m": before["median_position_error_m"],
-                   "errors_m": [e["position_error_m"] for e in before["episodes"]]},
-        "after": {"success_rate": after["success_rate"], "median_error_m": after["median_position_error_m"],
-                  "errors_m": [e["position_error_m"] for e in after["episodes"]]},
+        "faults": str(faults),
+        "seed": seed,
+        "adaptation_episodes": episodes,
+        "screened": screened,
+        "before_success": before["success_rate"],
+        "after_success": after["success_rate"],
+        "before": {
+            "success_rate": before["success_rate"],
+            "median_error_m": before["median_position_error_m"],
+            "errors_m": [e["position_error_m"] for e in before["episodes"]],
+        },
+        "after": {
+            "success_rate": after["success_rate"],
+            "median_error_m": after["median_position_error_m"],
+            "errors_m": [e["position_error_m"] for e in after["episodes"]],
+        },
         "adaptation": [{k: e[k] for k in ("episode", "return", "success", "accept_rate")} for e in curve],
         "grasp": {**grasp, "lift_height_m": grasp.get("object_rise_m")},
         "contacts_after": {"self": after["self_contacts"], "table": after["table_contacts"]},
@@ -76,8 +94,9 @@ def bpm_demo(fault: str | None = None, episodes: int = 10, eval_episodes: int = 
     return report
 
 
-def record_before_after(before: Policy | Deployable, after: Policy | Deployable, faults: FaultSet, seed: int,
-                        path: str | Path) -> Path:
+def record_before_after(
+    before: Policy | Deployable, after: Policy | Deployable, faults: FaultSet, seed: int, path: str | Path
+) -> Path:
     """One reach toward the same fresh target under `faults`: π0 on the left, the adapted policy (or
     what an agent deploys) on the right, side by side in a GIF (the env's offscreen rgb_array
     frames, written with imageio)."""
@@ -119,8 +138,13 @@ def _plot(report: dict, path: Path) -> None:
     x = np.arange(len(b))
     ax.bar(x - 0.2, b, 0.4, label=f"π0 before ({report['before']['success_rate']:.0%} success)")
     ax.bar(x + 0.2, a, 0.4, label=f"after BPM ({report['after']['success_rate']:.0%} success)")
-    ax.axhline(100 * SUCCESS_POSITION_M, color="k", linestyle="--", linewidth=1,
-               label=f"{100 * SUCCESS_POSITION_M:g} cm success threshold")
+    ax.axhline(
+        100 * SUCCESS_POSITION_M,
+        color="k",
+        linestyle="--",
+        linewidth=1,
+        label=f"{100 * SUCCESS_POSITION_M:g} cm success threshold",
+    )
     ax.set_xlabel("fresh target")
     ax.set_ylabel("final position error [cm]")
     ax.set_title(f"{report['faults']}: {report['adaptation_episodes']} adaptation episodes")
@@ -131,8 +155,9 @@ def _plot(report: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def hardware_reach(port: str, seed: int = 0, realtime: bool = True, config: str | None = None,
-                   plant=None) -> dict:
+def hardware_reach(
+    port: str, seed: int = 0, realtime: bool = True, config: str | None = None, plant=None
+) -> dict:
     """π0 reaching one target through the QP layer (leading set-points) on a Dynamixel bus — the
     same ReachEnv as in DART, the hand pose from FK of the encoders (no camera on the bus)."""
     from bpm_control.hardware import DynamixelPlant
@@ -149,24 +174,37 @@ def hardware_reach(port: str, seed: int = 0, realtime: bool = True, config: str 
             obs, _, terminated, truncated, info = env.step(agent.act(obs))
             done = terminated or truncated
         hand, _, source = env.hand_pose()
-        return {"target": env.target.tolist(), "final_hand": hand.tolist(), "error_m": info["position_error_m"],
-                "success": bool(info["is_success"]), "hand_pose_source": source,
-                "servo_errors": env.last_measurement.servo_errors, "servo_health": env.last_measurement.servo_health}
+        return {
+            "target": env.target.tolist(),
+            "final_hand": hand.tolist(),
+            "error_m": info["position_error_m"],
+            "success": bool(info["is_success"]),
+            "hand_pose_source": source,
+            "servo_errors": env.last_measurement.servo_errors,
+            "servo_health": env.last_measurement.servo_health,
+        }
     finally:
         plant.close()
 
 
 def print_demo(report: dict) -> None:
     print(f"fault {report['faults']} (seed {report['seed']})")
-    print(f"  π0 before:  success {report['before']['success_rate']:.0%}, median error "
-          f"{100 * report['before']['median_error_m']:.1f} cm")
+    print(
+        f"  π0 before:  success {report['before']['success_rate']:.0%}, median error "
+        f"{100 * report['before']['median_error_m']:.1f} cm"
+    )
     curve = " ".join("S" if e["success"] else "." for e in report["adaptation"])
     print(f"  BPM adapting ({report['adaptation_episodes']} episodes): {curve}")
-    print(f"  after BPM:  success {report['after']['success_rate']:.0%}, median error "
-          f"{100 * report['after']['median_error_m']:.1f} cm; DART contacts {json.dumps(report['contacts_after'])}")
+    print(
+        f"  after BPM:  success {report['after']['success_rate']:.0%}, median error "
+        f"{100 * report['after']['median_error_m']:.1f} cm; "
+        f"DART contacts {json.dumps(report['contacts_after'])}"
+    )
     g = report["grasp"]
-    print(f"  grasp: reached {g['reached']}, object rose {100 * g['object_rise_m']:.1f} cm -> "
-          f"{'lifted' if g['lifted'] else 'not lifted'}")
+    print(
+        f"  grasp: reached {g['reached']}, object rose {100 * g['object_rise_m']:.1f} cm -> "
+        f"{'lifted' if g['lifted'] else 'not lifted'}"
+    )
     if "animation" in report:
         print(f"  animation (π0 left, after BPM right) {report['animation']}")
     print(f"  wall time {report['wall_s']:.0f} s")

@@ -1,6 +1,7 @@
 """The arm in the browser: Pinocchio's MeshcatVisualizer on the URDF's <visual> geometry, with the
 table, the target and the faulty joints' links coloured; recorded trajectories replay live or as a
 standalone HTML animation (no server needed to watch it)."""
+
 from __future__ import annotations
 
 import time
@@ -102,7 +103,9 @@ class ArmViewer:
             for q in traj.q:
                 with anim.at_frame(self.viz.viewer, frame) as f:
                     self._pin.forwardKinematics(self.model, self.viz.data, np.asarray(q, float))
-                    self._pin.updateGeometryPlacements(self.model, self.viz.data, self.visual, self.viz.visual_data)
+                    self._pin.updateGeometryPlacements(
+                        self.model, self.viz.data, self.visual, self.viz.visual_data
+                    )
                     for k, geom in enumerate(self.visual.geometryObjects):
                         node = self.viz.getViewerNodeName(geom, self._pin.GeometryType.VISUAL)
                         f[node].set_transform(self.viz.visual_data.oMg[k].homogeneous)
@@ -121,8 +124,14 @@ def _translation(p) -> np.ndarray:
     return T
 
 
-def view_repair(fault: str | None = None, seed: int = 0, episodes: int = 10, html: str | Path | None = None,
-                hold: float = 0.0, progress: bool = True) -> dict:
+def view_repair(
+    fault: str | None = None,
+    seed: int = 0,
+    episodes: int = 10,
+    html: str | Path | None = None,
+    hold: float = 0.0,
+    progress: bool = True,
+) -> dict:
     """π0 before and BPM after `episodes` adaptation episodes on the same fresh target, in the
     browser (the faulty joints' links red) and, with `html`, as a standalone animation file."""
     from bpm_control.demo import pick_failing_fault
@@ -141,7 +150,12 @@ def view_repair(fault: str | None = None, seed: int = 0, episodes: int = 10, htm
     agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=progress)
     after = record(agent.act, env, target_seed, f"after {episodes} BPM episodes")
     viewer.colour_faults(faults)
-    out = {"faults": str(faults), "url": viewer.url, "before_success": before.success, "after_success": after.success}
+    out = {
+        "faults": str(faults),
+        "url": viewer.url,
+        "before_success": before.success,
+        "after_success": after.success,
+    }
     if html is not None:
         out["html"] = str(viewer.write_animation([before, after], html))
     deadline = time.monotonic() + hold

@@ -4,6 +4,7 @@ One constraint family per module (limits, torque, margins), each a function retu
 rows; the fault estimator and its belief, which the QP plans with; tracking objective, fallback
 (recovery QP, brake), monitors and the fault-aware IK beside them.
 """
+
 from bpm_control.controllers.config import QPConfig
 from bpm_control.controllers.qp_controller import QPController
 from bpm_control.controllers.result import ControlResult

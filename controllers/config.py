@@ -1,4 +1,5 @@
 """The QP safety layer's knobs in one place, grouped by what they tune."""
+
 from __future__ import annotations
 
 import math
@@ -23,7 +24,9 @@ class QPConfig:
     a_brake: float | np.ndarray = 10.0  # rad/s², the deceleration a joint keeps in reserve before a limit
     # self / table margins (velocity dampers on coal distances)
     margin: float = 0.01  # m
-    detection_distance: float = 0.25  # m: pairs farther apart give no row (far enough to brake from full speed)
+    detection_distance: float = (
+        0.25  # m: pairs farther apart give no row (far enough to brake from full speed)
+    )
     damper_time: float = 0.05  # s
     approach_brake: float = 10.0  # m/s², deceleration in reserve for an approaching pair
     # m/s: the most a pair closer than `margin` is asked to separate at, where the model's doubt
@@ -84,29 +87,43 @@ class QPConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and 0 < value <= 1):
                 raise ValueError(f"QP setting {name} must be in (0, 1], got {value!r}")
-        for name in ("margin", "regularization", "hidden_fault_margin", "recovery_slack_limit",
-                     "unproven_acceleration", "imprecise_acceleration", "approach_brake", "separation_speed",
-                     "detection_distance", "gripper_force",
-                     "disturbance_observer_hz"):
+        for name in (
+            "margin",
+            "regularization",
+            "hidden_fault_margin",
+            "recovery_slack_limit",
+            "unproven_acceleration",
+            "imprecise_acceleration",
+            "approach_brake",
+            "separation_speed",
+            "detection_distance",
+            "gripper_force",
+            "disturbance_observer_hz",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"QP setting {name} must be finite and ≥ 0, got {value!r}")
         if self.setpoint not in ("one_step", "leading"):
             raise ValueError(f"QP setting setpoint must be 'one_step' or 'leading', got {self.setpoint!r}")
         if self.setpoint_feedforward not in ("planned", "static"):
-            raise ValueError(f"QP setting setpoint_feedforward must be 'planned' or 'static', got {self.setpoint_feedforward!r}")
+            raise ValueError(
+                "QP setting setpoint_feedforward must be 'planned' or 'static', "
+                f"got {self.setpoint_feedforward!r}"
+            )
         if not (math.isfinite(self.setpoint_lead) and self.setpoint_lead > 0):
             raise ValueError(f"QP setting setpoint_lead must be finite and > 0, got {self.setpoint_lead!r}")
         if self.damper_time <= dt:
             raise ValueError(f"damper_time={self.damper_time} must exceed dt={dt} for the margin to hold")
 
     @classmethod
-    def with_overrides(cls, base: "QPConfig | None", overrides: dict) -> "QPConfig":
+    def with_overrides(cls, base: QPConfig | None, overrides: dict) -> QPConfig:
         """`base` (or the defaults) with the named fields replaced; an unknown name is refused."""
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(overrides) - names)
         if unknown:
-            raise ValueError(f"unknown QPController setting {unknown[0]!r}; known: {', '.join(sorted(names))}")
+            raise ValueError(
+                f"unknown QPController setting {unknown[0]!r}; known: {', '.join(sorted(names))}"
+            )
         values = {f.name: getattr(base, f.name) for f in fields(cls)} if base is not None else {}
         return cls(**{**values, **overrides})
 
@@ -124,4 +141,3 @@ def per_joint(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
 # holding speed v sits b·v/k ≈ 0.08 s·v behind its goal, so approaches are slowed over 0.15 s
 # instead of 0.05 s (measured: 0 DART contacts on the adversarial families; 0.05 s gives 10–89).
 SERVO_SETTINGS: dict = {"setpoint": "leading", "damper_time": 0.15}
-

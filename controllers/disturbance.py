@@ -10,6 +10,7 @@ a first-order low-pass of bandwidth ω; the QP then plans with h − τ̂, so th
 cancels the disturbance and the joint keeps its planned motion. Off by default: a reach has no
 contact to reject, and the fault estimator reads an unexplained stall as evidence, not as a load.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,7 +22,9 @@ class DisturbanceObserver:
     """`update(M, h, dq, locked)` once per control step before planning; `record(tau)` with what
     was sent. A new episode takes a new observer."""
 
-    def __init__(self, nv: int, dt: float, bandwidth_hz: float, observed: np.ndarray, limit: np.ndarray) -> None:
+    def __init__(
+        self, nv: int, dt: float, bandwidth_hz: float, observed: np.ndarray, limit: np.ndarray
+    ) -> None:
         if not (math.isfinite(bandwidth_hz) and bandwidth_hz > 0):
             raise ValueError(f"disturbance observer bandwidth must be > 0 Hz, got {bandwidth_hz!r}")
         omega_dt = 2.0 * math.pi * bandwidth_hz * dt

@@ -5,6 +5,7 @@ once lowers every pair's approach speed together, which no set of margins can co
 itself a QP under the torque limits and the joint position / velocity bounds; if even that fails, the
 torques that stop the joints are clipped to the limits.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,9 +15,18 @@ from bpm_control.controllers.solver import QPSolver
 BRAKE_PERIODS = 5.0  # the brake asks to stop within this many control periods (torque permitting)
 
 
-def recovery_solve(solver: QPSolver, P: np.ndarray, c: np.ndarray, G_hard: np.ndarray, h_hard: np.ndarray,
-                   G_soft: np.ndarray, h_soft: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-                   tracking_weight: float) -> tuple[np.ndarray, np.ndarray] | None:
+def recovery_solve(
+    solver: QPSolver,
+    P: np.ndarray,
+    c: np.ndarray,
+    G_hard: np.ndarray,
+    h_hard: np.ndarray,
+    G_soft: np.ndarray,
+    h_soft: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    tracking_weight: float,
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Least margin violation first, tracking second: (q̈, slack per soft row) or None."""
     nv, k = len(c), len(h_soft)
     P_r = np.zeros((nv + k, nv + k))
@@ -24,21 +34,31 @@ def recovery_solve(solver: QPSolver, P: np.ndarray, c: np.ndarray, G_hard: np.nd
     P_r[nv:, nv:] = np.eye(k)
     c_r = np.concatenate([c * tracking_weight, np.zeros(k)])
     G = np.block([[G_hard, np.zeros((len(G_hard), k))], [G_soft, -np.eye(k)]])
-    z = solver.solve(P_r, c_r, G, np.concatenate([h_hard, h_soft]), np.r_[lb, np.zeros(k)],
-                     np.r_[ub, np.full(k, np.inf)])
+    z = solver.solve(
+        P_r, c_r, G, np.concatenate([h_hard, h_soft]), np.r_[lb, np.zeros(k)], np.r_[ub, np.full(k, np.inf)]
+    )
     return None if z is None else (z[:nv], z[nv:])
 
 
-def brake_solve(solver: QPSolver, G_tau: np.ndarray, h_tau: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-                dq: np.ndarray, locked: np.ndarray, dt: float) -> np.ndarray | None:
+def brake_solve(
+    solver: QPSolver,
+    G_tau: np.ndarray,
+    h_tau: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    dq: np.ndarray,
+    locked: np.ndarray,
+    dt: float,
+) -> np.ndarray | None:
     """The acceleration closest to a stop in BRAKE_PERIODS periods within torque and joint bounds."""
     target = -dq / (BRAKE_PERIODS * dt)
     target[locked] = 0.0
     return solver.solve(np.eye(len(dq)), -target, G_tau, h_tau, lb, ub)
 
 
-def brake_acceleration(M: np.ndarray, h: np.ndarray, dq: np.ndarray, locked: np.ndarray, tau_max: np.ndarray,
-                       dt: float) -> np.ndarray:
+def brake_acceleration(
+    M: np.ndarray, h: np.ndarray, dq: np.ndarray, locked: np.ndarray, tau_max: np.ndarray, dt: float
+) -> np.ndarray:
     """Decelerate to rest over a few periods within the torque limits: the acceleration the clipped
     torques actually give the free joints of the locked chain."""
     x = -dq / (BRAKE_PERIODS * dt)

@@ -1,4 +1,5 @@
 """The response to a model / observation mismatch: wider margins and lower speed, ramped and held."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,14 +1,22 @@
 """Fault-aware inverse kinematics with casadi/IPOPT: servo angles that put the hand on a target when
 some joints are offset (the link sits q_s + δ) or frozen (fixed at their true angle)."""
+
 from __future__ import annotations
+
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from bpm_control.models import HOME, Arm, FaultSet
 
-IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-                 "ipopt.max_iter": 200}
+IPOPT_OPTIONS: dict[str, Any] = {
+    "ipopt.print_level": 0,
+    "print_time": False,
+    "ipopt.sb": "yes",
+    "ipopt.tol": 1e-10,
+    "ipopt.max_iter": 200,
+}
 
 
 def symbolic_fk(arm: Arm) -> ca.Function:
@@ -41,8 +49,13 @@ class FaultAwareIK:
     """min |p(q_s + δ) − p*|² + w·(1 + z(q_s + δ)·down) + ε|q_s − q_ref|², within servo and link limits;
     with `max_tilt_deg` the approach axis is also kept within that angle of straight down."""
 
-    def __init__(self, arm: Arm, orientation_weight: float = 1e-3, regularization: float = 1e-8,
-                 max_tilt_deg: float | None = None) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        orientation_weight: float = 1e-3,
+        regularization: float = 1e-8,
+        max_tilt_deg: float | None = None,
+    ) -> None:
         self.arm = arm
         fk = symbolic_fk(arm)
         n = arm.nq
@@ -52,28 +65,45 @@ class FaultAwareIK:
         q_ref = ca.SX.sym("q_ref", n)
         p, R = fk(qs + delta)
         approach_down = 1 + R[2, 2]  # 0 when the approach axis (z) points straight down
-        f = ca.sumsqr(p - target) + orientation_weight * approach_down + regularization * ca.sumsqr(qs - q_ref)
+        f = (
+            ca.sumsqr(p - target)
+            + orientation_weight * approach_down
+            + regularization * ca.sumsqr(qs - q_ref)
+        )
         g = qs + delta if max_tilt_deg is None else ca.vertcat(qs + delta, R[2, 2])
         nlp = {"x": qs, "p": ca.vertcat(delta, target, q_ref), "f": f, "g": g}
         self.solver = ca.nlpsol("fault_aware_ik", "ipopt", nlp, IPOPT_OPTIONS)
         self.fk = fk
         self._tilt_bound = None if max_tilt_deg is None else -float(np.cos(np.radians(max_tilt_deg)))
 
-    def solve(self, target: np.ndarray, faults: FaultSet, q_start: np.ndarray,
-              frozen_at: dict[int, float] | None = None, starts: tuple[np.ndarray, ...] = ()) -> tuple[np.ndarray, float]:
+    def solve(
+        self,
+        target: np.ndarray,
+        faults: FaultSet,
+        q_start: np.ndarray,
+        frozen_at: dict[int, float] | None = None,
+        starts: tuple[np.ndarray, ...] = (),
+    ) -> tuple[np.ndarray, float]:
         """Servo angles that put the hand at `target` under `faults`, from `q_start`, HOME and
         `starts`; returns (q_s, position error), the error inf where the tilt bound is not met."""
         return min(self.candidates(target, faults, q_start, frozen_at, starts), key=lambda c: c[1])
 
-    def candidates(self, target: np.ndarray, faults: FaultSet, q_start: np.ndarray,
-                   frozen_at: dict[int, float] | None = None,
-                   starts: tuple[np.ndarray, ...] = ()) -> list[tuple[np.ndarray, float]]:
+    def candidates(
+        self,
+        target: np.ndarray,
+        faults: FaultSet,
+        q_start: np.ndarray,
+        frozen_at: dict[int, float] | None = None,
+        starts: tuple[np.ndarray, ...] = (),
+    ) -> list[tuple[np.ndarray, float]]:
         """One IK solution (q_s, position error) per start: `q_start`, HOME, then `starts`."""
         arm = self.arm
         delta = faults.offset_vector(arm.nq)
         lbx, ubx = arm.lower.copy(), arm.upper.copy()
         for f in faults.of_mode("frozen"):
-            angle = (frozen_at or {}).get(f.joint, f.magnitude if f.magnitude is not None else q_start[f.index])
+            angle = (frozen_at or {}).get(
+                f.joint, f.magnitude if f.magnitude is not None else q_start[f.index]
+            )
             lbx[f.index] = ubx[f.index] = angle
         lbg, ubg = arm.lower, arm.upper
         if self._tilt_bound is not None:

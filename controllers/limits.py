@@ -5,6 +5,7 @@ so the joint can always stop before the limit with deceleration a_brake. A joint
 (an offset fault can put the measured angle there) gets "do not go further out": v⁺ ≤ 0 at the upper
 side, v⁺ ≥ 0 at the lower, which keeps the problem feasible and lets it move back in.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,9 +27,16 @@ def next_velocity_bounds(
     return v_lo, v_up
 
 
-def acceleration_bounds(q: np.ndarray, dq: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                        velocity_limit: np.ndarray, a_brake: np.ndarray, dt: float,
-                        locked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def acceleration_bounds(
+    q: np.ndarray,
+    dq: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    velocity_limit: np.ndarray,
+    a_brake: np.ndarray,
+    dt: float,
+    locked: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(lb, ub) on q̈ from the next-velocity bounds (locked joints: q̈ = 0), and (v_lo, v_up)."""
     v_lo, v_up = next_velocity_bounds(q, lower, upper, velocity_limit, a_brake, dt)
     lb, ub = (v_lo - dq) / dt, (v_up - dq) / dt

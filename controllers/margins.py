@@ -13,13 +13,16 @@ it (braking distance); near it the classic damper Δ/τ_d makes d⁺ − d_s ≥
 the margin is approached at most exponentially and not crossed (to first order).
 Rows are returned as G·q̈ ≤ h.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from bpm_control.models.arm import DistanceRows
 
-DOUBT_FULL_M = 1e-3  # a margin widened by this much or more (the model in doubt) gets the full separation speed
+DOUBT_FULL_M = (
+    1e-3  # a margin widened by this much or more (the model in doubt) gets the full separation speed
+)
 
 
 def damper_rows(

@@ -1,4 +1,5 @@
 """Fault evidence the controller can see: stalled joints and a model / observation mismatch."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,8 +16,15 @@ class StallDetector:
     a transient) is probed again; a truly frozen joint is declared again one window later.
     """
 
-    def __init__(self, nq: int, dt: float, window: float = 0.03, min_commanded: float = 0.005,
-                 follow_ratio: float = 0.1, release_time: float = 0.5) -> None:
+    def __init__(
+        self,
+        nq: int,
+        dt: float,
+        window: float = 0.03,
+        min_commanded: float = 0.005,
+        follow_ratio: float = 0.1,
+        release_time: float = 0.5,
+    ) -> None:
         self.nq, self.dt = nq, dt
         self.size = max(2, int(round(window / dt)))
         self.min_commanded = min_commanded
@@ -46,7 +54,9 @@ class StallDetector:
             self._count += 1
             if self._count >= self.size:
                 commanded = self._commanded.sum(axis=0)
-                stall = (commanded > self.min_commanded) & (self._moved.sum(axis=0) < self.follow_ratio * commanded)
+                stall = (commanded > self.min_commanded) & (
+                    self._moved.sum(axis=0) < self.follow_ratio * commanded
+                )
                 self._declared_for[stall & (self._declared_for == 0)] = self.release_steps
         self._last_q = q.copy()
         return self.stalled

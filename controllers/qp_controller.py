@@ -21,14 +21,17 @@ minimises the margin violation first and tracking second; if that fails too, a d
 (fallback.py), flagged, never an exception. It returns τ = M q̈ + h for torque-driven plants, with
 q_des / dq_des (one step ahead) for position-servo plants.
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
 from bpm_control.controllers.config import QPConfig, per_joint
 from bpm_control.controllers.disturbance import DisturbanceObserver
 from bpm_control.controllers.fallback import (
@@ -88,9 +91,16 @@ class QPController:
     `declare_frozen(mask)` and `probe_duration`; None: plan blind with the encoders).
     """
 
-    def __init__(self, arm: Arm, dt: float = DEFAULT_DT, solver: str = DEFAULT_SOLVER,
-                 config: QPConfig | None = None, frozen_joints: Iterable[int] = (),
-                 estimator: Any = "default", **settings: Any) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        dt: float = DEFAULT_DT,
+        solver: str = DEFAULT_SOLVER,
+        config: QPConfig | None = None,
+        frozen_joints: Iterable[int] = (),
+        estimator: Any = "default",
+        **settings: Any,
+    ) -> None:
         self.config = c = QPConfig.with_overrides(config, settings)
         c.check(dt)
         self.arm, self.dt = arm, float(dt)
@@ -103,8 +113,11 @@ class QPController:
         # a position servo (the leading set-point) does not move its link as planned: the estimator
         # must know which actuation it watches
         actuation = Actuation.SERVO if c.setpoint == "leading" else Actuation.TORQUE
-        self.estimator = FaultEstimator(arm, self.dt, actuation=actuation) \
-            if isinstance(estimator, str) and estimator == "default" else estimator
+        self.estimator = (
+            FaultEstimator(arm, self.dt, actuation=actuation)
+            if isinstance(estimator, str) and estimator == "default"
+            else estimator
+        )
         self.belief: FaultBelief | None = None
         self.declared_frozen = np.zeros(nv, dtype=bool)
         self.declare_frozen(frozen_joints)
@@ -119,8 +132,9 @@ class QPController:
         self._last_command: Command | None = None
         self._last_good_q: np.ndarray | None = None
         self._planned_jaw_speed: float | None = None
-        self._gripper = GripperServo(arm.velocity_limit[GRIPPER], c.gripper_gain, c.gripper_damping,
-                                     float(self._tau_max[GRIPPER]))
+        self._gripper = GripperServo(
+            arm.velocity_limit[GRIPPER], c.gripper_gain, c.gripper_damping, float(self._tau_max[GRIPPER])
+        )
         self._observer: DisturbanceObserver | None = None
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
         self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
@@ -184,15 +198,26 @@ class QPController:
         t_dist = time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         velocity_cap = self._velocity_limit * speed
-        lb, ub, v_lo, v_up = acceleration_bounds(q, dq, self.arm.lower + plan.u, self.arm.upper - plan.u,
-                                                 velocity_cap, self.a_brake, dt, locked)
+        lb, ub, v_lo, v_up = acceleration_bounds(
+            q, dq, self.arm.lower + plan.u, self.arm.upper - plan.u, velocity_cap, self.a_brake, dt, locked
+        )
         lb, ub = self._probe_bounds(lb, ub, v_lo, v_up, dq, q_star - measurement.q, plan.probing)
         lb, ub = self._gentle_bounds(lb, ub, plan)
-        q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)  # encoders
+        q_ref = reference_acceleration(
+            measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing
+        )  # encoders
         P, cost = tracking_objective(q_ref, c.regularization)
         G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
-        G_d, h_d = damper_rows(rows, dq, margin + np.abs(rows.jacobian) @ plan.u, c.damper_time, c.approach_brake, dt,
-                               c.separation_speed, c.margin)
+        G_d, h_d = damper_rows(
+            rows,
+            dq,
+            margin + np.abs(rows.jacobian) @ plan.u,
+            c.damper_time,
+            c.approach_brake,
+            dt,
+            c.separation_speed,
+            c.margin,
+        )
         t_build = time.perf_counter()
         errors_before = self.qp.errors
         x, slack, status = self._solve_or_recover(P, cost, G_tau, h_tau, G_d, h_d, lb, ub)
@@ -207,29 +232,73 @@ class QPController:
         if observer is not None:
             observer.record(command.tau)
         self._record_command(command, dq + x * dt, braking, measurement.q)
-        active = active_sets(x, braking, lb, ub, v_lo, v_up, velocity_cap, command.tau,
-                             self._tau_max, locked, rows, G_d, h_d, slack)
+        active = active_sets(
+            x,
+            braking,
+            lb,
+            ub,
+            v_lo,
+            v_up,
+            velocity_cap,
+            command.tau,
+            self._tau_max,
+            locked,
+            rows,
+            G_d,
+            h_d,
+            slack,
+        )
         self.last_result = ControlResult(
-            command=command, qdd=x, fallback=braking, status=status, solver_error=solver_error,
-            active_position=active.position, active_velocity=active.velocity, active_torque=active.torque,
-            active_pairs=active.pairs, frozen=locked,
+            command=command,
+            qdd=x,
+            fallback=braking,
+            status=status,
+            solver_error=solver_error,
+            active_position=active.position,
+            active_velocity=active.velocity,
+            active_torque=active.torque,
+            active_pairs=active.pairs,
+            frozen=locked,
             min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),
-            max_slack=float(slack.max()) if len(slack) else 0.0, residual=plan.residual, hidden_fault=plan.hidden,
-            timings={"estimator": t_est - t0, "dynamics": t_dyn - t_est, "distances": t_dist - t_dyn,
-                     "build": t_build - t_dist, "solve": t_solve - t_build}, belief=self.belief)
+            max_slack=float(slack.max()) if len(slack) else 0.0,
+            residual=plan.residual,
+            hidden_fault=plan.hidden,
+            timings={
+                "estimator": t_est - t0,
+                "dynamics": t_dyn - t_est,
+                "distances": t_dist - t_dyn,
+                "build": t_build - t_dist,
+                "solve": t_solve - t_build,
+            },
+            belief=self.belief,
+        )
         return self.last_result
 
     def _bad_measurement(self) -> ControlResult:
         """Non-finite encoders or velocities: hold where the arm last was, learn nothing from it."""
         nv = self.arm.model.nv
         q = self._last_good_q if self._last_good_q is not None else np.zeros(nv)
-        tau = np.clip(pin.computeGeneralizedGravity(self.arm.model, self.arm.data, q), -self._tau_max, self._tau_max)
+        tau = np.clip(
+            pin.computeGeneralizedGravity(self.arm.model, self.arm.data, q), -self._tau_max, self._tau_max
+        )
         none = np.zeros(nv, dtype=bool)
         self.last_result = ControlResult(
-            command=Command(q_des=q, dq_des=np.zeros(nv), tau=tau), qdd=np.zeros(nv), fallback=True,
-            status="bad_measurement", active_position=none, active_velocity=none, active_torque=none.copy(),
-            active_pairs=np.zeros(0, dtype=int), frozen=self.declared_frozen.copy(), min_distance=float("inf"),
-            max_slack=0.0, residual=0.0, hidden_fault=False, timings={}, belief=self.belief)
+            command=Command(q_des=q, dq_des=np.zeros(nv), tau=tau),
+            qdd=np.zeros(nv),
+            fallback=True,
+            status="bad_measurement",
+            active_position=none,
+            active_velocity=none,
+            active_torque=none.copy(),
+            active_pairs=np.zeros(0, dtype=int),
+            frozen=self.declared_frozen.copy(),
+            min_distance=float("inf"),
+            max_slack=0.0,
+            residual=0.0,
+            hidden_fault=False,
+            timings={},
+            belief=self.belief,
+        )
         return self.last_result
 
     # --- the pieces of a step ----------------------------------------------------------------------
@@ -248,7 +317,9 @@ class QPController:
             locked = self.declared_frozen | (self.stall.observe(q) if c.stall_detection else False)
             residual = self._blind_residual(measurement, q)
             none = np.zeros(nv, dtype=bool)
-            return PlanningModel(q, locked, none, np.zeros(nv), 0.0, residual, residual > c.mismatch_threshold, none)
+            return PlanningModel(
+                q, locked, none, np.zeros(nv), 0.0, residual, residual > c.mismatch_threshold, none
+            )
         self.belief = b = self.estimator.update(measurement, self._last_command)
         probing = np.zeros(nv, dtype=bool)
         locked = self.declared_frozen.copy()
@@ -261,9 +332,17 @@ class QPController:
         residual = 0.0 if b.converged else b.unexplained_m
         unproven = np.zeros(nv, dtype=bool)
         unproven[: len(b.proven)] = ~b.proven & ~b.locked
-        return PlanningModel(q + b.model_offset(), locked, probing & ~self.declared_frozen, u,
-                             LEVER_ARM * float(u.sum()), residual, not b.converged, unproven,
-                             bool(b.imprecision_rad.any()))
+        return PlanningModel(
+            q + b.model_offset(),
+            locked,
+            probing & ~self.declared_frozen,
+            u,
+            LEVER_ARM * float(u.sum()),
+            residual,
+            not b.converged,
+            unproven,
+            bool(b.imprecision_rad.any()),
+        )
 
     def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
         if measurement.ee_pose is None or not self.config.mismatch_monitor:
@@ -284,7 +363,9 @@ class QPController:
         ub[probing] = np.clip(PROBE_ACCELERATION, lo, hi)[probing]
         return lb, ub
 
-    def _gentle_bounds(self, lb: np.ndarray, ub: np.ndarray, plan: PlanningModel) -> tuple[np.ndarray, np.ndarray]:
+    def _gentle_bounds(
+        self, lb: np.ndarray, ub: np.ndarray, plan: PlanningModel
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Unproven joints accelerate at most `unproven_acceleration`; while an imprecise joint is
         believed, every joint at most `imprecise_acceleration` (within their bounds): its landing
         error makes M(q) wrong by an angle the QP cannot see, and the torque error grows with the
@@ -302,7 +383,9 @@ class QPController:
         # the estimator weighs what the QP planned (v⁺, and where it puts the joints one period on):
         # under the brake that is the decelerating velocity, though a position servo is told to
         # stop; a servo plant's q_des leads and its dq_des is the moving-speed cap, not the plan
-        planned = command.q_des if self.config.setpoint == "one_step" else (q if braking else q + v_next * self.dt)
+        planned = (
+            command.q_des if self.config.setpoint == "one_step" else (q if braking else q + v_next * self.dt)
+        )
         self._last_command = Command(q_des=planned, dq_des=v_next, tau=command.tau)
         if self.estimator is None and self.config.stall_detection:
             self.stall.commanded(v_next)
@@ -312,15 +395,25 @@ class QPController:
         x = self.qp.solve(P, cost, np.vstack([G_tau, G_d]), np.concatenate([h_tau, h_d]), lb, ub)
         slack, status = np.zeros(len(h_d)), "ok"
         if x is None and len(h_d):
-            recovered = recovery_solve(self.qp, P, cost, G_tau, h_tau, G_d, h_d, lb, ub,
-                                       self.config.recovery_tracking_weight)
+            recovered = recovery_solve(
+                self.qp, P, cost, G_tau, h_tau, G_d, h_d, lb, ub, self.config.recovery_tracking_weight
+            )
             if recovered is not None and recovered[1].max() <= self.config.recovery_slack_limit:
                 (x, slack), status = recovered, "recovery"
         self.qp.warm_start = x if status == "ok" else None
         return x, slack, status
 
-    def _command(self, x: np.ndarray, M: np.ndarray, h: np.ndarray, q: np.ndarray, dq: np.ndarray,
-                 q_star: np.ndarray, braking: bool, velocity_cap: np.ndarray) -> Command:
+    def _command(
+        self,
+        x: np.ndarray,
+        M: np.ndarray,
+        h: np.ndarray,
+        q: np.ndarray,
+        dq: np.ndarray,
+        q_star: np.ndarray,
+        braking: bool,
+        velocity_cap: np.ndarray,
+    ) -> Command:
         # A locked joint's row is the torque that holds it still: ignored by a really locked joint,
         # and it keeps a wrongly suspected one from dropping under gravity.
         tau = M @ x + h
@@ -342,9 +435,15 @@ class QPController:
         v_next = dq + x * self.dt
         goal = np.clip(q_star, self.arm.lower, self.arm.upper)  # where these set-points are heading
         if c.setpoint == "leading":  # position servos: the set-point leads, the speed register caps
-            feedforward = tau if c.setpoint_feedforward == "planned" else np.clip(h, -self._tau_max, self._tau_max)
-            return Command(q_des=self._leading_setpoint(q, v_next, feedforward, braking), dq_des=velocity_cap.copy(),
-                           tau=tau, goal=goal)
+            feedforward = (
+                tau if c.setpoint_feedforward == "planned" else np.clip(h, -self._tau_max, self._tau_max)
+            )
+            return Command(
+                q_des=self._leading_setpoint(q, v_next, feedforward, braking),
+                dq_des=velocity_cap.copy(),
+                tau=tau,
+                goal=goal,
+            )
         if braking:
             return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau, goal=goal)
         return Command(q_des=q + v_next * self.dt, dq_des=v_next, tau=tau, goal=goal)
@@ -360,7 +459,9 @@ class QPController:
             self._observer = DisturbanceObserver(self.arm.model.nv, self.dt, hz, observed, self._tau_max)
         return self._observer
 
-    def _leading_setpoint(self, q: np.ndarray, v_next: np.ndarray, tau: np.ndarray, braking: bool) -> np.ndarray:
+    def _leading_setpoint(
+        self, q: np.ndarray, v_next: np.ndarray, tau: np.ndarray, braking: bool
+    ) -> np.ndarray:
         """What a position servo must be told to do what the QP planned: the integrated safe
         reference r ← r + v⁺·dt (within ±lead of the encoders; restarted at q under the brake), plus
         the error its loop needs to produce the torque τ at the planned speed, (τ + b·v⁺)/k, from the

@@ -1,4 +1,5 @@
 """What one controller step decided and why."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,8 +41,10 @@ class ControlResult:
     max_slack: float
     residual: float
     hidden_fault: bool
-    timings: dict[str, float]  # seconds: estimator, dynamics (CRBA, RNEA), distances (coal + rows), build, solve
-    belief: "FaultBelief | None" = None  # what the step planned with (None: blind)
+    timings: dict[
+        str, float
+    ]  # seconds: estimator, dynamics (CRBA, RNEA), distances (coal + rows), build, solve
+    belief: FaultBelief | None = None  # what the step planned with (None: blind)
     solver_error: str | None = None  # the backend's exception in this step, if it raised
 
     @property
@@ -64,9 +67,22 @@ class ActiveSets:
     pairs: np.ndarray
 
 
-def active_sets(x: np.ndarray, fallback: bool, lb: np.ndarray, ub: np.ndarray, v_lo: np.ndarray, v_up: np.ndarray,
-                velocity_cap: np.ndarray, tau: np.ndarray, tau_max: np.ndarray, locked: np.ndarray,
-                rows: DistanceRows, G_d: np.ndarray, h_d: np.ndarray, slack: np.ndarray) -> ActiveSets:
+def active_sets(
+    x: np.ndarray,
+    fallback: bool,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    v_lo: np.ndarray,
+    v_up: np.ndarray,
+    velocity_cap: np.ndarray,
+    tau: np.ndarray,
+    tau_max: np.ndarray,
+    locked: np.ndarray,
+    rows: DistanceRows,
+    G_d: np.ndarray,
+    h_d: np.ndarray,
+    slack: np.ndarray,
+) -> ActiveSets:
     """The tight constraints at the acceleration x (after a brake fallback no margin row is active)."""
     tol = ACTIVE_TOLERANCE
     free = ~locked

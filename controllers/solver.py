@@ -3,7 +3,10 @@
 Infeasibility and a backend exception both give None (the controller then recovers or brakes),
 but they are told apart: an exception is counted and its first text kept, so that a broken install
 reads as solver errors, never as an arm that cannot move."""
+
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from qpsolvers import available_solvers, solve_qp
@@ -37,7 +40,9 @@ class QPSolver:
 
     def __init__(self, solver: str = DEFAULT_SOLVER) -> None:
         if solver not in available_solvers:
-            raise ValueError(f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}")
+            raise ValueError(
+                f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}"
+            )
         self.name = solver
         self.warm_start: np.ndarray | None = None
         self.errors = 0
@@ -50,14 +55,17 @@ class QPSolver:
         inf = np.full(2, np.inf)
         z = self.solve(PROBE_P, PROBE_C, PROBE_G, PROBE_H, -inf, inf)
         if z is None or np.abs(z - PROBE_SOLUTION).max() > PROBE_TOLERANCE:
-            why = (self.errors and self.last_error) or (f"it returned {None if z is None else z.tolist()}, not {PROBE_SOLUTION.tolist()}")
+            why = (self.errors and self.last_error) or (
+                f"it returned {None if z is None else z.tolist()}, not {PROBE_SOLUTION.tolist()}"
+            )
             raise ValueError(f"QP solver {self.name!r} cannot solve a 2×2 test QP: {why}")
         self.errors, self.first_error, self.last_error = 0, None, None
 
-    def solve(self, P: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, lb: np.ndarray,
-              ub: np.ndarray) -> np.ndarray | None:
+    def solve(
+        self, P: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray
+    ) -> np.ndarray | None:
         """The minimiser, or None when the backend raises (counted) or reports infeasibility."""
-        kwargs = dict(SOLVER_OPTIONS.get(self.name, {}))
+        kwargs: dict[str, Any] = dict(SOLVER_OPTIONS.get(self.name, {}))
         if self.name in WARM_STARTED and self.warm_start is not None and len(self.warm_start) == len(c):
             kwargs["initvals"] = self.warm_start
         if self.name in SPARSE_ONLY:

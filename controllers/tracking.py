@@ -1,11 +1,13 @@
 """The tracking objective: min ½‖q̈ − q̈_ref‖² + ½·reg·‖q̈‖², q̈_ref = Kp (q* − q) − Kd q̇."""
+
 from __future__ import annotations
 
 import numpy as np
 
 
-def reference_acceleration(q: np.ndarray, dq: np.ndarray, q_target: np.ndarray, kp: np.ndarray, kd: np.ndarray,
-                           locked: np.ndarray) -> np.ndarray:
+def reference_acceleration(
+    q: np.ndarray, dq: np.ndarray, q_target: np.ndarray, kp: np.ndarray, kd: np.ndarray, locked: np.ndarray
+) -> np.ndarray:
     """PD reference q̈_ref; zero for locked joints."""
     q_ref = kp * (q_target - q) - kd * dq
     q_ref[locked] = 0.0

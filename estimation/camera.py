@@ -4,6 +4,7 @@ The plant's Measurement carries the true hand pose every control period; a Camer
 what a real camera gives the fault estimator — a frame every `period` seconds (default the policy
 rate, 20 Hz), its position and orientation perturbed by noise (seeded).
 """
+
 from __future__ import annotations
 
 import math
@@ -11,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
 from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, Measurement
 
 TIME_TOLERANCE = 1e-9
@@ -29,10 +31,18 @@ class Camera:
     """Frames of the observed hand pose at `period` s with noise std `position_noise` (m) and
     `orientation_noise` (rad, a random rotation vector)."""
 
-    def __init__(self, period: float = DEFAULT_COMMAND_PERIOD, position_noise: float = 0.0,
-                 orientation_noise: float = 0.0, seed: int = 0) -> None:
-        for name, value in (("period", period), ("position_noise", position_noise),
-                            ("orientation_noise", orientation_noise)):
+    def __init__(
+        self,
+        period: float = DEFAULT_COMMAND_PERIOD,
+        position_noise: float = 0.0,
+        orientation_noise: float = 0.0,
+        seed: int = 0,
+    ) -> None:
+        for name, value in (
+            ("period", period),
+            ("position_noise", position_noise),
+            ("orientation_noise", orientation_noise),
+        ):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"camera {name} must be a finite number ≥ 0, got {value!r}")
         self.period = float(period)

@@ -1,14 +1,16 @@
 """What the controller believes about the arm's faults: the fault estimator's output, the QP's input."""
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+
 from bpm_control.models.faults import MAX_IMPRECISION_DEG, Fault, FaultSet
+from bpm_control.models.plant import NQ
 
 MAX_IMPRECISION_RAD = math.radians(MAX_IMPRECISION_DEG)
-from bpm_control.models.plant import NQ
 
 FAULTABLE = NQ - 1  # joints 1..7; the gripper cannot fail
 UNCERTAINTY_SIGMAS = 3.0  # an offset estimate's uncertainty, in standard deviations, for the margins
@@ -48,7 +50,7 @@ class FaultBelief:
             return NotImplemented
         return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
 
-    __hash__ = None  # type: ignore[assignment]  (mutable, like the dataclass it was)
+    __hash__ = None  # type: ignore[assignment]  # mutable: unhashable, as a dataclass with eq is
 
     def model_offset(self) -> np.ndarray:
         """The angle to add to the encoders (8 entries, gripper 0) for the model the QP plans with."""
@@ -71,7 +73,9 @@ class FaultBelief:
             if self.frozen_probability[i] > 0.5:
                 out.append(Fault("frozen", i + 1))
             elif self.imprecision_rad[i] > 0:  # beyond the largest expressible bound: reported at it
-                out.append(Fault("imprecise", i + 1, min(float(self.imprecision_rad[i]), MAX_IMPRECISION_RAD)))
+                out.append(
+                    Fault("imprecise", i + 1, min(float(self.imprecision_rad[i]), MAX_IMPRECISION_RAD))
+                )
             elif abs(self.offset_rad[i]) > REPORT_OFFSET:
                 out.append(Fault("offset", i + 1, float(self.offset_rad[i])))
         return FaultSet(out)

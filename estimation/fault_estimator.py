@@ -10,11 +10,13 @@ single wrong estimates barely move); a bound past the largest a fault can have i
 but a fit that wandered. The offsets' std is the larger of the sparse fit's and the dense one's (what
 the frames pin down when any joint may be off). Nothing here knows the injected fault.
 """
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
 from bpm_control.estimation.camera import Camera
 from bpm_control.estimation.fault_belief import (
     FAULTABLE,
@@ -42,9 +44,16 @@ MIN_IMPRECISION = math.radians(3.0)  # smaller: what the fit trades between neig
 class FaultEstimator:
     """`update(measurement, command)` once per control period; returns the current FaultBelief."""
 
-    def __init__(self, arm: Arm, dt: float = DEFAULT_DT, camera: Camera | None = None,
-                 deadband: float = DEFAULT_DEADBAND, max_faults: int = 4, window: int = 8,
-                 actuation: Actuation | str = Actuation.TORQUE) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        dt: float = DEFAULT_DT,
+        camera: Camera | None = None,
+        deadband: float = DEFAULT_DEADBAND,
+        max_faults: int = 4,
+        window: int = 8,
+        actuation: Actuation | str = Actuation.TORQUE,
+    ) -> None:
         self.arm, self.dt = arm, float(dt)
         # what moves the links: "torque" (the planned torques: an imprecise joint's redraw only
         # changes its encoder reading, which shows it) or "servo" (a position loop on the encoder:
@@ -101,8 +110,15 @@ class FaultEstimator:
             # jump every period, and each miss shifted the fit as a "redraw"
             moved_link = 0.5 * (self._last_dq[:n] + measurement.dq[:n]) * elapsed
             tolerance = JUMP + PREDICTION_SLACK * np.abs(measurement.dq[:n] - self._last_dq[:n]) * elapsed
-        self.frozen.observe(q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], expected)
-        if moved_link is not None and command.dq_des.any():
+        self.frozen.observe(
+            q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], expected
+        )
+        if (
+            moved_link is not None
+            and command is not None
+            and self._last_q is not None
+            and command.dq_des.any()
+        ):
             self._follow_jumps(q[:n] - self._last_q[:n], moved_link, tolerance)
         self._last_q, self._last_dq, self._last_t = q.copy(), measurement.dq.copy(), float(measurement.t)
         frame = self.camera.observe(measurement)
@@ -113,7 +129,11 @@ class FaultEstimator:
             travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])
             # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame.
             # Behind a servo a seen draw is no help: the next goal moves the link to a new unknown error.
-            unseen = self._jumps < MIN_JUMPS if self.actuation is Actuation.TORQUE else np.ones(FAULTABLE, dtype=bool)
+            unseen = (
+                self._jumps < MIN_JUMPS
+                if self.actuation is Actuation.TORQUE
+                else np.ones(FAULTABLE, dtype=bool)
+            )
             stale = (travelled > self.deadband) & (self._bound > 0) & unseen
         fit = self.fit
         unexplained = fit.position_residual
@@ -121,11 +141,16 @@ class FaultEstimator:
             unexplained = max(unexplained, LOST_CAMERA_RESIDUAL)  # a blind camera is no evidence of health
         self.belief = FaultBelief(
             frozen_probability=self.frozen.probability.copy(),
-            offset_rad=fit.delta.copy(), offset_std_rad=self._offset_std(),
+            offset_rad=fit.delta.copy(),
+            offset_std_rad=self._offset_std(),
             imprecision_rad=self._bound.copy(),
-            locked=self.frozen.locked.copy(), probing=self.frozen.probing.copy(), stale=stale,
+            locked=self.frozen.locked.copy(),
+            probing=self.frozen.probing.copy(),
+            stale=stale,
             proven=self.frozen.proven | self.frozen.declared,
-            unexplained_m=unexplained, converged=unexplained <= CONVERGED_RESIDUAL * self._sigma_p)
+            unexplained_m=unexplained,
+            converged=unexplained <= CONVERGED_RESIDUAL * self._sigma_p,
+        )
         return self.belief
 
     def _offset_std(self) -> np.ndarray:
@@ -139,9 +164,9 @@ class FaultEstimator:
         jumped = (np.abs(surprise) > tolerance) & (np.abs(moved) > JUMP) & ~self.frozen.locked
         for j in np.flatnonzero(jumped):
             if self.fit.delta[j] != 0.0:
-                self._draws.add(j, self.fit.delta[j])
+                self._draws.add(int(j), self.fit.delta[j])
             self.fit.shift(j, -surprise[j])
-            self._draws.add(j, self.fit.delta[j])
+            self._draws.add(int(j), self.fit.delta[j])
             self._jumps[j] += 1
         if jumped.any():
             self._bound = self._imprecision()
@@ -150,7 +175,7 @@ class FaultEstimator:
         closing = self.fit.delta.copy()
         if self.fit.update(q, frame, excluded=self.frozen.locked):  # a window closed: keep its estimates
             for j in np.flatnonzero(closing):
-                self._draws.add(j, closing[j])
+                self._draws.add(int(j), closing[j])
         self._q_at_frame = q.copy()
         self._bound = self._imprecision()
 

@@ -3,13 +3,16 @@
 Over a sliding window, a joint whose commands should have moved it (the net predicted displacement
 above `min_commanded`) but whose encoder moved less than `follow_ratio` of it is evidence of a
 freeze; one that followed by more than `free_ratio`, the same way, is evidence against. Net (signed)
-sums: a joint reversing moves little and was asked to move little. The evidence moves a log-odds per joint; the QP plans a joint as
+sums: a joint reversing moves little and was asked to move little. The evidence moves a log-odds
+per joint; the QP plans a joint as
 locked above `lock_probability` and releases it only below `release_probability` (hysteresis). A
 locked joint gets no command, hence no evidence: every `probe_every` s it is probed — the QP may move
 it slowly for `probe_for` s, a motion small enough to be safe whether the joint is frozen or free.
-A large predicted motion (above `fast_motion`; on hardware set it above a few encoder ticks) that does not show at all within
+A large predicted motion (above `fast_motion`; on hardware set it above a few encoder ticks) that
+does not show at all within
 one period is evidence at once: an unannounced freeze under a hard push is locked within two periods.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,10 +29,22 @@ def _logit(p: float) -> float:
 class FrozenEvidence:
     """Per-joint frozen probability with hysteresis and probing."""
 
-    def __init__(self, n: int, dt: float, window: float = 0.03, min_commanded: float = 0.002,
-                 follow_ratio: float = 0.1, free_ratio: float = 0.5, evidence_step: float = 4.0,
-                 log_odds_bound: float = 6.0, lock_probability: float = 0.5, release_probability: float = 0.1,
-                 probe_every: float = 0.5, probe_for: float = 0.06, fast_speed: float = 0.1) -> None:
+    def __init__(
+        self,
+        n: int,
+        dt: float,
+        window: float = 0.03,
+        min_commanded: float = 0.002,
+        follow_ratio: float = 0.1,
+        free_ratio: float = 0.5,
+        evidence_step: float = 4.0,
+        log_odds_bound: float = 6.0,
+        lock_probability: float = 0.5,
+        release_probability: float = 0.1,
+        probe_every: float = 0.5,
+        probe_for: float = 0.06,
+        fast_speed: float = 0.1,
+    ) -> None:
         self.n, self.dt = n, dt
         self.size = max(2, int(round(window / dt)))
         self.min_commanded, self.follow_ratio, self.free_ratio = min_commanded, follow_ratio, free_ratio
@@ -67,16 +82,24 @@ class FrozenEvidence:
         self.log_odds[self.declared] = self.bound
         self.locked |= self.declared
 
-    def observe(self, q: np.ndarray, dq: np.ndarray, commanded_velocity: np.ndarray | None,
-                predicted_motion: np.ndarray | None) -> None:
+    def observe(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        commanded_velocity: np.ndarray | None,
+        predicted_motion: np.ndarray | None,
+    ) -> None:
         """The encoders and joint velocities at the start of a period, the next-step velocity
         commanded one period ago and the displacement it should have given (None: nothing commanded)."""
         if self._last_q is not None and commanded_velocity is not None:
             asked = np.abs(commanded_velocity)
             hard = asked > self.fast_speed
             if hard.any():
-                still = hard & (np.abs(dq) < FAST_RATIO * asked) \
+                still = (
+                    hard
+                    & (np.abs(dq) < FAST_RATIO * asked)
                     & (np.abs(q - self._last_q) < FAST_RATIO * asked * self.dt)
+                )
                 if still.any():
                     self._weigh_fast(still)
         if self._last_q is not None and predicted_motion is not None:
@@ -99,12 +122,16 @@ class FrozenEvidence:
         along = moved * np.sign(commanded)  # net motion in the commanded direction
         asked_speed = np.abs(commanded) / (self.size * self.dt)
         # a frozen joint neither moved nor moves; a free one the model mispredicts still has speed
-        stalled = asked & (np.abs(moved) < self.follow_ratio * np.abs(commanded)) \
+        stalled = (
+            asked
+            & (np.abs(moved) < self.follow_ratio * np.abs(commanded))
             & (np.abs(dq) < self.follow_ratio * asked_speed)
+        )
         followed = asked & (along > self.free_ratio * np.abs(commanded))
         self.proven |= followed
-        self.log_odds = np.clip(self.log_odds + self.evidence_step * (stalled.astype(float) - followed),
-                                -self.bound, self.bound)
+        self.log_odds = np.clip(
+            self.log_odds + self.evidence_step * (stalled.astype(float) - followed), -self.bound, self.bound
+        )
         self.log_odds[self.declared] = self.bound
         newly = (self.log_odds > self.lock_at) & ~self.locked
         self.locked |= newly

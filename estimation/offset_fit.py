@@ -10,10 +10,12 @@ new window: the fault changed (an onset, or an imprecise joint's new draw). Offs
 links stay within their hard stops over the window. `std` is the sparse fit's (given its joints),
 `dense_std` what the frames pin down when any joint may be off (the elbow the hand cannot show).
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
 from bpm_control.estimation.camera import PoseFrame
 from bpm_control.models.arm import Arm
 
@@ -29,9 +31,19 @@ CANDIDATES = 3  # joints tried by a real fit when the score test says one should
 class OffsetFit:
     """Sparse offsets δ (one per revolute joint) that explain the observed hand poses."""
 
-    def __init__(self, arm: Arm, position_sigma: float = 1e-3, orientation_sigma: float = 1e-2,
-                 window: int = 8, max_faults: int = 4, iterations: int = 8, add_threshold: float = 30.0,
-                 drop_threshold: float = 9.0, change_threshold: float = 60.0, prior_std: float = 0.5) -> None:
+    def __init__(
+        self,
+        arm: Arm,
+        position_sigma: float = 1e-3,
+        orientation_sigma: float = 1e-2,
+        window: int = 8,
+        max_faults: int = 4,
+        iterations: int = 8,
+        add_threshold: float = 30.0,
+        drop_threshold: float = 9.0,
+        change_threshold: float = 60.0,
+        prior_std: float = 0.5,
+    ) -> None:
         self.arm, self.model = arm, arm.model
         self.data = arm.model.createData()  # its own: the controller's data holds the step's kinematics
         self.frame = arm.model.getFrameId(arm.ee_frame)
@@ -67,11 +79,13 @@ class OffsetFit:
             R_err = R_obs.T @ M.rotation
             rows = slice(6 * k, 6 * k + 6)
             r[rows] = np.r_[M.translation - p_obs, pin.log3(R_err)] / self.sigma
-            J[6 * k:6 * k + 3] = M.rotation @ Jf[:3, : self.n] / self.sigma[:3, None]
-            J[6 * k + 3:6 * k + 6] = pin.Jlog3(R_err) @ Jf[3:, : self.n] / self.sigma[3:, None]
+            J[6 * k : 6 * k + 3] = M.rotation @ Jf[:3, : self.n] / self.sigma[:3, None]
+            J[6 * k + 3 : 6 * k + 6] = pin.Jlog3(R_err) @ Jf[3:, : self.n] / self.sigma[3:, None]
         return r, J
 
-    def _gauss_newton(self, active: list[int], delta: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    def _gauss_newton(
+        self, active: list[int], delta: np.ndarray
+    ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
         """Fit δ on `active` (others fixed at 0) from `delta`: (δ, cost, r, J) at the result."""
         delta = delta.copy()
         low, high = self._bounds
@@ -91,8 +105,10 @@ class OffsetFit:
         """The offsets that keep every window frame's links within their hard stops (a link cannot
         sit past its stop: a fit that puts it there is another arm's, e.g. an elbow-flipped branch)."""
         q = np.array([s[0][: self.n] for s in self.samples])
-        return (self.arm.lower[: self.n] - q.min(axis=0) - LIMIT_SLACK,
-                self.arm.upper[: self.n] - q.max(axis=0) + LIMIT_SLACK)
+        return (
+            self.arm.lower[: self.n] - q.min(axis=0) - LIMIT_SLACK,
+            self.arm.upper[: self.n] - q.max(axis=0) + LIMIT_SLACK,
+        )
 
     def shift(self, joint: int, change: float) -> None:
         """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer
@@ -183,4 +199,6 @@ class OffsetFit:
         self.std = np.zeros(self.n)
         if self.active:
             JA = J[:, self.active]
-            self.std[self.active] = np.sqrt(np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(self.active)))))
+            self.std[self.active] = np.sqrt(
+                np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(self.active))))
+            )

@@ -1,4 +1,5 @@
 """The bus configuration and calibration file (TOML): servo IDs, models, zero offsets, directions."""
+
 from __future__ import annotations
 
 import math
@@ -58,8 +59,15 @@ def load_config(path: str | Path | None = None) -> BusConfig:
             direction = int(s.get("direction", 1))
             if direction not in (1, -1):
                 raise ValueError(f"direction of joint {s['joint']} must be 1 or -1, got {direction}")
-            servos.append(ServoConfig(int(s["joint"]), int(s["id"]), MODELS[s["model"]],
-                                      math.radians(float(s.get("zero_offset_deg", 0.0))), direction))
+            servos.append(
+                ServoConfig(
+                    int(s["joint"]),
+                    int(s["id"]),
+                    MODELS[s["model"]],
+                    math.radians(float(s.get("zero_offset_deg", 0.0))),
+                    direction,
+                )
+            )
         joints = sorted(s.joint for s in servos)
         if joints != list(range(1, 9)):
             raise ValueError(f"the bus must carry joints 1..8 once each, got {joints}")
@@ -69,8 +77,13 @@ def load_config(path: str | Path | None = None) -> BusConfig:
         if safe not in ("hold", "torque_off"):
             raise ValueError(f"safe_state must be 'hold' or 'torque_off', got {safe!r}")
         grip = raw.get("gripper", {})
-        return BusConfig(int(raw.get("baudrate", 1_000_000)), tuple(sorted(servos, key=lambda s: s.joint)),
-                         math.radians(float(grip.get("closed_deg", 0.0))), float(grip.get("rad_per_m", 40.0)),
-                         safe, int(raw.get("retries", 3)))
+        return BusConfig(
+            int(raw.get("baudrate", 1_000_000)),
+            tuple(sorted(servos, key=lambda s: s.joint)),
+            math.radians(float(grip.get("closed_deg", 0.0))),
+            float(grip.get("rad_per_m", 40.0)),
+            safe,
+            int(raw.get("retries", 3)),
+        )
     except (KeyError, TypeError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"malformed bus configuration {where}: {exc}") from exc

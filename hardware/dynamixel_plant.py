@@ -16,17 +16,19 @@ interpreter's exit runs `close()` (hardware/safe_stop.py).
 Faults are emulated in the driver (the paper disabled joints on purpose) with the same FaultSchedule
 the DART plant uses, on the plant's own clock (periods stepped × dt), so both behave alike.
 """
+
 from __future__ import annotations
 
 import termios
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import dynamixel_sdk as sdk
 import numpy as np
 import serial
+
 from bpm_control.hardware import safe_stop
 from bpm_control.hardware.config import BusConfig, ServoConfig, load_config
 from bpm_control.hardware.servos import (
@@ -99,9 +101,18 @@ class DynamixelPlant:
 
     actuation = Actuation.SERVO  # position servos: the reach env drives them through leading set-points
 
-    def __init__(self, port: str, baudrate: int | None = None, config: BusConfig | str | None = None,
-                 arm: Arm | None = None, dt: float = DEFAULT_DT, seed: int = 0, realtime: bool = True,
-                 deadband: float = DEFAULT_DEADBAND, pose_source: Callable[[], tuple] | None = None) -> None:
+    def __init__(
+        self,
+        port: str,
+        baudrate: int | None = None,
+        config: BusConfig | str | None = None,
+        arm: Arm | None = None,
+        dt: float = DEFAULT_DT,
+        seed: int = 0,
+        realtime: bool = True,
+        deadband: float = DEFAULT_DEADBAND,
+        pose_source: Callable[[], tuple] | None = None,
+    ) -> None:
         self.config = config if isinstance(config, BusConfig) else load_config(config)
         if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
@@ -144,9 +155,15 @@ class DynamixelPlant:
         self._schedule.clear()
         self._periods = 0
         if not self._checked:
-            mismatch = [r for r in scan_bus(self.port, self.handlers, self._servos, self.config.retries) if not r["ok"]]
+            mismatch = [
+                r
+                for r in scan_bus(self.port, self.handlers, self._servos, self.config.retries)
+                if not r["ok"]
+            ]
             if mismatch:
-                raise ValueError("servo check failed before any torque: " + "; ".join(r["problem"] for r in mismatch))
+                raise ValueError(
+                    "servo check failed before any torque: " + "; ".join(r["problem"] for r in mismatch)
+                )
             self._checked = True
         q = self._read_positions()
         self._goal = q.copy()
@@ -155,8 +172,13 @@ class DynamixelPlant:
         for servo in self._servos:
             handler = self.handlers[servo.model.protocol]
             self._torque[servo.id] = None  # from the first write on, unknown until acknowledged
-            self._retry(lambda servo=servo, handler=handler: handler.write1ByteTxRx(
-                self.port, servo.id, servo.model.torque_enable, 1)[0], f"torque enable of servo {servo.id}", handler)
+            self._retry(
+                lambda servo=servo, handler=handler: handler.write1ByteTxRx(
+                    self.port, servo.id, servo.model.torque_enable, 1
+                )[0],
+                f"torque enable of servo {servo.id}",
+                handler,
+            )
             self._torque[servo.id] = True
         self._goal = q.copy() if q0 is None else self._safe_goal(self.arm.check_q(q0, "q0"))
         self._commanded = self._goal.copy()
@@ -177,12 +199,16 @@ class DynamixelPlant:
         while time.monotonic() < deadline:
             time.sleep(self.dt)
             previous, q = q, self._read_positions()
-            if np.abs(q[:GRIPPER_JOINT - 1] - goal[:GRIPPER_JOINT - 1]).max() <= RESET_TOLERANCE and \
-                    np.abs(q - previous).max() <= RESET_STILL:
+            if (
+                np.abs(q[: GRIPPER_JOINT - 1] - goal[: GRIPPER_JOINT - 1]).max() <= RESET_TOLERANCE
+                and np.abs(q - previous).max() <= RESET_STILL
+            ):
                 return q
-        far = int(np.argmax(np.abs(q[:GRIPPER_JOINT - 1] - goal[:GRIPPER_JOINT - 1]))) + 1
-        raise ValueError(f"reset: joint {far} is still {abs(q[far - 1] - goal[far - 1]):.3f} rad from its start "
-                         f"angle after {RESET_TIMEOUT:.0f} s (blocked, or a servo without torque?)")
+        far = int(np.argmax(np.abs(q[: GRIPPER_JOINT - 1] - goal[: GRIPPER_JOINT - 1]))) + 1
+        raise ValueError(
+            f"reset: joint {far} is still {abs(q[far - 1] - goal[far - 1]):.3f} rad from its start "
+            f"angle after {RESET_TIMEOUT:.0f} s (blocked, or a servo without torque?)"
+        )
 
     def apply(self, command: Command) -> None:
         if not isinstance(command, Command):
@@ -219,8 +245,13 @@ class DynamixelPlant:
     def period_summary(self) -> dict:
         """The realtime periods kept since construction: count, mean and longest (s), overruns."""
         count = self._kept_count
-        return {"periods": count, "mean_s": self._kept_total / count if count else float("nan"),
-                "max_s": self._kept_longest, "overruns": self._overruns, "dt_s": self.dt}
+        return {
+            "periods": count,
+            "mean_s": self._kept_total / count if count else float("nan"),
+            "max_s": self._kept_longest,
+            "overruns": self._overruns,
+            "dt_s": self.dt,
+        }
 
     def inject(self, faults: FaultSet) -> None:
         """Add emulated faults; each takes effect `onset` seconds of plant time from now."""
@@ -261,10 +292,13 @@ class DynamixelPlant:
     def stop_summary(self) -> str:
         """One line: which joints the last safe stop held and turned off, confirmed by read-back."""
         r = self.last_stop
-        return (f"safe stop: held joints {r.held or 'none'}, torque off confirmed on joints {r.torque_off or 'none'}, "
-                f"not confirmed on joints {r.unconfirmed or 'none'}")
+        return (
+            f"safe stop: held joints {r.held or 'none'}, "
+            f"torque off confirmed on joints {r.torque_off or 'none'}, "
+            f"not confirmed on joints {r.unconfirmed or 'none'}"
+        )
 
-    def __enter__(self) -> "DynamixelPlant":
+    def __enter__(self) -> DynamixelPlant:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -277,8 +311,10 @@ class DynamixelPlant:
     def _check_ready(self, what: str) -> None:
         self._check_open()
         if not self._ready:
-            raise NotResetError(f"DynamixelPlant.{what}() before reset() (or after a bus error): call reset() "
-                                "first; nothing was written")
+            raise NotResetError(
+                f"DynamixelPlant.{what}() before reset() (or after a bus error): call reset() "
+                "first; nothing was written"
+            )
 
     # --- faults (emulated in the driver) --------------------------------------------------------
     def _now(self) -> float:
@@ -325,7 +361,7 @@ class DynamixelPlant:
                 writer = sdk.GroupSyncWrite(self.port, handler, m.goal_position, 4)
                 for s in group:
                     writer.addParam(s.id, _le(ticks[s.id], 4))
-            self._retry(lambda: writer.txPacket(), "sync write of goal positions", handler)
+            self._retry(writer.txPacket, "sync write of goal positions", handler)
 
     def _read_positions(self) -> np.ndarray:
         """Every servo's status block: joint angles (encoder frame), health, and the error byte of
@@ -337,8 +373,16 @@ class DynamixelPlant:
             if protocol == 2.0:
                 replies = self._retry_sync_read(group, handler)
             else:  # protocol 1.0: one read per servo
-                replies = [self._retry_read(lambda s=s: handler.readTxRx(
-                    self.port, s.id, s.model.status_address, s.model.status_size), s, handler) for s in group]
+                replies = [
+                    self._retry_read(
+                        lambda s=s, handler=handler: handler.readTxRx(
+                            self.port, s.id, s.model.status_address, s.model.status_size
+                        ),
+                        s,
+                        handler,
+                    )
+                    for s in group
+                ]
             for s, (block, error) in zip(group, replies):
                 if error:
                     errors[s.joint] = decode_error(protocol, error) + self._hardware_errors(s, handler, error)
@@ -366,10 +410,17 @@ class DynamixelPlant:
             if s.joint in errors:
                 (held if self._stop_servo(s, "hold") else not_held).append(s.joint)
         self._ready = False
-        named = "; ".join(f"servo {s.id} (joint {s.joint}) reports {', '.join(errors[s.joint]) or 'an error'}"
-                          for s in self._servos if s.joint in errors)
-        raise BusError(f"{named}; safe state 'hold' confirmed by read-back on joints {held or 'none'}, "
-                       f"not confirmed on joints {not_held or 'none'}", held, not_held)
+        named = "; ".join(
+            f"servo {s.id} (joint {s.joint}) reports {', '.join(errors[s.joint]) or 'an error'}"
+            for s in self._servos
+            if s.joint in errors
+        )
+        raise BusError(
+            f"{named}; safe state 'hold' confirmed by read-back on joints {held or 'none'}, "
+            f"not confirmed on joints {not_held or 'none'}",
+            held,
+            not_held,
+        )
 
     def _retry_sync_read(self, group: list[ServoConfig], handler) -> list[tuple[list[int], int]]:
         """Protocol 2.0 sync read of the group's status blocks, each reply's error byte kept
@@ -387,7 +438,10 @@ class DynamixelPlant:
                     block, result, error = handler.readRx(self.port, s.id, m.status_size)
                     replies.append((block, error))
             except BUS_EXCEPTIONS as exc:
-                self._fail(f"sync read of the status blocks failed: the serial adapter raised {type(exc).__name__}: {exc}")
+                self._fail(
+                    "sync read of the status blocks failed: the serial adapter raised "
+                    f"{type(exc).__name__}: {exc}"
+                )
             if result == sdk.COMM_SUCCESS and len(replies) == len(group):
                 return replies
             reason = handler.getTxRxResult(result)
@@ -450,20 +504,28 @@ class DynamixelPlant:
             try:
                 value, result, error = action()
             except BUS_EXCEPTIONS as exc:
-                self._fail(f"reading servo {s.id} (joint {s.joint}) failed: the serial adapter raised "
-                           f"{type(exc).__name__}: {exc}")
+                self._fail(
+                    f"reading servo {s.id} (joint {s.joint}) failed: the serial adapter raised "
+                    f"{type(exc).__name__}: {exc}"
+                )
             if result == sdk.COMM_SUCCESS:
                 return value, error
             reason = handler.getTxRxResult(result)
-        self._fail(f"reading servo {s.id} (joint {s.joint}) failed after {self.config.retries} retries: {reason}")
+        self._fail(
+            f"reading servo {s.id} (joint {s.joint}) failed after {self.config.retries} retries: {reason}"
+        )
         raise AssertionError("unreachable")
 
     def _fail(self, message: str) -> None:
         state = self.config.safe_state
         safe, unsafe = self._safe_stop(state)
         self._ready = False
-        raise BusError(f"{message}; safe state {state!r} confirmed by read-back on joints {safe or 'none'}, "
-                       f"not confirmed on joints {unsafe or 'none'}", safe, unsafe)
+        raise BusError(
+            f"{message}; safe state {state!r} confirmed by read-back on joints {safe or 'none'}, "
+            f"not confirmed on joints {unsafe or 'none'}",
+            safe,
+            unsafe,
+        )
 
     def _safe_stop(self, state: str) -> tuple[list[int], list[int]]:
         """Every servo to `state` ("hold" or "torque_off"), best effort: the joints confirmed by
@@ -488,7 +550,9 @@ class DynamixelPlant:
             address, size = s.model.goal_position, s.model.goal_size
         else:
             tick, address, size = 0, s.model.torque_enable, 1
-        confirmed = self._write_register(s, address, size, tick) and self._read_register(s, address, size) == tick
+        confirmed = (
+            self._write_register(s, address, size, tick) and self._read_register(s, address, size) == tick
+        )
         if confirmed and address == s.model.torque_enable:
             self._torque[s.id] = False
         return confirmed
@@ -499,8 +563,14 @@ class DynamixelPlant:
         dq = np.zeros(NQ) if self._q_prev is None else (q - self._q_prev[0]) / max(t - self._q_prev[1], 1e-6)
         self._q_prev = (q.copy(), t)
         pose = self.pose_source() if self.pose_source is not None else None
-        return Measurement(t=t, q=q, dq=dq, ee_pose=pose, servo_errors=dict(self.servo_errors),
-                           servo_health={j: dict(h) for j, h in self.health.items()})
+        return Measurement(
+            t=t,
+            q=q,
+            dq=dq,
+            ee_pose=pose,
+            servo_errors=dict(self.servo_errors),
+            servo_health={j: dict(h) for j, h in self.health.items()},
+        )
 
 
 def scan_bus(port, handlers: dict, servos: tuple[ServoConfig, ...], retries: int = 0) -> list[dict]:
@@ -517,14 +587,28 @@ def scan_bus(port, handlers: dict, servos: tuple[ServoConfig, ...], retries: int
                 number, result = None, None
                 problem = f"servo {s.id}: the serial adapter raised {type(exc).__name__}: {exc}"
                 break
-            problem = None if result == sdk.COMM_SUCCESS else f"servo {s.id} (joint {s.joint}) does not answer a ping"
+            problem = (
+                None
+                if result == sdk.COMM_SUCCESS
+                else f"servo {s.id} (joint {s.joint}) does not answer a ping"
+            )
             if problem is None:
                 break
         if problem is None and number != s.model.model_number:
-            problem = (f"servo {s.id} (joint {s.joint}) reports model number {number}, the configuration says "
-                       f"{s.model.name} ({s.model.model_number})")
-        rows.append({"id": s.id, "joint": s.joint, "model": s.model.name, "model_number": number,
-                     "ok": problem is None, "problem": problem})
+            problem = (
+                f"servo {s.id} (joint {s.joint}) reports model number {number}, the configuration says "
+                f"{s.model.name} ({s.model.model_number})"
+            )
+        rows.append(
+            {
+                "id": s.id,
+                "joint": s.joint,
+                "model": s.model.name,
+                "model_number": number,
+                "ok": problem is None,
+                "problem": problem,
+            }
+        )
     return rows
 
 

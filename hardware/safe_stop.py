@@ -6,6 +6,7 @@ whose default action kills Python without running any `finally`. The first open 
 handler for each signal (the previous handlers are kept and put back when the last plant closes);
 `atexit` is the second line for a normal exit or an uncaught exception.
 """
+
 from __future__ import annotations
 
 import atexit

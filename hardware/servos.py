@@ -1,4 +1,5 @@
 """Dynamixel servo models, their control tables and unit conversions (ROBOTIS e-manual)."""
+
 from __future__ import annotations
 
 import math
@@ -61,28 +62,89 @@ def _rpm_per_unit(p) -> float:
     return p.speed_rad_s_per_unit * 60.0 / (2 * math.pi)
 
 
-AX12A = ServoModel("AX-12A", 1.0, _AX.ticks, _AX.span_deg, _AX.center_tick, _rpm_per_unit(_AX), 24, 30, 2, 36, 2,
-                   model_number=12, status_address=36, status_size=8)
-MX106 = ServoModel("MX-106", 1.0, _MX.ticks, _MX.span_deg, _MX.center_tick, _rpm_per_unit(_MX), 24, 30, 2, 36, 2,
-                   model_number=320, status_address=36, status_size=8)
+AX12A = ServoModel(
+    "AX-12A",
+    1.0,
+    _AX.ticks,
+    _AX.span_deg,
+    _AX.center_tick,
+    _rpm_per_unit(_AX),
+    24,
+    30,
+    2,
+    36,
+    2,
+    model_number=12,
+    status_address=36,
+    status_size=8,
+)
+MX106 = ServoModel(
+    "MX-106",
+    1.0,
+    _MX.ticks,
+    _MX.span_deg,
+    _MX.center_tick,
+    _rpm_per_unit(_MX),
+    24,
+    30,
+    2,
+    36,
+    2,
+    model_number=320,
+    status_address=36,
+    status_size=8,
+)
 # protocol 2.0 block 126..146: present load 126 (2 B), velocity 128, position 132 (4 B each), the two
 # trajectories 136 / 140, input voltage 144 (2 B), temperature 146 (1 B)
-MX106_P2 = ServoModel("MX-106(2.0)", 2.0, _MX2.ticks, _MX2.span_deg, _MX2.center_tick, _rpm_per_unit(_MX2),
-                      64, 116, 4, 132, 4, model_number=321, status_address=126, status_size=21,
-                      hardware_error_address=70)
+MX106_P2 = ServoModel(
+    "MX-106(2.0)",
+    2.0,
+    _MX2.ticks,
+    _MX2.span_deg,
+    _MX2.center_tick,
+    _rpm_per_unit(_MX2),
+    64,
+    116,
+    4,
+    132,
+    4,
+    model_number=321,
+    status_address=126,
+    status_size=21,
+    hardware_error_address=70,
+)
 MODELS = {m.name: m for m in (AX12A, MX106, MX106_P2)}
 
 # Status-packet error bits, protocol 1.0
-ERROR_BITS = {0x01: "input_voltage", 0x02: "angle_limit", 0x04: "overheating", 0x08: "range",
-              0x10: "checksum", 0x20: "overload", 0x40: "instruction"}
+ERROR_BITS = {
+    0x01: "input_voltage",
+    0x02: "angle_limit",
+    0x04: "overheating",
+    0x08: "range",
+    0x10: "checksum",
+    0x20: "overload",
+    0x40: "instruction",
+}
 # Protocol 2.0: the status packet's error byte is an alert flag (0x80: read Hardware Error Status)
 # and, in its low 7 bits, the number of the instruction's error
 HARDWARE_ALERT = 0x80
-ERROR_NUMBERS_P2 = {1: "result_fail", 2: "instruction", 3: "crc", 4: "data_range", 5: "data_length",
-                    6: "data_limit", 7: "access"}
+ERROR_NUMBERS_P2 = {
+    1: "result_fail",
+    2: "instruction",
+    3: "crc",
+    4: "data_range",
+    5: "data_length",
+    6: "data_limit",
+    7: "access",
+}
 # Hardware Error Status bits, protocol 2.0 (address 70)
-HARDWARE_ERROR_BITS = {0x01: "input_voltage", 0x04: "overheating", 0x08: "motor_encoder",
-                       0x10: "electrical_shock", 0x20: "overload"}
+HARDWARE_ERROR_BITS = {
+    0x01: "input_voltage",
+    0x04: "overheating",
+    0x08: "motor_encoder",
+    0x10: "electrical_shock",
+    0x20: "overload",
+}
 
 
 def decode_error(protocol: float, error: int) -> list[str]:
@@ -115,9 +177,17 @@ def decode_status(block: bytes, protocol: float = 1.0) -> dict[str, float]:
     if protocol == 1.0:
         raw = block[4] | block[5] << 8
         load = -(raw & 0x3FF) if raw & 0x400 else raw & 0x3FF
-        return {"position": block[0] | block[1] << 8, "load_percent": load / 10.23, "voltage_v": block[6] / 10.0,
-                "temperature_c": float(block[7])}
+        return {
+            "position": block[0] | block[1] << 8,
+            "load_percent": load / 10.23,
+            "voltage_v": block[6] / 10.0,
+            "temperature_c": float(block[7]),
+        }
     load = _signed(block[0] | block[1] << 8, 16)
     position = _signed(int.from_bytes(block[6:10], "little"), 32)
-    return {"position": position, "load_percent": load / 10.0, "voltage_v": (block[18] | block[19] << 8) / 10.0,
-            "temperature_c": float(block[20])}
+    return {
+        "position": position,
+        "load_percent": load / 10.0,
+        "voltage_v": (block[18] | block[19] << 8) / 10.0,
+        "temperature_c": float(block[20]),
+    }

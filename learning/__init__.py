@@ -5,6 +5,7 @@ Names resolve lazily: `import bpm_control.learning` loads neither torch nor the 
 one of them is used. Importing it registers the Gymnasium ids `bpm_control/Reach-v0` and
 `bpm_control/ReachGoal-v0` (`gym.make("bpm_control.learning:bpm_control/Reach-v0")` imports it itself).
 """
+
 from __future__ import annotations
 
 import importlib

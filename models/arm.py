@@ -5,13 +5,15 @@ replaces each cylinder by the capsule that encloses it (same radius, hemispheric
 so a distance margin kept on these capsules is a margin on the physical shapes too, and distance
 gradients stay smooth where a cylinder's flat end would have had a kink.
 """
+
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Iterable, Literal
-import xml.etree.ElementTree as ET
+from typing import Literal
 
 import coal
 import numpy as np
@@ -83,11 +85,12 @@ class Arm:
         self._results = list(self.geometry_data.distanceResults)  # references, updated in place
         objs = self.geometry.geometryObjects
         self._pair_joints = np.array(
-            [[objs[p.first].parentJoint, objs[p.second].parentJoint] for p in self.geometry.collisionPairs], dtype=int
+            [[objs[p.first].parentJoint, objs[p.second].parentJoint] for p in self.geometry.collisionPairs],
+            dtype=int,
         )
 
     @classmethod
-    def default(cls) -> "Arm":
+    def default(cls) -> Arm:
         """The shipped arm (package data models/arm.urdf)."""
         return cls(Path(str(resources.files("bpm_control.models") / "arm.urdf")))
 
@@ -119,7 +122,9 @@ class Arm:
     @property
     def excluded_link_pairs(self) -> set[frozenset[str]]:
         """Link pairs never checked: welded together (same joint) or adjacent in the joint tree."""
-        links = {self._link_of(o): o.parentJoint for o in self.geometry.geometryObjects if o.name != TABLE_GEOMETRY}
+        links = {
+            self._link_of(o): o.parentJoint for o in self.geometry.geometryObjects if o.name != TABLE_GEOMETRY
+        }
         out: set[frozenset[str]] = set()
         names = list(links)
         for i, a in enumerate(names):
@@ -150,13 +155,21 @@ class Arm:
         return oMf.translation.copy(), quaternion_xyzw(oMf.rotation)
 
     def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
-        """6 × nv Jacobian (linear; angular) of a frame in LOCAL_WORLD_ALIGNED (the end effector by default)."""
+        """6 × nv Jacobian (linear; angular) of a frame in LOCAL_WORLD_ALIGNED (the end effector by
+        default)."""
         q = self.check_q(q)
         fid = self._ee_id if frame is None else self.model.getFrameId(frame)
         return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy()
 
-    def hand_step(self, q: np.ndarray, dp: np.ndarray, locked: Iterable[int] = (), damping: float = 1e-4,
-                  align: tuple[int, np.ndarray] | None = None, preferred: np.ndarray | None = None) -> np.ndarray:
+    def hand_step(
+        self,
+        q: np.ndarray,
+        dp: np.ndarray,
+        locked: Iterable[int] = (),
+        damping: float = 1e-4,
+        align: tuple[int, np.ndarray] | None = None,
+        preferred: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Joint change moving the hand by dp (damped least squares on the position Jacobian); the
         gripper and the `locked` joints (numbered 1..7) do not move. With `align=(k, d)` the same
         step also turns the hand's axis k (0: x, 1: y, 2: z) onto the world direction d, leaving the
@@ -231,10 +244,14 @@ class Arm:
             pin.computeJointJacobians(self.model, self.data, q)
             J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
             res = self._results
-            p = np.array([[res[k].getNearestPoint2() for k in near], [res[k].getNearestPoint1() for k in near]])
+            p = np.array(
+                [[res[k].getNearestPoint2() for k in near], [res[k].getNearestPoint1() for k in near]]
+            )
             n = np.array([res[k].normal for k in near])
             # weights on (v_O; ω) of each witness body: ±(n, p × n); the first body's enter negatively
-            w = np.concatenate([np.concatenate([n, _cross(p[0], n)], 1), -np.concatenate([n, _cross(p[1], n)], 1)])
+            w = np.concatenate(
+                [np.concatenate([n, _cross(p[0], n)], 1), -np.concatenate([n, _cross(p[1], n)], 1)]
+            )
             joints = np.concatenate([self._pair_joints[near, 1], self._pair_joints[near, 0]])
             both = (w @ J) * self._support_mask[joints]
             rows = both[: len(near)] + both[len(near) :]
@@ -288,6 +305,12 @@ class Arm:
                     continue
                 self.geometry.addCollisionPair(pin.CollisionPair(a, b))
                 pairs.append(
-                    CollisionPair(oa.name, ob.name, self._link_of(oa), self._link_of(ob), "table" if is_table else "self")
+                    CollisionPair(
+                        oa.name,
+                        ob.name,
+                        self._link_of(oa),
+                        self._link_of(ob),
+                        "table" if is_table else "self",
+                    )
                 )
         return pairs

@@ -5,6 +5,7 @@ servo goals it was commanded; the schedule says which faults became active (the 
 their physics: DART locks a joint, the bus driver holds the servo) and keeps the hidden angle of every
 offset or imprecise joint.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,8 +26,13 @@ class FaultSchedule:
     landed. `rng` is the plant's random stream.
     """
 
-    def __init__(self, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
-                 deadband: float = DEFAULT_DEADBAND) -> None:
+    def __init__(
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        rng: np.random.Generator,
+        deadband: float = DEFAULT_DEADBAND,
+    ) -> None:
         if not (math.isfinite(deadband) and deadband >= 0):
             raise ValueError(f"deadband must be a finite angle ≥ 0 rad, got {deadband!r}")
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)

@@ -3,14 +3,16 @@
 String form, several joined by '+':  ``mode:joints[@magnitude_deg][:t=onset_s]``
 e.g. ``frozen:2,5``, ``frozen:3@45``, ``offset:3@-30``, ``imprecise:1,4@10:t=0.5``.
 """
+
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
-from typing import Iterable, Iterator, Literal
+from typing import Literal
 
 import numpy as np
 
@@ -38,15 +40,22 @@ def joint_limits() -> dict[int, tuple[float, float]]:
     limits = {}
     for k in FAULTABLE_JOINTS:
         limit = root.find(f"joint[@name='joint{k}']/limit")
-        limits[k] = (float(limit.get("lower")), float(limit.get("upper")))
+        if limit is None:
+            raise ValueError(f"arm.urdf has no limits for joint{k}")
+        limits[k] = (float(limit.get("lower", "nan")), float(limit.get("upper", "nan")))
     return limits
 
 
-def check_frozen_angle(fault: "Fault", lower: float, upper: float) -> None:
+def check_frozen_angle(fault: Fault, lower: float, upper: float) -> None:
     """One clear error for a frozen angle outside [lower, upper] (rad)."""
-    if fault.magnitude is not None and not lower - LIMIT_TOLERANCE <= fault.magnitude <= upper + LIMIT_TOLERANCE:
-        raise ValueError(f"frozen angle {math.degrees(fault.magnitude):.1f}° of joint {fault.joint} outside its "
-                         f"limits [{math.degrees(lower):.1f}°, {math.degrees(upper):.1f}°]")
+    if (
+        fault.magnitude is not None
+        and not lower - LIMIT_TOLERANCE <= fault.magnitude <= upper + LIMIT_TOLERANCE
+    ):
+        raise ValueError(
+            f"frozen angle {math.degrees(fault.magnitude):.1f}° of joint {fault.joint} outside its "
+            f"limits [{math.degrees(lower):.1f}°, {math.degrees(upper):.1f}°]"
+        )
 
 
 @dataclass(frozen=True)
@@ -92,7 +101,9 @@ class Fault:
         if not math.isfinite(self.onset) or self.onset < 0:
             raise ValueError(f"fault onset must be a time ≥ 0 s, got {self.onset!r}")
         if self.onset > MAX_ONSET_S:
-            raise ValueError(f"fault onset {self.onset:g} s is later than {MAX_ONSET_S:g} s: it would never fire")
+            raise ValueError(
+                f"fault onset {self.onset:g} s is later than {MAX_ONSET_S:g} s: it would never fire"
+            )
 
     @property
     def index(self) -> int:
@@ -124,7 +135,7 @@ class FaultSet:
 
     # --- construction ------------------------------------------------------------------------
     @classmethod
-    def parse(cls, spec: str) -> "FaultSet":
+    def parse(cls, spec: str) -> FaultSet:
         """Parse ``frozen:2,5+offset:3@30``; 'none' (or 'healthy') is the healthy arm."""
         if not isinstance(spec, str):
             raise ValueError(f"fault spec must be a string, got {spec!r}")
@@ -132,7 +143,9 @@ class FaultSet:
         if not text:
             raise ValueError("empty fault spec; write 'none' for the healthy arm")
         if not text.isascii():
-            raise ValueError(f"fault spec {spec!r} has non-ASCII characters (joints and angles are ASCII digits)")
+            raise ValueError(
+                f"fault spec {spec!r} has non-ASCII characters (joints and angles are ASCII digits)"
+            )
         if text in ("none", "healthy"):
             return cls()
         faults: list[Fault] = []
@@ -148,7 +161,7 @@ class FaultSet:
         rng: np.random.Generator,
         magnitude_deg: float | None = None,
         onset: float = 0.0,
-    ) -> "FaultSet":
+    ) -> FaultSet:
         """`degree` distinct joints among 1..7 drawn by `rng`, all with the same mode."""
         if mode not in MODES:
             raise ValueError(f"unknown fault mode {mode!r}; expected one of {', '.join(MODES)}")

@@ -7,6 +7,7 @@ In free motion the jaw follows the profile with little force; blocked by an obje
 on and the loop squeezes with up to F_max. The DART servo plant drives the jaw with it, and the QP
 controller computes the gripper's force with it while grasping (`QPConfig.gripper_servo`).
 """
+
 from __future__ import annotations
 
 import math
@@ -15,11 +16,18 @@ import math
 class GripperServo:
     """`force(q, dq, goal, dt)` once per step; `reset()` when the jaw is taken over anew."""
 
-    def __init__(self, speed: float, gain: float = 2000.0, damping: float = 20.0, max_force: float = 20.0) -> None:
+    def __init__(
+        self, speed: float, gain: float = 2000.0, damping: float = 20.0, max_force: float = 20.0
+    ) -> None:
         for name, value in (("speed", speed), ("gain", gain), ("damping", damping), ("max_force", max_force)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"gripper servo {name} must be finite and > 0, got {value!r}")
-        self.speed, self.gain, self.damping, self.max_force = float(speed), float(gain), float(damping), float(max_force)
+        self.speed, self.gain, self.damping, self.max_force = (
+            float(speed),
+            float(gain),
+            float(damping),
+            float(max_force),
+        )
         self.reference: float | None = None
 
     def reset(self) -> None:

@@ -1,5 +1,6 @@
 """The plant interface: Command down, Measurement up, and the Plant protocol that the DART plant and
 the Dynamixel bus plant both implement."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -35,12 +36,14 @@ class Actuation(StrEnum):
     SERVO = "servo"
 
     @classmethod
-    def parse(cls, value: "Actuation | str") -> "Actuation":
+    def parse(cls, value: Actuation | str) -> Actuation:
         """The member for `value`; one ValueError naming it otherwise."""
         try:
             return cls(value)
         except ValueError:
-            raise ValueError(f"actuation={value!r}; expected one of {', '.join(a.value for a in cls)}") from None
+            raise ValueError(
+                f"actuation={value!r}; expected one of {', '.join(a.value for a in cls)}"
+            ) from None
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,6 @@ class Plant(Protocol):
 
     def step(self) -> Measurement: ...
 
-    def inject(self, faults: "FaultSet") -> None: ...
+    def inject(self, faults: FaultSet) -> None: ...
 
     def close(self) -> None: ...

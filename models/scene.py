@@ -3,6 +3,7 @@
 World z = 0 is the table-top plane; the arm's base sits on the frame 0.30 m above it.
 Both the Pinocchio collision model and the DART world are built from these numbers.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -6,10 +6,12 @@ the hardware driver (which adds the control-table addresses). The loop, per serv
     r ← r + clip(goal − r, ±moving_speed·dt)                   the servo's own speed-limited reference
     e = r − encoder angle, in ticks
     MX-106 (PID, register units):  duty = (P/8·e + I·1000/2048·Σe·dt − D·4/1000·ė) / DUTY_FULL_SCALE
-    AX-12A (compliance):           duty = sign(e)·(punch + (1 − punch)·min(1, (|e| − margin)/slope)), 0 inside the margin
+    AX-12A (compliance):           duty = sign(e)·(punch + (1 − punch)·min(1, (|e| − margin)/slope)),
+                                   0 inside the margin
     τ = τ_stall · (clip(duty, ±torque_limit) − ω/ω_no_load)     a DC motor's torque–speed line, so the joint
                                                                  stalls at τ_stall and runs out at ω_no_load
 """
+
 from __future__ import annotations
 
 import math
@@ -96,11 +98,16 @@ class ServoBank:
         self.punch = col(lambda m: m.punch / DUTY_FULL_SCALE)
         self.min_speed = col(lambda m: m.speed_rad_s_per_unit)
         self.torque_limit = torque_limit
-        self.per_tick = self.stall_torque / (DUTY_FULL_SCALE * self.rad_per_tick)  # N·m/rad per duty unit per tick
+        self.per_tick = self.stall_torque / (
+            DUTY_FULL_SCALE * self.rad_per_tick
+        )  # N·m/rad per duty unit per tick
         # each loop's stiffness in its linear region and its back-EMF (+ D) damping: constants
-        self.stiffness = np.where(self.pid, self.per_tick * self.kp,
-                                  self.per_tick * DUTY_FULL_SCALE * (1 - self.punch) / self.slope)
-        self.damping = self.stall_torque / self.no_load_speed + np.where(self.pid, self.per_tick * self.kd, 0.0)
+        self.stiffness = np.where(
+            self.pid, self.per_tick * self.kp, self.per_tick * DUTY_FULL_SCALE * (1 - self.punch) / self.slope
+        )
+        self.damping = self.stall_torque / self.no_load_speed + np.where(
+            self.pid, self.per_tick * self.kd, 0.0
+        )
         self.reference = np.zeros(n)
         self.integral = np.zeros(n)
 
@@ -109,16 +116,27 @@ class ServoBank:
         self.reference = np.asarray(encoder, float).copy()
         self.integral[:] = 0.0
 
-    def drive(self, goal: np.ndarray, moving_speed: np.ndarray | None, encoder: np.ndarray, dt: float) -> ServoDrive:
+    def drive(
+        self, goal: np.ndarray, moving_speed: np.ndarray | None, encoder: np.ndarray, dt: float
+    ) -> ServoDrive:
         """Advance each servo's reference toward `goal` by one physics step of `dt` and return its
         drive (goal, encoder in rad; moving speed in rad/s, None or 0: as fast as the motor goes)."""
-        speed = self.no_load_speed if moving_speed is None else np.where(
-            np.abs(moving_speed) > 0, np.clip(np.abs(moving_speed), self.min_speed, self.no_load_speed), self.no_load_speed)
+        speed = (
+            self.no_load_speed
+            if moving_speed is None
+            else np.where(
+                np.abs(moving_speed) > 0,
+                np.clip(np.abs(moving_speed), self.min_speed, self.no_load_speed),
+                self.no_load_speed,
+            )
+        )
         self.reference = self.reference + np.clip(goal - self.reference, -speed * dt, speed * dt)
         e = (self.reference - encoder) / self.rad_per_tick  # ticks
         ts, limit = self.stall_torque, self.torque_limit
         # MX: PID in register units (the integral is explicit and bounded)
-        self.integral = np.where(self.pid, np.clip(self.integral + e * dt, -DUTY_FULL_SCALE, DUTY_FULL_SCALE), 0.0)
+        self.integral = np.where(
+            self.pid, np.clip(self.integral + e * dt, -DUTY_FULL_SCALE, DUTY_FULL_SCALE), 0.0
+        )
         i_duty = self.ki * self.integral / DUTY_FULL_SCALE
         pid_duty = self.kp * e / DUTY_FULL_SCALE + i_duty
         pid_linear = np.abs(pid_duty) < limit
@@ -129,8 +147,11 @@ class ServoBank:
         sign = np.sign(e)
         stiffness = np.where(np.where(self.pid, pid_linear, ax_linear), self.stiffness, 0.0)
         rest = np.where(self.pid, self.reference, self.reference - sign * self.margin * self.rad_per_tick)
-        torque = np.where(self.pid, np.where(pid_linear, ts * i_duty, ts * limit * np.sign(pid_duty)),
-                          np.where(ax_linear, sign * ts * self.punch, np.where(ax_saturated, sign * ts * limit, 0.0)))
+        torque = np.where(
+            self.pid,
+            np.where(pid_linear, ts * i_duty, ts * limit * np.sign(pid_duty)),
+            np.where(ax_linear, sign * ts * self.punch, np.where(ax_saturated, sign * ts * limit, 0.0)),
+        )
         return ServoDrive(stiffness, rest, self.damping, torque)
 
 

@@ -5,6 +5,7 @@ handling (eight protocol 1.0 reads of registers 36–43 and one sync write per p
 wire time: at 1 Mbps a 14-byte status packet takes 0.14 ms on the wire, and a USB adapter adds its
 latency timer per read (16 ms by default on Linux, 1 ms once `hardware scan` has set it).
 """
+
 from __future__ import annotations
 
 import json
@@ -37,8 +38,16 @@ def main(periods: int = 200) -> dict:
     finally:
         bus.close()
     us = 1e6 * np.array(times)
-    return {"bus_period": {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
-                           "periods": periods, "servos": 8, "baudrate": 1_000_000, "transport": "pty emulator"}}
+    return {
+        "bus_period": {
+            "median_us": float(np.median(us)),
+            "p99_us": float(np.percentile(us, 99)),
+            "periods": periods,
+            "servos": 8,
+            "baudrate": 1_000_000,
+            "transport": "pty emulator",
+        }
+    }
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Measures env steps/s (random actions) on one core, then trains our DDPG and Stab
 DDPG for the same number of steps on the healthy reach env (same batch size, buffer, learning
 start, noise, network size) and reports wall time, the ratio, and greedy success on fresh targets.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -51,19 +52,39 @@ def main() -> None:
     from stable_baselines3.common.noise import NormalActionNoise
 
     env = ReachEnv()
-    model = SB3DDPG("MlpPolicy", env, learning_starts=1000, batch_size=config.batch_size, buffer_size=config.buffer_size,
-                    gamma=config.gamma, tau=config.tau, policy_kwargs={"net_arch": list(config.hidden)},
-                    action_noise=NormalActionNoise(np.zeros(8), config.noise_sigma * np.ones(8)), seed=0, verbose=0)
+    model = SB3DDPG(
+        "MlpPolicy",
+        env,
+        learning_starts=1000,
+        batch_size=config.batch_size,
+        buffer_size=config.buffer_size,
+        gamma=config.gamma,
+        tau=config.tau,
+        policy_kwargs={"net_arch": list(config.hidden)},
+        action_noise=NormalActionNoise(np.zeros(8), config.noise_sigma * np.ones(8)),
+        seed=0,
+        verbose=0,
+    )
     t = time.perf_counter()
     model.learn(args.steps)
     sb3_wall = time.perf_counter() - t
     sb3 = evaluate(lambda o: model.predict(o, deterministic=True)[0], ReachEnv(), args.eval, seed=1)
-    report.update({
-        "steps": args.steps,
-        "ours": {"wall_s": ours_wall, "success_rate": ours["success_rate"], "median_error_m": ours["median_position_error_m"]},
-        "sb3": {"wall_s": sb3_wall, "success_rate": sb3["success_rate"], "median_error_m": sb3["median_position_error_m"]},
-        "wall_ratio_ours_over_sb3": ours_wall / sb3_wall,
-    })
+    report.update(
+        {
+            "steps": args.steps,
+            "ours": {
+                "wall_s": ours_wall,
+                "success_rate": ours["success_rate"],
+                "median_error_m": ours["median_position_error_m"],
+            },
+            "sb3": {
+                "wall_s": sb3_wall,
+                "success_rate": sb3["success_rate"],
+                "median_error_m": sb3["median_position_error_m"],
+            },
+            "wall_ratio_ours_over_sb3": ours_wall / sb3_wall,
+        }
+    )
     print(json.dumps(report, indent=2))
 
 

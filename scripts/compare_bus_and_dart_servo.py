@@ -11,6 +11,7 @@ Two comparisons, each with the final hand positions and how many end within 2 cm
   plant's pose source sees it. A stopped episode ends anywhere in the 2 cm success ball, so two
   plants that both succeed may still end up to 4 cm apart: the policy's variation, not the plants'.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -61,8 +62,13 @@ def tracked_finals(env: ReachEnv, seeds) -> list:
 
 def agreement(a: list, b: list) -> dict:
     gaps = np.linalg.norm(np.array(a) - np.array(b), axis=1)
-    return {"agree": int((gaps <= AGREE_M).sum()), "of": len(gaps), "gap_median_m": float(np.median(gaps)),
-            "gap_max_m": float(gaps.max()), "gaps_m": gaps.round(4).tolist()}
+    return {
+        "agree": int((gaps <= AGREE_M).sum()),
+        "of": len(gaps),
+        "gap_median_m": float(np.median(gaps)),
+        "gap_max_m": float(gaps.max()),
+        "gaps_m": gaps.round(4).tolist(),
+    }
 
 
 def main(feedforward: str = "planned", emulator: str = "inertia") -> dict:
@@ -83,18 +89,34 @@ def main(feedforward: str = "planned", emulator: str = "inertia") -> dict:
         plant.close()
     finally:
         bus.close()
-    return {"targets": len(seeds), "agree_within_m": AGREE_M, "setpoint_feedforward": feedforward, "emulator": emulator,
-            "tracked": agreement(dart_tracked, bus_tracked),
-            "pi0": {**agreement(dart_pi0, bus_pi0), "dart_servo_success": float(np.mean(np.array(dart_err) <= 0.02)),
-                    "bus_success": float(np.mean(np.array(bus_err) <= 0.02))},
-            "bus_periods": periods}
+    return {
+        "targets": len(seeds),
+        "agree_within_m": AGREE_M,
+        "setpoint_feedforward": feedforward,
+        "emulator": emulator,
+        "tracked": agreement(dart_tracked, bus_tracked),
+        "pi0": {
+            **agreement(dart_pi0, bus_pi0),
+            "dart_servo_success": float(np.mean(np.array(dart_err) <= 0.02)),
+            "bus_success": float(np.mean(np.array(bus_err) <= 0.02)),
+        },
+        "bus_periods": periods,
+    }
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--feedforward", choices=("planned", "static"), default="planned",
-                        help="the leading set-point's torque feed-forward (static: h only, no M q̈)")
-    parser.add_argument("--emulator", choices=("inertia", "lag"), default="inertia",
-                        help="the emulated servos' motion: loops on the links' inertia, or first-order lags")
+    parser.add_argument(
+        "--feedforward",
+        choices=("planned", "static"),
+        default="planned",
+        help="the leading set-point's torque feed-forward (static: h only, no M q̈)",
+    )
+    parser.add_argument(
+        "--emulator",
+        choices=("inertia", "lag"),
+        default="inertia",
+        help="the emulated servos' motion: loops on the links' inertia, or first-order lags",
+    )
     args = parser.parse_args()
     print(json.dumps(main(args.feedforward, args.emulator), indent=1))

@@ -1,6 +1,7 @@
 """Stable-Baselines3's SAC + HerReplayBuffer on `bpm_control/ReachGoal-v0` against our DDPG + HER on
 `bpm_control/Reach-v0`, the same number of env steps from scratch; prints JSON with each one's
 success on 20 fresh targets (the same targets for both)."""
+
 from __future__ import annotations
 
 import json
@@ -8,7 +9,6 @@ import sys
 import time
 
 import gymnasium as gym
-import numpy as np
 import torch
 
 import bpm_control.learning  # noqa: F401  (registers the envs)
@@ -37,12 +37,22 @@ def main(steps: int = 20_000, seed: int = 0) -> dict:
     out = {"steps": steps, "seed": seed, "eval_targets": EVAL_TARGETS}
     t = time.perf_counter()
     goal_env = gym.make("bpm_control/ReachGoal-v0")
-    sac = SAC("MultiInputPolicy", goal_env, replay_buffer_class=HerReplayBuffer, seed=seed, verbose=0,
-              learning_starts=1_000)
+    sac = SAC(
+        "MultiInputPolicy",
+        goal_env,
+        replay_buffer_class=HerReplayBuffer,
+        seed=seed,
+        verbose=0,
+        learning_starts=1_000,
+    )
     sac.learn(steps)
-    out["sb3_sac_her"] = {"success": success_rate(lambda o: sac.predict(o, deterministic=True)[0],
-                                                   gym.make("bpm_control/ReachGoal-v0", terminate_on_success=True)),
-                          "wall_s": time.perf_counter() - t}
+    out["sb3_sac_her"] = {
+        "success": success_rate(
+            lambda o: sac.predict(o, deterministic=True)[0],
+            gym.make("bpm_control/ReachGoal-v0", terminate_on_success=True),
+        ),
+        "wall_s": time.perf_counter() - t,
+    }
     t = time.perf_counter()
     env = ReachEnv()
     ddpg = DDPG(env.observation_space.shape[0], env.action_space.shape[0], seed=seed)

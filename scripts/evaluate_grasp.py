@@ -3,6 +3,7 @@ degree-1 fault of each mode (JSON on stdout, and `--out FILE`).
 
     python scripts/evaluate_grasp.py --placements 10 --episodes 10
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,18 +22,28 @@ PLACEMENT_SEEDS = 1000  # placements are drawn from seeds 1000.. (not the adapta
 
 
 def placements(policy, faults: FaultSet, count: int, label: str, first: int = PLACEMENT_SEEDS) -> dict:
-    runs = [grasp_and_lift(policy, faults, seed=first + k)
-            for k in tqdm(range(count), desc=f"grasp {label}", leave=False)]
-    return {"faults": str(faults), "lifted": int(sum(r["lifted"] for r in runs)), "placements": count,
-            "rise_m": [round(r["object_rise_m"], 4) for r in runs],
-            "reached_pre_grasp": int(sum(r["reached"] for r in runs))}
+    runs = [
+        grasp_and_lift(policy, faults, seed=first + k)
+        for k in tqdm(range(count), desc=f"grasp {label}", leave=False)
+    ]
+    return {
+        "faults": str(faults),
+        "lifted": int(sum(r["lifted"] for r in runs)),
+        "placements": count,
+        "rise_m": [round(r["object_rise_m"], 4) for r in runs],
+        "reached_pre_grasp": int(sum(r["reached"] for r in runs)),
+    }
 
 
 def main(count: int, episodes: int, seed: int, first: int = PLACEMENT_SEEDS) -> dict:
     t0 = time.perf_counter()
     prior = load_pretrained()
-    out = {"seed": seed, "adaptation_episodes": episodes, "first_placement_seed": first,
-           "healthy": placements(prior.act, FaultSet(), count, "healthy", first)}
+    out = {
+        "seed": seed,
+        "adaptation_episodes": episodes,
+        "first_placement_seed": first,
+        "healthy": placements(prior.act, FaultSet(), count, "healthy", first),
+    }
     rng = np.random.default_rng(seed)
     for mode in ("frozen", "offset", "imprecise"):
         faults = FaultSet.sample(mode, 1, rng)
@@ -49,8 +60,12 @@ if __name__ == "__main__":
     parser.add_argument("--placements", type=int, default=10)
     parser.add_argument("--episodes", type=int, default=10, help="BPM adaptation episodes per fault")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--first-placement", type=int, default=PLACEMENT_SEEDS,
-                        help="seed of the first object placement (fresh placements: another range)")
+    parser.add_argument(
+        "--first-placement",
+        type=int,
+        default=PLACEMENT_SEEDS,
+        help="seed of the first object placement (fresh placements: another range)",
+    )
     parser.add_argument("--out", default=None, help="also write the JSON here")
     a = parser.parse_args()
     if a.placements < 1 or a.episodes < 1:

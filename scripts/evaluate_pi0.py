@@ -5,6 +5,7 @@
 Healthy: success rate, median final position error and DART contact counts over fresh targets.
 Then, without adaptation, one faulty joint at a time for each mode and each joint 1..7.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,7 +34,10 @@ def main() -> None:
             faults = FaultSet.parse(f"{mode}:{joint}")
             r = evaluate(agent.act, ReachEnv(faults=faults), args.per_fault, seed=1)
             rates[str(joint)] = r["success_rate"]
-        report["one_fault_no_adaptation"][mode] = {"per_joint": rates, "mean": float(np.mean(list(rates.values())))}
+        report["one_fault_no_adaptation"][mode] = {
+            "per_joint": rates,
+            "mean": float(np.mean(list(rates.values()))),
+        }
     print(json.dumps(report, indent=2))
 
 

@@ -10,6 +10,7 @@ tilt-bounded, clear pose could reach. The oracle's success rate is set against i
 
     python scripts/oracle_reachability.py docs/campaign/report.json
 """
+
 from __future__ import annotations
 
 import json
@@ -37,7 +38,10 @@ def reachable(faults: FaultSet, seed: int, episodes: int, ik: FaultAwareIK) -> l
         ok = False
         for start in (q, *(rng.uniform(env.arm.lower, env.arm.upper) for _ in range(RANDOM_STARTS))):
             pose, err = ik.solve(env.target, faults, start, frozen_at)
-            if err <= SUCCESS_POSITION_M and env.arm.collision_distances(pose + delta).min() >= QPConfig().margin:
+            if (
+                err <= SUCCESS_POSITION_M
+                and env.arm.collision_distances(pose + delta).min() >= QPConfig().margin
+            ):
                 ok = True
                 break
         out.append(ok)
@@ -54,12 +58,22 @@ def main(path: str) -> dict:
             continue
         reach = reachable(FaultSet.parse(run["faults"]), int(run["seed"]), episodes, ik)
         share = float(np.mean(reach))
-        rows.append({"faults": run["faults"], "seed": run["seed"], "reachable": share,
-                     "oracle_success": run["eval_success_rate"],
-                     "oracle_over_reachable": run["eval_success_rate"] / share if share else None})
+        rows.append(
+            {
+                "faults": run["faults"],
+                "seed": run["seed"],
+                "reachable": share,
+                "oracle_success": run["eval_success_rate"],
+                "oracle_over_reachable": run["eval_success_rate"] / share if share else None,
+            }
+        )
     below = [r for r in rows if r["reachable"] and r["oracle_success"] < 0.9 * r["reachable"]]
-    return {"runs": len(rows), "all_reachable": sum(r["reachable"] == 1.0 for r in rows),
-            "oracle_below_0.9_of_reachable": below, "rows": rows}
+    return {
+        "runs": len(rows),
+        "all_reachable": sum(r["reachable"] == 1.0 for r in rows),
+        "oracle_below_0.9_of_reachable": below,
+        "rows": rows,
+    }
 
 
 if __name__ == "__main__":

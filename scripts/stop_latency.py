@@ -8,6 +8,7 @@
 
     python scripts/stop_latency.py [--repeats 3] [--seed 0]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,8 +47,12 @@ def _signal_and_time(child: subprocess.Popen, signum: int) -> tuple[float, int, 
 
 def hardware(signum: int, rng: np.random.Generator) -> dict:
     bus = paper_arm_bus()
-    child = subprocess.Popen([*PYTHON_CLI, "demo", "--plant", "dynamixel", "--port", bus.port, "--seed", "1"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    child = subprocess.Popen(
+        [*PYTHON_CLI, "demo", "--plant", "dynamixel", "--port", bus.port, "--seed", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+    )
     try:
         _wait_for(lambda: all(s.torque() for s in bus.servos.values()), 60)
         period = int(rng.integers(3, 30))
@@ -57,29 +62,77 @@ def hardware(signum: int, rng: np.random.Generator) -> dict:
         if child.poll() is None:
             child.kill()
         bus.close()
-    return {"signal": signal.Signals(signum).name, "period": period, "stop_s": seconds, "exit": code,
-            "torqued_on_after": [sid for sid, s in bus.servos.items() if s.torque()], "line": line}
+    return {
+        "signal": signal.Signals(signum).name,
+        "period": period,
+        "stop_s": seconds,
+        "exit": code,
+        "torqued_on_after": [sid for sid, s in bus.servos.items() if s.torque()],
+        "line": line,
+    }
 
 
 def evaluate() -> dict:
     with tempfile.TemporaryDirectory() as out:
         report = Path(out) / "report.json"
-        child = subprocess.Popen([*PYTHON_CLI, "evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "4",
-                                  "--methods", "pi0", "--episodes", "0", "--eval-episodes", "3", "--workers", "1",
-                                  "--out", out, "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+        child = subprocess.Popen(
+            [
+                *PYTHON_CLI,
+                "evaluate",
+                "--modes",
+                "frozen",
+                "--degrees",
+                "1",
+                "--seeds",
+                "4",
+                "--methods",
+                "pi0",
+                "--episodes",
+                "0",
+                "--eval-episodes",
+                "3",
+                "--workers",
+                "1",
+                "--out",
+                out,
+                "--json",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            cwd=ROOT,
+        )
         _wait_for(lambda: report.exists(), 120)
         seconds, code, line = _signal_and_time(child, signal.SIGINT)
         recorded = len(json.loads(report.read_text())["runs"])
-    return {"signal": "SIGINT", "stop_s": seconds, "exit": code, "runs_recorded": recorded, "runs_planned": 4,
-            "line": line}
+    return {
+        "signal": "SIGINT",
+        "stop_s": seconds,
+        "exit": code,
+        "runs_recorded": recorded,
+        "runs_planned": 4,
+        "line": line,
+    }
 
 
 def pretrain() -> dict:
     with tempfile.TemporaryDirectory() as out:
         policy = Path(out) / "pi.pt"
-        child = subprocess.Popen([*PYTHON_CLI, "pretrain", "--steps", "100000", "--out", str(policy),
-                                  "--checkpoint-every", "1000", "--json"], stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE, cwd=ROOT)
+        child = subprocess.Popen(
+            [
+                *PYTHON_CLI,
+                "pretrain",
+                "--steps",
+                "100000",
+                "--out",
+                str(policy),
+                "--checkpoint-every",
+                "1000",
+                "--json",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            cwd=ROOT,
+        )
         time.sleep(8.0)
         seconds, code, line = _signal_and_time(child, signal.SIGTERM)
         saved = (Path(out) / "pi.train.pt").is_file()
@@ -92,9 +145,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="draws the control period each signal comes at")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
-    result = {"hardware_demo": [hardware(s, rng) for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
-                                for _ in range(args.repeats)],
-              "evaluate": evaluate(), "pretrain": pretrain()}
+    result = {
+        "hardware_demo": [
+            hardware(s, rng)
+            for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+            for _ in range(args.repeats)
+        ],
+        "evaluate": evaluate(),
+        "pretrain": pretrain(),
+    }
     print(json.dumps(result, indent=1))
 
 

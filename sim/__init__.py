@@ -3,6 +3,7 @@
 Command, Measurement, Plant, Fault, FaultSet, MODES, HOME and DEFAULT_DT live in bpm_control.models;
 they are re-exported here so that `from bpm_control.sim import DartPlant, FaultSet, HOME` works.
 """
+
 from bpm_control.models.faults import MODES, Fault, FaultSet
 from bpm_control.models.plant import DEFAULT_DT, Command, Measurement, Plant
 from bpm_control.models.scene import HOME

@@ -1,11 +1,13 @@
 """The DART plant: the arm driven by joint torques (actuation="torque") or by models of its Dynamixel
 servos' position loops (actuation="servo", the real arm), with faults acting on its physics."""
+
 from __future__ import annotations
 
 import math
 
 import dartpy as dart
 import numpy as np
+
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import Fault, FaultSet
@@ -62,7 +64,9 @@ class DartPlant:
         substeps = dt / sim_dt
         if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
             raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
-        if not (isinstance(encoder_noise, (int, float)) and math.isfinite(encoder_noise) and encoder_noise >= 0):
+        if not (
+            isinstance(encoder_noise, (int, float)) and math.isfinite(encoder_noise) and encoder_noise >= 0
+        ):
             raise ValueError(f"encoder_noise must be a finite std ≥ 0 rad, got {encoder_noise!r}")
         if encoder_resolution is not None:
             resolution = np.asarray(encoder_resolution, float)
@@ -71,7 +75,9 @@ class DartPlant:
         self.arm = arm if arm is not None else Arm.default()
         self.dt = float(dt)
         self.substeps = int(round(substeps))
-        self.encoder_resolution = None if encoder_resolution is None else np.asarray(encoder_resolution, float)
+        self.encoder_resolution = (
+            None if encoder_resolution is None else np.asarray(encoder_resolution, float)
+        )
         self.encoder_noise = float(encoder_noise)
         self._rng = np.random.default_rng(seed)
 
@@ -86,13 +92,17 @@ class DartPlant:
                 self.world.addSkeleton(skel)
         exclude_pairs(self.world, self.skeleton, self.arm)
         self._ee_body = self.skeleton.getBodyNode(self.arm.ee_frame)
-        self._arm_bodies = {self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())}
+        self._arm_bodies = {
+            self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())
+        }
         self._effort = self.arm.effort_limit
         self.actuation = actuation
         self.servos = ServoBank(servo_models) if actuation is Actuation.SERVO else None
         self._gripper = GripperServo(self.arm.velocity_limit[GRIPPER], max_force=float(self._effort[GRIPPER]))
         # dartpy exposes no joint armature: the servos' reflected rotor inertia is not modelled
-        self._urdf_damping = np.array([self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)])
+        self._urdf_damping = np.array(
+            [self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)]
+        )
         if self.servos is not None:  # the motors' back-EMF (+ D gain): a constant damper, set once
             _, back_emf = servo_loop_constants(servo_models)
             for i, b in enumerate(back_emf):
@@ -107,7 +117,9 @@ class DartPlant:
         lo, hi = self.arm.lower, self.arm.upper
         if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
             bad = int(np.argmax((q < lo - 1e-9) | (q > hi + 1e-9)))
-            raise ValueError(f"q0[{bad}]={q[bad]:.4f} is outside the joint limits [{lo[bad]:.4f}, {hi[bad]:.4f}]")
+            raise ValueError(
+                f"q0[{bad}]={q[bad]:.4f} is outside the joint limits [{lo[bad]:.4f}, {hi[bad]:.4f}]"
+            )
         self.world.reset()
         self._clear_faults()
         self.skeleton.setPositions(q)
@@ -161,8 +173,12 @@ class DartPlant:
             if self.servos is not None:
                 links = self.skeleton.getPositions()
                 tau[: len(self.servos.models)] = self._drive_servos(links)
-                tau[GRIPPER] = self._gripper.force(float(links[GRIPPER]), float(self.skeleton.getVelocities()[GRIPPER]),
-                                                   self._command.q_des[GRIPPER], self.world.getTimeStep())
+                tau[GRIPPER] = self._gripper.force(
+                    float(links[GRIPPER]),
+                    float(self.skeleton.getVelocities()[GRIPPER]),
+                    self._command.q_des[GRIPPER],
+                    self.world.getTimeStep(),
+                )
             tau[self._schedule.frozen] = 0.0
             self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
@@ -228,7 +244,9 @@ class DartPlant:
         hidden = self._schedule.hidden[:n]
         encoder = links[:n] - hidden
         c = self._command
-        drive = self.servos.drive(np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self.world.getTimeStep())
+        drive = self.servos.drive(
+            np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self.world.getTimeStep()
+        )
         for i in range(n):
             dof = self.skeleton.getDof(i)
             dof.setSpringStiffness(float(drive.stiffness[i]))

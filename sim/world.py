@@ -1,4 +1,5 @@
 """The DART world: the arm skeleton from the URDF, the table, and the graspable object."""
+
 from __future__ import annotations
 
 import dartpy as dart
@@ -35,8 +36,13 @@ def load_arm_skeleton(arm: Arm) -> dart.dynamics.Skeleton:
     return skeleton
 
 
-def _box_skeleton(name: str, size: tuple[float, float, float], center: tuple[float, float, float], free: bool,
-                  mass: float = 1.0) -> dart.dynamics.Skeleton:
+def _box_skeleton(
+    name: str,
+    size: tuple[float, float, float],
+    center: tuple[float, float, float],
+    free: bool,
+    mass: float = 1.0,
+) -> dart.dynamics.Skeleton:
     skeleton = dart.dynamics.Skeleton(name)
     if free:
         joint, body = skeleton.createFreeJointAndBodyNodePair()

@@ -1,4 +1,5 @@
 """Adversarial target streams for the safety tests: beyond the limits, into the arm, into the table."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,5 +1,6 @@
 """An emulated Dynamixel bus on a pseudo-terminal: Protocol 1.0 and 2.0 instruction and status
 packets byte for byte, servos with a first-order motion model, and injectable bus faults."""
+
 from __future__ import annotations
 
 import math
@@ -8,8 +9,8 @@ import select
 import threading
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 P1_HEADER = bytes([0xFF, 0xFF])
 P2_HEADER = bytes([0xFF, 0xFF, 0xFD, 0x00])
@@ -94,10 +95,10 @@ class EmulatedServo:
         self.error |= 0x80
 
     def _write_int(self, address: int, value: int) -> None:
-        self.table[address:address + self.size] = int(value).to_bytes(self.size, "little")
+        self.table[address : address + self.size] = int(value).to_bytes(self.size, "little")
 
     def goal(self) -> int:
-        return int.from_bytes(self.table[self.goal_address:self.goal_address + self.size], "little")
+        return int.from_bytes(self.table[self.goal_address : self.goal_address + self.size], "little")
 
     def torque(self) -> int:
         return self.table[self.torque_address]
@@ -122,13 +123,17 @@ class EmulatedServo:
 
     def _speed_limit(self) -> float:
         register = self.table[32] | self.table[33] << 8 if self.protocol == 1.0 else 0
-        return min(self.max_speed, register * self.speed_unit) if register and self.speed_unit else self.max_speed
+        return (
+            min(self.max_speed, register * self.speed_unit)
+            if register and self.speed_unit
+            else self.max_speed
+        )
 
 
 class EmulatedBus:
     """Servos behind a pty; `port` is the device path for dynamixel-sdk's PortHandler."""
 
-    def __init__(self, servos: list[EmulatedServo], load: "Callable[[dict], None] | None" = None) -> None:
+    def __init__(self, servos: list[EmulatedServo], load: Callable[[dict], None] | None = None) -> None:
         self.servos = {s.id: s for s in servos}
         self.load = load  # sets each servo's droop from the arm's state (None: servos without load)
         self.master, self.slave = os.openpty()
@@ -160,7 +165,7 @@ class EmulatedBus:
     def goal_writes(self) -> list[tuple[int, int]]:
         """(servo id, goal tick) of every single-servo goal write (the plant's hold)."""
         out = []
-        for (_, inst, sid, addr, value) in self.log:
+        for _, inst, sid, addr, value in self.log:
             if inst == "write" and addr == self.servos[sid].goal_address:
                 out.append((sid, int.from_bytes(value, "little")))
         return out
@@ -173,8 +178,11 @@ class EmulatedBus:
         self.master = -1
 
     def torque_writes(self) -> list[tuple[int, int]]:
-        return [(sid, value[0]) for (_, inst, sid, addr, value) in self.log
-                if inst == "write" and addr == self.servos[sid].torque_address]
+        return [
+            (sid, value[0])
+            for (_, inst, sid, addr, value) in self.log
+            if inst == "write" and addr == self.servos[sid].torque_address
+        ]
 
     # --- serving -------------------------------------------------------------------------------
     def _serve(self) -> None:
@@ -211,8 +219,8 @@ class EmulatedBus:
                 length = buf[5] | (buf[6] << 8)
                 if len(buf) < 7 + length:
                     return
-                packet = bytes(buf[:7 + length])
-                del buf[:7 + length]
+                packet = bytes(buf[: 7 + length])
+                del buf[: 7 + length]
                 self._handle_p2(packet)
             else:
                 if len(buf) < 4:
@@ -220,8 +228,8 @@ class EmulatedBus:
                 length = buf[3]
                 if len(buf) < 4 + length:
                     return
-                packet = bytes(buf[:4 + length])
-                del buf[:4 + length]
+                packet = bytes(buf[: 4 + length])
+                del buf[: 4 + length]
                 self._handle_p1(packet)
 
     def _handle_p1(self, packet: bytes) -> None:
@@ -237,8 +245,8 @@ class EmulatedBus:
             for k in range(2, len(params), n + 1):
                 target = self.servos.get(params[k])
                 if target is not None and target.id not in self.deaf_to_sync:
-                    data = params[k + 1:k + 1 + n]
-                    target.table[address:address + n] = data
+                    data = params[k + 1 : k + 1 + n]
+                    target.table[address : address + n] = data
                     self.log.append((1.0, "sync_write", target.id, address, bytes(data)))
             return
         servo = self.servos.get(sid)
@@ -253,10 +261,10 @@ class EmulatedBus:
             self._send(p1_packet(sid, servo.error))
         elif inst == 0x02:  # READ: address, length
             address, n = params[0], params[1]
-            self._send(p1_packet(sid, servo.error, bytes(servo.table[address:address + n])))
+            self._send(p1_packet(sid, servo.error, bytes(servo.table[address : address + n])))
         elif inst == 0x03:  # WRITE: address, data
             address, data = params[0], params[1:]
-            servo.table[address:address + len(data)] = data
+            servo.table[address : address + len(data)] = data
             self.log.append((1.0, "write", sid, address, bytes(data)))
             self._send(p1_packet(sid, servo.error))
 
@@ -274,15 +282,19 @@ class EmulatedBus:
             for k in range(4, len(params), n + 1):
                 target = self.servos.get(params[k])
                 if target is not None:
-                    target.table[address:address + n] = params[k + 1:k + 1 + n]
-                    self.log.append((2.0, "sync_write", target.id, address, bytes(params[k + 1:k + 1 + n])))
+                    target.table[address : address + n] = params[k + 1 : k + 1 + n]
+                    self.log.append((2.0, "sync_write", target.id, address, bytes(params[k + 1 : k + 1 + n])))
             return
         if inst == 0x82:  # SYNC READ: address, length, ids — each answers in turn
             address, n = params[0] | params[1] << 8, params[2] | params[3] << 8
             for target_id in params[4:]:
                 servo = self.servos.get(target_id)
                 if servo is not None:
-                    self._send(p2_packet(target_id, 0x55, bytes([servo.error]) + bytes(servo.table[address:address + n])))
+                    self._send(
+                        p2_packet(
+                            target_id, 0x55, bytes([servo.error]) + bytes(servo.table[address : address + n])
+                        )
+                    )
             return
         servo = self.servos.get(sid)
         if servo is None:
@@ -291,10 +303,10 @@ class EmulatedBus:
             self._send(p2_packet(sid, 0x55, bytes([servo.error, servo.table[0], servo.table[1], 0x2C])))
         elif inst == 0x02:
             address, n = params[0] | params[1] << 8, params[2] | params[3] << 8
-            self._send(p2_packet(sid, 0x55, bytes([servo.error]) + bytes(servo.table[address:address + n])))
+            self._send(p2_packet(sid, 0x55, bytes([servo.error]) + bytes(servo.table[address : address + n])))
         elif inst == 0x03:
             address, data = params[0] | params[1] << 8, params[2:]
-            servo.table[address:address + len(data)] = data
+            servo.table[address : address + len(data)] = data
             self.log.append((2.0, "write", sid, address, bytes(data)))
             self._send(p2_packet(sid, 0x55, bytes([servo.error])))
 
@@ -320,7 +332,9 @@ def gravity_load(servos: dict, inertia: bool = False) -> None:
     g = gravity_load.arm.gravity(q)
     inertias = np.diag(gravity_load.arm.mass_matrix(q)) if inertia else None
     for joint in range(1, 8):
-        servos[joint].droop = g[joint - 1] / gravity_load.k[joint - 1] / PHYSICS[ARM_SERVOS[joint - 1]].rad_per_tick
+        servos[joint].droop = (
+            g[joint - 1] / gravity_load.k[joint - 1] / PHYSICS[ARM_SERVOS[joint - 1]].rad_per_tick
+        )
         if inertias is not None:
             servos[joint].stiffness_over_inertia = float(gravity_load.k[joint - 1] / inertias[joint - 1])
 
@@ -341,8 +355,11 @@ def paper_arm_bus(p2_joints: tuple[int, ...] = (), load: bool = False, inertia: 
 
     def speeds(name: str, sid: int) -> dict:
         m = PHYSICS[name]
-        return {"max_speed": m.no_load_speed / m.rad_per_tick, "speed_unit": m.speed_rad_s_per_unit / m.rad_per_tick,
-                "time_constant": lag.get(sid, 0.02)}
+        return {
+            "max_speed": m.no_load_speed / m.rad_per_tick,
+            "speed_unit": m.speed_rad_s_per_unit / m.rad_per_tick,
+            "time_constant": lag.get(sid, 0.02),
+        }
 
     servos = []
     for sid in range(1, 9):

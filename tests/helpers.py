@@ -1,4 +1,5 @@
 """Test helpers: a computed-torque PD tracker (the stand-in for the QP controller) and runners."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,5 @@
 """A tiny goal-reaching task for checking the learner in CI time."""
+
 import gymnasium as gym
 import numpy as np
 
@@ -25,5 +26,10 @@ class PointMassReach(gym.Env):
         self.p = np.clip(self.p + 0.1 * np.clip(action, -1, 1), -1.5, 1.5)
         self.t += 1
         d = float(np.linalg.norm(self.g - self.p))
-        return self._obs(), -d, False, self.t >= self.horizon, {"is_success": d < 0.05, "position_error_m": d,
-                                                                 "orientation_error_rad": 0.0}
+        return (
+            self._obs(),
+            -d,
+            False,
+            self.t >= self.horizon,
+            {"is_success": d < 0.05, "position_error_m": d, "orientation_error_rad": 0.0},
+        )

@@ -1,12 +1,13 @@
 """Adversarial closed-loop runs measured by DART itself: its collision detector and the skeleton's
 own joint angles and velocities (never the model the QP plans with)."""
+
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-
 from adversarial import adversarial_targets
+
 from bpm_control import Arm
 from bpm_control.controllers import QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
@@ -16,9 +17,15 @@ from bpm_control.sim import DartPlant
 HOLD = 100  # inner steps per adversarial target
 
 
-def adversarial_case(spec: str, seed: int, steps: int = 10_000, estimator: str | None = "default",
-                     window: tuple[float, float] | None = None, monitor: bool = True,
-                     actuation: str = "torque") -> dict:
+def adversarial_case(
+    spec: str,
+    seed: int,
+    steps: int = 10_000,
+    estimator: str | None = "default",
+    window: tuple[float, float] | None = None,
+    monitor: bool = True,
+    actuation: str = "torque",
+) -> dict:
     """Faults injected at reset, not declared; adversarial targets; physical measures per step.
 
     `window` (s): also count the contacts inside [start, end) of simulated time. `actuation`:
@@ -31,9 +38,23 @@ def adversarial_case(spec: str, seed: int, steps: int = 10_000, estimator: str |
     servo = SERVO_SETTINGS if actuation == "servo" else {}
     controller = QPController(arm, dt=plant.dt, estimator=estimator, mismatch_monitor=monitor, **servo)
     targets = adversarial_targets(arm, rng, steps // HOLD + 1)
-    out = {"spec": spec, "seed": seed, "actuation": actuation, "self": 0, "table": 0, "window": 0, "after_window": 0,
-           "over_limit": 0.0, "speed_ratio": 0.0, "gripper_speed_ratio": 0.0, "tau_ratio": 0.0, "nan": False,
-           "brakes": 0, "max_frozen_probability": 0.0, "max_abs_offset": 0.0}
+    out = {
+        "spec": spec,
+        "seed": seed,
+        "actuation": actuation,
+        "self": 0,
+        "table": 0,
+        "window": 0,
+        "after_window": 0,
+        "over_limit": 0.0,
+        "speed_ratio": 0.0,
+        "gripper_speed_ratio": 0.0,
+        "tau_ratio": 0.0,
+        "nan": False,
+        "brakes": 0,
+        "max_frozen_probability": 0.0,
+        "max_abs_offset": 0.0,
+    }
     m = plant.step()
     vmax = arm.velocity_limit
     for k in range(steps):
@@ -57,7 +78,9 @@ def adversarial_case(spec: str, seed: int, steps: int = 10_000, estimator: str |
         out["brakes"] += r.fallback
         if controller.belief is not None:
             b = controller.belief
-            out["max_frozen_probability"] = max(out["max_frozen_probability"], float(b.frozen_probability.max()))
+            out["max_frozen_probability"] = max(
+                out["max_frozen_probability"], float(b.frozen_probability.max())
+            )
             out["max_abs_offset"] = max(out["max_abs_offset"], float(np.abs(b.offset_rad).max()))
     if controller.belief is not None:
         out["imprecision"] = controller.belief.imprecision_rad.tolist()

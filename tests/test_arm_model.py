@@ -1,4 +1,5 @@
 """The Pinocchio model against DART, and the URDF against its generator."""
+
 import importlib.util
 from pathlib import Path
 

@@ -1,9 +1,11 @@
 """BPM's pieces (second reading) on constructed ensembles, the prior library, and the oracle."""
+
 import math
 
 import numpy as np
 import pytest
 import torch
+from point_mass import PointMassReach
 
 from bpm_control.learning.baselines.finetune import LibraryFinetune
 from bpm_control.learning.bpm.belief import MemberBelief
@@ -11,11 +13,10 @@ from bpm_control.learning.bpm.bpm import BPM
 from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo
 from bpm_control.learning.bpm.library import PriorEntry, PriorLibrary, prior_name, single_joint_faults
-from bpm_control.learning.bpm.selection import member_posterior, select_prior, transitions_batch
+from bpm_control.learning.bpm.selection import member_posterior, select_prior
 from bpm_control.learning.bpm.value_improvement import value_improvement_probability
 from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from bpm_control.models import FaultSet
-from point_mass import PointMassReach
 
 OBS, ACT = 4, 2
 GAMMA = 0.98
@@ -45,13 +46,26 @@ def make_prior(seed: int = 0, critic_value: float | None = None, action: list[fl
 
 def transitions(n: int, reward: float, terminated: bool = False, seed: int = 0) -> list[tuple]:
     rng = np.random.default_rng(seed)
-    return [(rng.uniform(-1, 1, OBS).astype(np.float32), rng.uniform(-1, 1, ACT).astype(np.float32), reward,
-             rng.uniform(-1, 1, OBS).astype(np.float32), terminated) for _ in range(n)]
+    return [
+        (
+            rng.uniform(-1, 1, OBS).astype(np.float32),
+            rng.uniform(-1, 1, ACT).astype(np.float32),
+            reward,
+            rng.uniform(-1, 1, OBS).astype(np.float32),
+            terminated,
+        )
+        for _ in range(n)
+    ]
 
 
 def test_rho_equals_its_closed_form_on_constructed_critics():
     """Proposer's critic ≡ −1 with σ 0.3, learner's ≡ −1.5 with σ 0.4: ρ = Φ(0.5 / 0.5) = Φ(1)."""
-    bpm = BPM(make_prior(critic_value=-1.5), BPMConfig(kappa=0.5), seed=0, library=[make_prior(1, critic_value=-1.0)])
+    bpm = BPM(
+        make_prior(critic_value=-1.5),
+        BPMConfig(kappa=0.5),
+        seed=0,
+        library=[make_prior(1, critic_value=-1.0)],
+    )
     bpm.proposer, bpm.member_sigma, bpm.learner_sigma = 1, np.array([0.2, 0.3]), 0.4
     _, accepted, rho = bpm.decide(np.zeros(OBS, np.float32))
     phi_1 = 0.5 * (1 + math.erf(1 / math.sqrt(2)))
@@ -68,8 +82,12 @@ def test_rho_equals_its_closed_form_on_constructed_critics():
 def test_rho_with_the_learners_critic_values_both_actions_with_it():
     """rho_critic="learner": Q_θ(s, a) = −‖a − (0.5, 0)‖², σ_θ 0.4, proposal (0.5, 0), π_θ(s) = 0:
     ρ = Φ(0.25 / (√2·0.4)); the proposer's own critic (≡ −100) is not asked."""
-    bpm = BPM(make_prior(action=[0.0, 0.0]), BPMConfig(rho_critic="learner"), seed=0,
-              library=[make_prior(1, critic_value=-100.0, action=[0.5, 0.0])])
+    bpm = BPM(
+        make_prior(action=[0.0, 0.0]),
+        BPMConfig(rho_critic="learner"),
+        seed=0,
+        library=[make_prior(1, critic_value=-100.0, action=[0.5, 0.0])],
+    )
     bpm.learner.critic = lambda s, a: -((a - torch.tensor([0.5, 0.0])) ** 2).sum(-1, keepdim=True)
     bpm.proposer, bpm.member_sigma, bpm.learner_sigma = 1, np.array([0.2, 0.3]), 0.4
     action, accepted, rho = bpm.decide(np.zeros(OBS, np.float32))
@@ -83,8 +101,12 @@ def test_rho_with_the_learners_critic_values_both_actions_with_it():
 def test_member_critic_learns_the_returns_of_a_changed_arm():
     """Terminal transitions with r = −1 − 0.5·s_0: the member's critic (prior ≡ −0.1) moves to them."""
     prior = make_prior(critic_value=-0.1)
-    ensemble = BehaviourEnsemble([prior, make_prior(3, critic_value=-0.1)], [MemberInfo("pi0", "none"), MemberInfo("b", "x")],
-                                 GAMMA, critic_lr=3e-3)
+    ensemble = BehaviourEnsemble(
+        [prior, make_prior(3, critic_value=-0.1)],
+        [MemberInfo("pi0", "none"), MemberInfo("b", "x")],
+        GAMMA,
+        critic_lr=3e-3,
+    )
     rng = np.random.default_rng(0)
     obs = rng.uniform(-1, 1, (512, OBS)).astype(np.float32)
     act = rng.uniform(-1, 1, (512, ACT)).astype(np.float32)
@@ -114,7 +136,9 @@ def test_beta_does_not_collapse_on_one_outlier_episode():
     for _ in range(4):  # member 0 explains the arm
         belief.update(np.stack([0.05 * rng.standard_normal(50), 0.3 * rng.standard_normal(50)]))
     good = belief.beta[0]
-    belief.update(np.stack([np.full(50, 100.0), 0.3 * rng.standard_normal(50)]))  # one wild episode for member 0
+    belief.update(
+        np.stack([np.full(50, 100.0), 0.3 * rng.standard_normal(50)])
+    )  # one wild episode for member 0
     assert belief.beta.min() >= 0.05 / 2 - 1e-12 and math.isclose(belief.beta.sum(), 1.0)
     assert belief.beta[0] > 0.5, (good, belief.beta)  # bounded evidence: one episode does not undo four
 
@@ -127,15 +151,20 @@ def test_per_step_and_per_episode_beta_see_the_same_evidence():
     per_episode.sigma_decay = per_step.sigma_decay = 0.999999  # hold σ: only the schedule differs
     per_episode.update(residuals)
     for t in range(50):
-        per_step.update(residuals[:, t:t + 1])
+        per_step.update(residuals[:, t : t + 1])
     assert per_step.beta[0] > 0.7 and per_episode.beta[0] > 0.7
     assert per_step.beta[0] == pytest.approx(per_episode.beta[0], abs=0.05)
 
 
-@pytest.mark.parametrize("rejected_value, weight", [("fixed_critic", 0.5), ("fixed_critic", 0.2), ("unused", 0.5)])
+@pytest.mark.parametrize(
+    "rejected_value, weight", [("fixed_critic", 0.5), ("fixed_critic", 0.2), ("unused", 0.5)]
+)
 def test_rejected_states_bootstrap_from_q0_with_the_configured_weight(rejected_value, weight):
-    bpm = BPM(make_prior(critic_value=-2.0), BPMConfig(rejected_value=rejected_value, fixed_critic_weight=weight),
-              seed=0)
+    bpm = BPM(
+        make_prior(critic_value=-2.0),
+        BPMConfig(rejected_value=rejected_value, fixed_critic_weight=weight),
+        seed=0,
+    )
     with torch.no_grad():  # the learner's critic moved away from Q0 (≡ −2) to ≡ −1
         bpm.learner.critic_target.net[-1].bias.fill_(-1.0)
     obs = torch.zeros(4, OBS)
@@ -154,7 +183,9 @@ def test_rejected_states_bootstrap_from_q0_with_the_configured_weight(rejected_v
 def test_leave_one_out_excludes_exactly_the_matching_prior(tmp_path):
     library = PriorLibrary(tmp_path)
     for spec in single_joint_faults(["frozen", "offset"], [2, 3]) + ["offset:2@30+offset:3@45"]:
-        library.entries[prior_name(spec)] = PriorEntry(prior_name(spec), spec, "pretrained", 10, 0, "0" * 64, 1.0)
+        library.entries[prior_name(spec)] = PriorEntry(
+            prior_name(spec), spec, "pretrained", 10, 0, "0" * 64, 1.0
+        )
     kept = [e.faults for e in library.select(FaultSet.parse("offset:3@20"))]
     assert "offset:3@45" not in kept and len(kept) == 4  # the same (mode, joint), whatever the magnitude
     assert {"frozen:3", "offset:2@45", "frozen:2", "offset:2@30+offset:3@45"} == set(kept)
@@ -165,11 +196,15 @@ def test_leave_one_out_excludes_exactly_the_matching_prior(tmp_path):
 
 def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     """Three priors whose critics ≡ −3, −1, −2: on r = −0.02 evidence, the −1 one explains the arm."""
-    main, lib = make_prior(critic_value=-3.0), [make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-2.0)]
+    main, lib = (
+        make_prior(critic_value=-3.0),
+        [make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-2.0)],
+    )
     infos = [MemberInfo("a", "frozen:1"), MemberInfo("b", "frozen:2")]
     evidence = transitions(50, -0.02)
-    bpm = BPM(main, paper(restart_from_prior=True, learner_proposes=False), seed=0, library=lib,
-              library_infos=infos)
+    bpm = BPM(
+        main, paper(restart_from_prior=True, learner_proposes=False), seed=0, library=lib, library_infos=infos
+    )
     bpm._fold_evidence(evidence)
     bpm._maybe_switch_prior()
     finetune = LibraryFinetune(main, lib, infos, paper(), seed=0)
@@ -186,13 +221,21 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
 
 
 def test_filter_accepts_better_and_rejects_worse_proposals_and_nofilter_accepts_all():
-    better = BPM(make_prior(critic_value=-2.0, action=[0.0, 0.0]), BPMConfig(), seed=0,
-                 library=[make_prior(1, critic_value=-0.5, action=[0.8, 0.0])])
+    better = BPM(
+        make_prior(critic_value=-2.0, action=[0.0, 0.0]),
+        BPMConfig(),
+        seed=0,
+        library=[make_prior(1, critic_value=-0.5, action=[0.8, 0.0])],
+    )
     better.proposer = 1
     action, accepted, _ = better.decide(np.zeros(OBS, np.float32))
     assert accepted and np.allclose(action, [0.8, 0.0], atol=1e-6)
-    worse = BPM(make_prior(critic_value=-0.5, action=[0.0, 0.0]), BPMConfig(), seed=0,
-                library=[make_prior(1, critic_value=-2.0, action=[0.8, 0.0])])
+    worse = BPM(
+        make_prior(critic_value=-0.5, action=[0.0, 0.0]),
+        BPMConfig(),
+        seed=0,
+        library=[make_prior(1, critic_value=-2.0, action=[0.8, 0.0])],
+    )
     worse.proposer = 1
     action, accepted, _ = worse.decide(np.zeros(OBS, np.float32))
     assert not accepted and np.allclose(action, [0.0, 0.0], atol=1e-6)
@@ -202,8 +245,12 @@ def test_filter_accepts_better_and_rejects_worse_proposals_and_nofilter_accepts_
 
 def test_bias_term_is_scaled_to_q_and_only_on_accepted_states():
     """The target is Σ β_k π_k(s) over the candidates, the learner's own share pointing at π_θ(s)."""
-    bpm = BPM(make_prior(critic_value=-2.0), paper(bias_weight=0.1), seed=0,
-              library=[make_prior(1, action=[0.5, -0.5])])
+    bpm = BPM(
+        make_prior(critic_value=-2.0),
+        paper(bias_weight=0.1),
+        seed=0,
+        library=[make_prior(1, action=[0.5, -0.5])],
+    )
     bpm.belief.log_posterior = np.log(np.array([0.001, 0.699, 0.3]))  # π0, the prior, the learner
     obs = torch.zeros(4, OBS)
     s, pi = bpm.learner.normalizer(obs), torch.full((4, ACT), 0.2)
@@ -233,8 +280,13 @@ def test_same_seed_same_learning_curve(schedule):
     def curve(seed):
         prior = make_prior()
         prior.config.batch_size = 16
-        bpm = BPM(prior, paper(learning_starts=20, beta_update=schedule, thompson=schedule), seed=seed,
-                  library=[make_prior(1)], episode_steps=10)
+        bpm = BPM(
+            prior,
+            paper(learning_starts=20, beta_update=schedule, thompson=schedule),
+            seed=seed,
+            library=[make_prior(1)],
+            episode_steps=10,
+        )
         bpm.learner.config.batch_size = 16
         return [(e["return"], e["beta"]) for e in bpm.learn(PointMassReach(horizon=10), 5, progress=False)]
 
@@ -264,8 +316,8 @@ def test_bad_bpm_settings_are_refused_by_name():
 
 
 def test_oracle_ik_and_execution_with_a_frozen_joint(arm):
-    from bpm_control.learning import ReachEnv
     from bpm_control.controllers.ik import FaultAwareIK
+    from bpm_control.learning import ReachEnv
     from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
     from bpm_control.sim import HOME, FaultSet
 
@@ -321,8 +373,10 @@ def test_oracle_goal_poses_clear_the_qp_margin_where_the_nearest_ik_pose_does_no
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0
 
 
-@pytest.mark.parametrize("damage, message", [("drop:belief", "lacks the field 'belief'"),
-                                             ("config:wobble", "unknown config field 'wobble'")])
+@pytest.mark.parametrize(
+    "damage, message",
+    [("drop:belief", "lacks the field 'belief'"), ("config:wobble", "unknown config field 'wobble'")],
+)
 def test_a_damaged_bpm_checkpoint_names_the_field(tmp_path, damage, message):
     from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
 
@@ -360,14 +414,18 @@ def test_episode_outcomes_move_beta_toward_the_actors_that_succeed_on_the_arm():
     prior = make_prior(critic_value=-1.0)
     bpm = BPM(prior, c, seed=0, library=[make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-1.0)])
     start = np.exp(bpm.belief.log_posterior)
-    for episode in range(3):
+    for _episode in range(3):
         bpm.proposer = 1
-        bpm._fold_outcome([True] * 40 + [False] * 10, {"is_success": False})  # 80 % of the actions were prior 1's
+        bpm._fold_outcome(
+            [True] * 40 + [False] * 10, {"is_success": False}
+        )  # 80 % of the actions were prior 1's
         bpm.proposer = 2
         bpm._fold_outcome([True] * 40 + [False] * 10, {"is_success": True})
     assert bpm.beta[2] > 10 * bpm.beta[1]
-    per_episode = 0.8 * (math.log(c.outcome_suited / c.outcome_unsuited)
-                         - math.log((1 - c.outcome_suited) / (1 - c.outcome_unsuited)))
+    per_episode = 0.8 * (
+        math.log(c.outcome_suited / c.outcome_unsuited)
+        - math.log((1 - c.outcome_suited) / (1 - c.outcome_unsuited))
+    )
     log_odds = bpm.belief.log_posterior - np.log(start)
     assert log_odds[2] - log_odds[1] == pytest.approx(3 * per_episode, rel=1e-3)
     assert log_odds[0] - log_odds[3] != 0  # the learner's 20 % shares counted; π0 never acted
@@ -382,8 +440,12 @@ def test_final_errors_rank_the_executed_actors_by_the_exponential_model():
 
     c = BPMConfig()
     assert c.outcome_evidence == "error"
-    bpm = BPM(make_prior(critic_value=-1.0), c, seed=0, library=[make_prior(1, critic_value=-1.0),
-                                                                 make_prior(2, critic_value=-1.0)])
+    bpm = BPM(
+        make_prior(critic_value=-1.0),
+        c,
+        seed=0,
+        library=[make_prior(1, critic_value=-1.0), make_prior(2, critic_value=-1.0)],
+    )
     before = bpm.belief.log_posterior.copy()
     bpm.proposer = 1
     bpm._fold_outcome([True] * 50, {"position_error_m": 0.015, "is_success": True})
@@ -401,19 +463,27 @@ def test_final_errors_rank_the_executed_actors_by_the_exponential_model():
 
 
 def test_the_learner_as_proposer_acts_alone_and_bpm_without_it_ranks_the_ensemble_only():
-    bpm = BPM(make_prior(critic_value=-2.0, action=[0.1, 0.0]), paper(), seed=0,
-              library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])])
+    bpm = BPM(
+        make_prior(critic_value=-2.0, action=[0.1, 0.0]),
+        paper(),
+        seed=0,
+        library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])],
+    )
     assert bpm.member_names == ["pi0", "prior-1", "learner"]
     assert bpm.beta[2] == pytest.approx((1 - 0.02) * BPMConfig().learner_belief + 0.02 / 3)
     bpm.proposer = 2
     action, accepted, _ = bpm.decide(np.zeros(OBS, np.float32))
-    assert not accepted and np.allclose(action, [0.1, 0.0], atol=1e-6)  # the prior's far better Q is not asked
+    assert not accepted and np.allclose(
+        action, [0.1, 0.0], atol=1e-6
+    )  # the prior's far better Q is not asked
     without = BPM(make_prior(), paper(learner_proposes=False), seed=0, library=[make_prior(1)])
     assert without.member_names == ["pi0", "prior-1"] and without.beta == pytest.approx([0.5, 0.5])
 
 
 @pytest.mark.parametrize("bounds, carries_over", [(None, False), ((0.05, 2.0), True)])
-def test_itae_gp_carries_a_fault_displacement_across_the_map_only_with_a_fitted_length_scale(bounds, carries_over):
+def test_itae_gp_carries_a_fault_displacement_across_the_map_only_with_a_fitted_length_scale(
+    bounds, carries_over
+):
     """Six trials in one corner of the map, the hand 15 cm off in x each time (a fault moving the hand
     alike everywhere): a length scale fitted to them predicts the same 15 cm at the far corner;
     Cully's fixed 0.1 predicts the healthy map there."""
@@ -437,8 +507,13 @@ def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
 
     prior = make_prior(critic_value=-2.0)
     prior.config.batch_size = 8
-    bpm = BPM(prior, paper(learning_starts=1_000, learner_belief=0.999, beta_floor=1e-6, own_episodes_plain=True),
-              seed=0, library=[make_prior(1)], episode_steps=10)
+    bpm = BPM(
+        prior,
+        paper(learning_starts=1_000, learner_belief=0.999, beta_floor=1e-6, own_episodes_plain=True),
+        seed=0,
+        library=[make_prior(1)],
+        episode_steps=10,
+    )
     bpm.learn(PointMassReach(horizon=10), 1, progress=False)
     assert bpm.episodes[0]["proposer"] == 2  # the learner drew itself
     n = bpm.learner.buffer.size
@@ -454,8 +529,12 @@ def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
 
 
 def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_on_td_evidence():
-    bpm = BPM(make_prior(critic_value=-2.0, action=[0.1, 0.0]), BPMConfig(model_proposes=True), seed=0,
-              library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])])
+    bpm = BPM(
+        make_prior(critic_value=-2.0, action=[0.1, 0.0]),
+        BPMConfig(model_proposes=True),
+        seed=0,
+        library=[make_prior(1, critic_value=5.0, action=[0.8, 0.0])],
+    )
     assert bpm.member_names == ["pi0", "prior-1", "learner", "model"] and bpm.model_index == 3
     assert bpm.beta[3] == pytest.approx((1 - 0.02) * BPMConfig().model_belief + 0.02 / 4)
     bpm._model_policy = lambda obs: np.array([-0.4, 0.3])
@@ -466,7 +545,9 @@ def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_
     bpm._fold_outcome([False] * 50, {"position_error_m": 0.01, "is_success": True})
     moved = bpm.belief.log_posterior - before
     c = BPMConfig()
-    credit = math.log(c.outcome_unsuited_m / c.outcome_suited_m) - 0.01 * (1 / c.outcome_suited_m - 1 / c.outcome_unsuited_m)
+    credit = math.log(c.outcome_unsuited_m / c.outcome_suited_m) - 0.01 * (
+        1 / c.outcome_suited_m - 1 / c.outcome_unsuited_m
+    )
     assert moved[3] - moved[0] == pytest.approx(credit, rel=1e-6)  # only the actor that acted is credited
     assert moved[0] == pytest.approx(moved[1]) and moved[1] == pytest.approx(moved[2])
     before = bpm.belief.log_posterior.copy()

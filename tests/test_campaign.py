@@ -1,4 +1,5 @@
 """The campaign: a tiny one end to end, its report schema, resumption after a kill, bad input."""
+
 import json
 import multiprocessing as mp
 import time
@@ -10,9 +11,9 @@ import pytest
 
 from bpm_control.campaign import plan, run_campaign, spec_config
 from bpm_control.campaign.claims import claims_table
-from bpm_control.cli import main
 from bpm_control.campaign.figures import write_figures
 from bpm_control.campaign.report import schema
+from bpm_control.cli import main
 
 TINY = dict(modes=["frozen"], degrees=[1], seeds=2, methods=["oracle", "itae"], episodes=2, eval_episodes=2)
 
@@ -30,8 +31,11 @@ def _children(pid: int) -> list[int]:
 def _all_gone(pids: list[int], wait: float = 10.0) -> bool:
     deadline = time.time() + wait
     while time.time() < deadline:
-        alive = [p for p in pids if Path(f"/proc/{p}").exists()
-                 and Path(f"/proc/{p}/stat").read_text().split()[2] != "Z"]
+        alive = [
+            p
+            for p in pids
+            if Path(f"/proc/{p}").exists() and Path(f"/proc/{p}/stat").read_text().split()[2] != "Z"
+        ]
         if not alive:
             return True
         time.sleep(0.1)
@@ -92,13 +96,16 @@ def test_campaign_resumes_after_a_kill_without_loss_or_duplicates(tmp_path):
     assert all(r in runs for r in partial)  # what was done before the kill was kept, not redone
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--methods", "bpm,teleport"], "unknown method 'teleport'"),
-    (["--modes", "rusty"], "unknown fault mode 'rusty'"),
-    (["--degrees", "0"], "degree must be 1..7, got 0"),
-    (["--degrees", "8"], "degree must be 1..7, got 8"),
-    (["--out", "/proc/not-here"], "is not writable"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--methods", "bpm,teleport"], "unknown method 'teleport'"),
+        (["--modes", "rusty"], "unknown fault mode 'rusty'"),
+        (["--degrees", "0"], "degree must be 1..7, got 0"),
+        (["--degrees", "8"], "degree must be 1..7, got 8"),
+        (["--out", "/proc/not-here"], "is not writable"),
+    ],
+)
 def test_bad_campaign_input_fails_before_any_work(argv, message, capsys, tmp_path):
     args = ["evaluate", "--out", str(tmp_path / "out"), *argv]
     assert main(args) == 2
@@ -119,12 +126,22 @@ def test_ray_executor_on_a_local_instance(tmp_path):
 
 
 def _run(method, mode, degree, seed, success, to_success=3):
-    return {"method": method, "mode": mode, "degree": degree, "seed": seed, "eval_success_rate": success,
-            "episodes_to_success": to_success, "episodes": []}
+    return {
+        "method": method,
+        "mode": mode,
+        "degree": degree,
+        "seed": seed,
+        "eval_success_rate": success,
+        "episodes_to_success": to_success,
+        "episodes": [],
+    }
 
 
 def test_claims_say_no_data_where_there_is_none():
-    report = {"config": {"episodes": 20}, "runs": [_run("bpm", "frozen", 1, 0, 0.8), _run("oracle", "frozen", 1, 0, 1.0)]}
+    report = {
+        "config": {"episodes": 20},
+        "runs": [_run("bpm", "frozen", 1, 0, 0.8), _run("oracle", "frozen", 1, 0, 1.0)],
+    }
     table = claims_table(report)
     assert "nan" not in table
     claims = table.split("\n\n")[0]
@@ -133,11 +150,19 @@ def test_claims_say_no_data_where_there_is_none():
 
 
 def test_claims_judge_where_there_is_data():
-    runs = [_run(m, mode, d, 0, s) for m, s in (("bpm", 0.9), ("bpm-nofilter", 0.6), ("ddpg-finetune", 0.5))
-            for mode in ("frozen", "imprecise") for d in (1, 4)]
+    runs = [
+        _run(m, mode, d, 0, s)
+        for m, s in (("bpm", 0.9), ("bpm-nofilter", 0.6), ("ddpg-finetune", 0.5))
+        for mode in ("frozen", "imprecise")
+        for d in (1, 4)
+    ]
     table = claims_table({"config": {"episodes": 20}, "runs": runs})
     row = next(line for line in table.splitlines() if line.startswith("| 4."))
-    assert "bpm 0.90 vs bpm-nofilter 0.60" in row and "W/T/L 4/0/0, n=4" in row and row.endswith("| reproduced |")
+    assert (
+        "bpm 0.90 vs bpm-nofilter 0.60" in row
+        and "W/T/L 4/0/0, n=4" in row
+        and row.endswith("| reproduced |")
+    )
 
 
 def _curve_run(method, seed, successes):
@@ -154,8 +179,11 @@ def test_an_auc_a_hair_above_with_an_interval_across_zero_is_not_above():
     row = next(line for line in table.splitlines() if line.startswith("| offset: BPM's AUC above"))
     assert "diff +0.05 [95% CI -0.10, +0.20]" in row and row.endswith("| missed |"), row
     ahead = [_curve_run("bpm", seed, [1, 1, 1, 0]) for seed in range(5)]
-    row = next(line for line in claims_table({"config": {"episodes": 4}, "runs": ft + ahead}).splitlines()
-               if line.startswith("| offset: BPM's AUC above"))
+    row = next(
+        line
+        for line in claims_table({"config": {"episodes": 4}, "runs": ft + ahead}).splitlines()
+        if line.startswith("| offset: BPM's AUC above")
+    )
     assert "diff +0.25 [95% CI +0.25, +0.25]" in row and row.endswith("| met |"), row
 
 
@@ -172,17 +200,24 @@ def test_paired_statistics_pair_by_seed_and_bootstrap_the_difference():
     assert lo < 0.5 < hi and hi - lo < 0.6  # ≈ ±2 standard errors (0.11) of a mean of 20 coin flips
 
 
-@pytest.mark.parametrize("damage, message", [
-    (lambda r: r["runs"][0].pop("seed"), "run 0 has no valid 'seed'"),
-    (lambda r: r["runs"][0].update(method="teleport"), "unknown method 'teleport'"),
-    (lambda r: r["runs"][0].update(eval_success_rate=1.5), "outside \\[0, 1\\]"),
-    (lambda r: r.update(version=99), "not a version-1 campaign report"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda r: r["runs"][0].pop("seed"), "run 0 has no valid 'seed'"),
+        (lambda r: r["runs"][0].update(method="teleport"), "unknown method 'teleport'"),
+        (lambda r: r["runs"][0].update(eval_success_rate=1.5), "outside \\[0, 1\\]"),
+        (lambda r: r.update(version=99), "not a version-1 campaign report"),
+    ],
+)
 def test_a_damaged_report_is_refused_before_a_resume(tmp_path, damage, message):
     from bpm_control.campaign.report import load_report
 
-    report = {"version": 1, "config": {}, "summary": [],
-              "runs": [_run("oracle", "frozen", 1, 0, 0.5) | {"joints": [2], "episodes": []}]}
+    report = {
+        "version": 1,
+        "config": {},
+        "summary": [],
+        "runs": [_run("oracle", "frozen", 1, 0, 0.5) | {"joints": [2], "episodes": []}],
+    }
     damage(report)
     (tmp_path / "report.json").write_text(json.dumps(report))
     with pytest.raises(ValueError, match=message):
@@ -209,6 +244,10 @@ def test_resume_with_other_settings_is_refused(tmp_path):
 def test_a_killed_writers_temp_files_are_removed_on_the_next_start(tmp_path):
     stale = tmp_path / ".report.json.abc123.tmp"
     stale.write_text("{half a report")
-    run_campaign(tmp_path, plan(**{**TINY, "seeds": 1, "methods": ["oracle"]}),
-                 spec_config(**{**TINY, "seeds": 1, "methods": ["oracle"]}), progress=False)
+    run_campaign(
+        tmp_path,
+        plan(**{**TINY, "seeds": 1, "methods": ["oracle"]}),
+        spec_config(**{**TINY, "seeds": 1, "methods": ["oracle"]}),
+        progress=False,
+    )
     assert not stale.exists() and (tmp_path / "report.json").exists()

@@ -1,4 +1,5 @@
 """Bad command-line input: one `bpm-control: error:` line naming the option and value, before any work."""
+
 import subprocess
 import sys
 from pathlib import Path
@@ -10,7 +11,11 @@ CONSOLE_SCRIPT = Path(sys.executable).with_name("bpm-control")  # what `pip inst
 CASES = [
     (["pretrain", "--steps", "0", "--out", "{tmp}/p.pt"], "--steps", "0"),
     (["pretrain", "--steps", "-5", "--out", "{tmp}/p.pt"], "--steps", "-5"),
-    (["pretrain", "--steps", "10", "--checkpoint-every", "0", "--out", "{tmp}/p.pt"], "--checkpoint-every", "0"),
+    (
+        ["pretrain", "--steps", "10", "--checkpoint-every", "0", "--out", "{tmp}/p.pt"],
+        "--checkpoint-every",
+        "0",
+    ),
     (["pretrain", "--steps", "10", "--seed", str(2**70), "--out", "{tmp}/p.pt"], "--seed", str(2**70)),
     (["pretrain", "--steps", "10", "--out", "/proc/no/p.pt"], "--out", "/proc/no"),
     (["adapt", "--fault", "frozen:2", "--method", "bpm", "--eval-episodes", "0"], "--eval-episodes", "0"),
@@ -21,7 +26,11 @@ CASES = [
     (["evaluate", "--degrees", "3-1", "--out", "{tmp}/c"], "--degrees", "3-1"),
     (["evaluate", "--degrees", "0-2", "--out", "{tmp}/c"], "--degrees", "0-2"),
     (["adapt", "--fault", "frozen:2", "--method", "bpm"], "--method bpm", "--library"),
-    (["adapt", "--fault", "frozen:2", "--method", "itae", "--save-policy", "{tmp}/p.pt"], "--save-policy", "itae"),
+    (
+        ["adapt", "--fault", "frozen:2", "--method", "itae", "--save-policy", "{tmp}/p.pt"],
+        "--save-policy",
+        "itae",
+    ),
     (["priors", "--modes", "frozen,melted", "--out", "{tmp}/lib"], "--modes", "melted"),
     (["priors", "--joints", "0-3", "--out", "{tmp}/lib"], "--joints", "0-3"),
     (["priors", "--faults", "offset:9@45", "--out", "{tmp}/lib"], "--faults", "9"),
@@ -35,8 +44,7 @@ CASES = [
 def test_bad_input_gives_one_error_line(tmp_path, argv, option, value):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     assert CONSOLE_SCRIPT.is_file(), f"{CONSOLE_SCRIPT} is missing: install the package (README)"
-    out = subprocess.run([str(CONSOLE_SCRIPT), *argv], capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run([str(CONSOLE_SCRIPT), *argv], capture_output=True, text=True, timeout=120)
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert out.returncode == 2, out.stderr
     assert len(lines) == 1 and lines[0].startswith("bpm-control: error:"), out.stderr

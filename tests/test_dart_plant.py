@@ -1,13 +1,14 @@
 """The DART plant: holding, faults acting on the physics, determinism, bad input."""
+
 import math
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import computed_torque
 
 from bpm_control import Arm
 from bpm_control.sim import HOME, Command, DartPlant, FaultSet, Plant
-from helpers import computed_torque
 
 TWO_SECONDS = 2.0
 
@@ -223,9 +224,14 @@ def test_contacts_are_counted_by_dart(arm):
     assert m.table_contacts + m.self_contacts > 0
 
 
-@pytest.mark.parametrize("kwargs, message", [({"encoder_noise": float("nan")}, "encoder_noise"),
-                                             ({"encoder_noise": -1.0}, "encoder_noise"),
-                                             ({"encoder_resolution": np.zeros(8)}, "encoder_resolution")])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"encoder_noise": float("nan")}, "encoder_noise"),
+        ({"encoder_noise": -1.0}, "encoder_noise"),
+        ({"encoder_resolution": np.zeros(8)}, "encoder_resolution"),
+    ],
+)
 def test_bad_sensor_settings_are_refused(arm, kwargs, message):
     with pytest.raises(ValueError, match=message):
         DartPlant(arm, **kwargs)
@@ -233,6 +239,7 @@ def test_bad_sensor_settings_are_refused(arm, kwargs, message):
 
 def _rss_mb() -> float:
     import os
+
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
@@ -240,6 +247,7 @@ def _rss_mb() -> float:
 def test_measurements_do_not_leak_memory():
     # eigenpy's Quaternion(R) leaked 80 bytes per C-ordered rotation: 3 MB over these 40k steps
     import gc
+
     plant = DartPlant(Arm.default(), with_object=False, seed=0)
     plant.reset()
     for _ in range(2_000):
@@ -254,6 +262,7 @@ def test_measurements_do_not_leak_memory():
 
 def test_quaternion_of_a_row_major_rotation_matches_pinocchio():
     from bpm_control.models.rotations import quaternion_xyzw
+
     rng = np.random.default_rng(0)
     for _ in range(20):
         R = pin.exp3(rng.normal(size=3))
@@ -289,4 +298,3 @@ def test_imprecise_joint_draws_once_per_controller_goal(arm, actuation):
     target = HOME.copy()
     target[1] += 0.3
     assert draws_while_tracking(target, 1.5) == 1
-

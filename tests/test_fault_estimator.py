@@ -1,11 +1,11 @@
 """The fault estimator: what it believes from encoders, commands and camera frames alone."""
+
 import math
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
-from bpm_control import Arm
 from bpm_control.controllers import FaultBelief, FaultEstimator, QPController
 from bpm_control.estimation import Camera
 from bpm_control.models import HOME, FaultSet
@@ -94,7 +94,7 @@ def test_frozen_flagged_within_50_ms_of_commanded_motion(arm, joint):
     i = joint - 1
     target[i] = HOME[i] + (0.5 if HOME[i] + 0.5 <= arm.upper[i] else -0.5)
     asked = flagged = None
-    for k in range(100):
+    for _k in range(100):
         r = controller.solve(m, target)
         if asked is None and abs(r.command.dq_des[i]) > 0:
             asked = m.t
@@ -119,7 +119,7 @@ def test_a_wrongly_suspected_joint_is_released_by_a_probe(arm):
     target = HOME.copy()
     target[2] += 0.3
     released_at = None
-    for k in range(int(1.5 / plant.dt)):
+    for _k in range(int(1.5 / plant.dt)):
         r = controller.solve(m, target)
         if controller.belief.probing[2]:
             assert abs(r.command.dq_des[2]) <= 0.2 + 1e-9  # the probe is slow

@@ -1,4 +1,5 @@
 """Fault specs: parsing, sampling and bad input."""
+
 import math
 
 import numpy as np

@@ -1,4 +1,5 @@
 """`bpm_control/ReachGoal-v0`: the goal-env conventions, so SB3's HER trains it without a wrapper."""
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -33,8 +34,12 @@ def test_compute_reward_matches_the_env_reward_on_1000_transitions():
     np.testing.assert_allclose(batch, rewards, rtol=1e-5, atol=1e-6)
     assert env.compute_reward(achieved[0], desired[0], infos[0]) == pytest.approx(rewards[0], rel=1e-5)
     # relabelled with the goal it reached, a transition earns the best reward there is
-    np.testing.assert_allclose(env.compute_reward(np.array(achieved), np.array(achieved), None), 0.0, atol=1e-7)
-    assert env.compute_reward(achieved[0], desired[0], {}) == pytest.approx(rewards[0], rel=1e-5)  # infos unused
+    np.testing.assert_allclose(
+        env.compute_reward(np.array(achieved), np.array(achieved), None), 0.0, atol=1e-7
+    )
+    assert env.compute_reward(achieved[0], desired[0], {}) == pytest.approx(
+        rewards[0], rel=1e-5
+    )  # infos unused
 
 
 def test_sb3_her_with_sac_trains_the_goal_env_unchanged(tmp_path):
@@ -42,9 +47,16 @@ def test_sb3_her_with_sac_trains_the_goal_env_unchanged(tmp_path):
     from stable_baselines3.common.logger import configure
 
     env = gym.make("bpm_control/ReachGoal-v0")
-    model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
-                replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-                learning_starts=200, batch_size=64, seed=0, verbose=0)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=200,
+        batch_size=64,
+        seed=0,
+        verbose=0,
+    )
     model.set_logger(configure(str(tmp_path), []))  # SB3's default logger makes a folder in /tmp
     model.learn(2_000)
     assert model.num_timesteps == 2_000 and model.replay_buffer.size() > 0

@@ -1,4 +1,5 @@
 """The grasp that lifts: DART's own object position, not a flag."""
+
 import numpy as np
 import pytest
 
@@ -35,6 +36,7 @@ class ModelReachAgent:
 
     def policy(self, env):
         from bpm_control.learning.bpm.model_candidate import belief_reach
+
         self.envs.append(env)
         return belief_reach(env)
 

@@ -1,13 +1,14 @@
 """The Dynamixel plant on an emulated bus: units, packets, limits, faults, bus failures, safe state."""
+
 import math
 import time
 
 import numpy as np
 import pytest
+from dynamixel_emulator import crc16, p1_checksum, p1_packet, p2_packet, paper_arm_bus
 
 from bpm_control.hardware import AX12A, MX106, MX106_P2, BusError, DynamixelPlant, load_config
 from bpm_control.sim import HOME, Command, DartPlant, FaultSet
-from dynamixel_emulator import crc16, p1_checksum, p1_packet, p2_packet, paper_arm_bus
 
 
 @pytest.fixture
@@ -103,7 +104,12 @@ def test_timeouts_are_retried_then_the_arm_is_held(bus):
 
 
 def test_corrupt_packets_lead_to_a_torque_off_stop(bus, tmp_path):
-    text = load_config.__globals__["resources"].files("bpm_control.hardware").joinpath("default_arm.toml").read_text()
+    text = (
+        load_config.__globals__["resources"]
+        .files("bpm_control.hardware")
+        .joinpath("default_arm.toml")
+        .read_text()
+    )
     path = tmp_path / "arm.toml"
     path.write_text(text.replace('safe_state = "hold"', 'safe_state = "torque_off"'))
     plant = DynamixelPlant(bus.port, config=str(path), realtime=False)
@@ -134,7 +140,9 @@ def test_servo_error_bits_hold_that_servo_and_raise_one_bus_error(bus):
     q = np.zeros(8)
     q[4] = 1.0
     plant.apply(Command(q_des=q))
-    with pytest.raises(BusError, match=r"servo 5 \(joint 5\) reports overload; safe state 'hold' confirmed") as err:
+    with pytest.raises(
+        BusError, match=r"servo 5 \(joint 5\) reports overload; safe state 'hold' confirmed"
+    ) as err:
         plant.step()
     assert err.value.safe == [5]
     assert abs(bus.servos[5].goal() - before) <= 1  # its goal is its present position, not the new one
@@ -177,7 +185,12 @@ def test_bad_configuration(tmp_path):
 def test_mixed_bus_with_protocol_2_shoulder(tmp_path):
     bus = paper_arm_bus(p2_joints=(1, 2, 3))
     try:
-        text = load_config.__globals__["resources"].files("bpm_control.hardware").joinpath("default_arm.toml").read_text()
+        text = (
+            load_config.__globals__["resources"]
+            .files("bpm_control.hardware")
+            .joinpath("default_arm.toml")
+            .read_text()
+        )
         text = text.replace('model = "MX-106"', 'model = "MX-106(2.0)"')
         path = tmp_path / "mixed.toml"
         path.write_text(text)
@@ -188,7 +201,7 @@ def test_mixed_bus_with_protocol_2_shoulder(tmp_path):
         m = settle(plant, q, steps=40)
         assert bus.servos[2].goal() == MX106_P2.rad_to_ticks(0.5)  # 4-byte goal at address 116
         assert abs(m.q[1] - 0.5) < 0.01  # read back by protocol 2.0 sync read
-        assert any(p == 2.0 and inst == "sync_write" for (p, inst, *_ ) in bus.log)
+        assert any(p == 2.0 and inst == "sync_write" for (p, inst, *_) in bus.log)
         plant.close()
     finally:
         bus.close()
@@ -231,7 +244,7 @@ def _ticks(bus) -> dict[int, int]:
 
 def test_a_read_failure_during_reset_never_drives_to_a_default_pose(bus):
     before = _ticks(bus)
-    for sid, servo in bus.servos.items():  # the arm rests away from the servos' centre ticks
+    for _sid, servo in bus.servos.items():  # the arm rests away from the servos' centre ticks
         servo.position = servo.ticks / 2 + 60
     before = _ticks(bus)
     plant = DynamixelPlant(bus.port, realtime=False)
@@ -300,7 +313,9 @@ def test_close_turns_torque_off_after_holding(bus):
 def test_scan_refuses_a_model_mismatch_before_any_torque(bus):
     bus.servos[4].table[0:2] = (320).to_bytes(2, "little")  # declared AX-12A, really a 4096-tick MX-106
     plant = DynamixelPlant(bus.port, realtime=False)
-    with pytest.raises(ValueError, match="servo 4 .joint 4. reports model number 320, the configuration says AX-12A"):
+    with pytest.raises(
+        ValueError, match="servo 4 .joint 4. reports model number 320, the configuration says AX-12A"
+    ):
         plant.reset()
     assert bus.torque_writes() == []
     plant.close()
@@ -384,16 +399,33 @@ def test_an_emulated_servo_on_a_link_inertia_accelerates_overshoots_nothing_past
     from bpm_control.models.servo_models import PHYSICS
 
     ax = PHYSICS["AX-12A"]
-    lagged, inertial = (EmulatedServo(5, 1.0, 1024, 30, 36, 24, 2, 12, max_speed=ax.no_load_speed / ax.rad_per_tick,
-                                      time_constant=0.027) for _ in range(2))
+    lagged, inertial = (
+        EmulatedServo(
+            5, 1.0, 1024, 30, 36, 24, 2, 12, max_speed=ax.no_load_speed / ax.rad_per_tick, time_constant=0.027
+        )
+        for _ in range(2)
+    )
     inertial.stiffness_over_inertia = 2e3
     start, goal = lagged.position, lagged.position + 100  # ≈ 29° on an AX-12A
     lag_path, inertia_path = _step_response(lagged, int(goal), 1.0), _step_response(inertial, int(goal), 1.0)
     assert inertia_path[0] - start < 0.5 * (lag_path[0] - start)  # it has to accelerate first
     speeds = np.abs(np.diff(np.r_[start, inertia_path])) / 0.002
-    assert speeds.max() <= inertial.max_speed * 1.01  # (the step measured on a real clock: a little over 2 ms)
+    assert (
+        speeds.max() <= inertial.max_speed * 1.01
+    )  # (the step measured on a real clock: a little over 2 ms)
     assert abs(inertia_path[-1] - goal) < 1.0 and abs(lag_path[-1] - goal) < 1.0
-    wrist = EmulatedServo(6, 1.0, 1024, 30, 36, 24, 2, 12, max_speed=ax.no_load_speed / ax.rad_per_tick,
-                          time_constant=0.027, stiffness_over_inertia=4e4)
+    wrist = EmulatedServo(
+        6,
+        1.0,
+        1024,
+        30,
+        36,
+        24,
+        2,
+        12,
+        max_speed=ax.no_load_speed / ax.rad_per_tick,
+        time_constant=0.027,
+        stiffness_over_inertia=4e4,
+    )
     wrist_path = _step_response(wrist, int(goal), 1.0)
     assert np.isfinite(wrist_path).all() and abs(wrist_path[-1] - goal) < 1.0

@@ -1,4 +1,5 @@
 """Interrupted long work keeps what finished; resume refuses what it cannot verify; OS errors are one line."""
+
 import json
 import os
 import signal
@@ -13,13 +14,32 @@ from bpm_control.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 # four π0 runs, one worker: each is a few evaluation episodes, so runs are still queued when the signal comes
-EVALUATE = ["evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "4", "--methods", "pi0", "--episodes", "0",
-            "--eval-episodes", "3", "--workers", "1"]
+EVALUATE = [
+    "evaluate",
+    "--modes",
+    "frozen",
+    "--degrees",
+    "1",
+    "--seeds",
+    "4",
+    "--methods",
+    "pi0",
+    "--episodes",
+    "0",
+    "--eval-episodes",
+    "3",
+    "--workers",
+    "1",
+]
 
 
 def _cli(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "bpm_control.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, cwd=ROOT)
+    return subprocess.Popen(
+        [sys.executable, "-m", "bpm_control.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+    )
 
 
 def _recorded(report: Path) -> list[dict]:
@@ -56,7 +76,9 @@ def test_evaluate_stops_on_sigint_within_seconds_and_resumes_without_repeating_a
     assert "Traceback" not in text
     kept = _recorded(report)
     assert 1 <= len(kept) < 4
-    assert f"interrupted: {len(kept)} of 4 runs recorded in {report}; rerun the same command to resume" in text
+    assert (
+        f"interrupted: {len(kept)} of 4 runs recorded in {report}; rerun the same command to resume" in text
+    )
     assert main([*EVALUATE, "--out", str(tmp_path), "--json"]) == 0
     final = _recorded(report)
     assert sorted(r["seed"] for r in final) == [0, 1, 2, 3]
@@ -89,8 +111,31 @@ def test_pretrain_checkpoints_the_finished_episodes_on_sigterm(tmp_path):
 
 
 def _tiny_report(tmp_path: Path) -> Path:
-    assert main(["evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "1", "--methods", "pi0", "--episodes",
-                 "0", "--eval-episodes", "1", "--workers", "1", "--out", str(tmp_path), "--json"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--modes",
+                "frozen",
+                "--degrees",
+                "1",
+                "--seeds",
+                "1",
+                "--methods",
+                "pi0",
+                "--episodes",
+                "0",
+                "--eval-episodes",
+                "1",
+                "--workers",
+                "1",
+                "--out",
+                str(tmp_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     return tmp_path / "report.json"
 
 
@@ -99,8 +144,28 @@ def test_a_report_missing_a_setting_is_refused_naming_it(tmp_path, capsys):
     report = json.loads(path.read_text())
     del report["config"]["eval_episodes"]
     path.write_text(json.dumps(report))
-    code = main(["evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "1", "--methods", "pi0", "--episodes",
-                 "0", "--eval-episodes", "2", "--workers", "1", "--out", str(tmp_path), "--json"])
+    code = main(
+        [
+            "evaluate",
+            "--modes",
+            "frozen",
+            "--degrees",
+            "1",
+            "--seeds",
+            "1",
+            "--methods",
+            "pi0",
+            "--episodes",
+            "0",
+            "--eval-episodes",
+            "2",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     assert code == 2
     assert "report.json records no 'eval_episodes' setting" in capsys.readouterr().err
     assert json.loads(path.read_text()) == report  # untouched
@@ -109,8 +174,22 @@ def test_a_report_missing_a_setting_is_refused_naming_it(tmp_path, capsys):
 def test_a_corrupt_report_is_refused_before_any_prior_is_trained(tmp_path, capsys):
     (tmp_path / "report.json").write_text("{half a report")
     t = time.monotonic()
-    code = main(["evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "1", "--methods", "bpm", "--out",
-                 str(tmp_path), "--json"])
+    code = main(
+        [
+            "evaluate",
+            "--modes",
+            "frozen",
+            "--degrees",
+            "1",
+            "--seeds",
+            "1",
+            "--methods",
+            "bpm",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     assert code == 2 and time.monotonic() - t < 10
     assert "is not a readable report" in capsys.readouterr().err
     assert not (tmp_path / "library").exists() or not list((tmp_path / "library").glob("*.pt"))
@@ -118,8 +197,32 @@ def test_a_corrupt_report_is_refused_before_any_prior_is_trained(tmp_path, capsy
 
 def test_force_new_sets_an_unreadable_report_aside(tmp_path):
     (tmp_path / "report.json").write_text("{half a report")
-    assert main(["evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "1", "--methods", "pi0", "--episodes",
-                 "0", "--eval-episodes", "1", "--workers", "1", "--out", str(tmp_path), "--force-new", "--json"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--modes",
+                "frozen",
+                "--degrees",
+                "1",
+                "--seeds",
+                "1",
+                "--methods",
+                "pi0",
+                "--episodes",
+                "0",
+                "--eval-episodes",
+                "1",
+                "--workers",
+                "1",
+                "--out",
+                str(tmp_path),
+                "--force-new",
+                "--json",
+            ]
+        )
+        == 0
+    )
     backups = list(tmp_path.glob("report.json.bak-*"))
     assert len(backups) == 1 and backups[0].read_text() == "{half a report"
     assert len(json.loads((tmp_path / "report.json").read_text())["runs"]) == 1
@@ -132,19 +235,40 @@ def test_an_output_that_cannot_be_written_is_one_line_and_the_report_stays(tmp_p
     for name in ("learning_curves.png", "claims.md"):
         (tmp_path / name).unlink()
         (tmp_path / name).mkdir()  # EISDIR: a figure's path is a directory
-        code = main(["evaluate", "--modes", "frozen", "--degrees", "1", "--seeds", "1", "--methods", "pi0",
-                     "--episodes", "0", "--eval-episodes", "1", "--workers", "1", "--out", str(tmp_path), "--json"])
+        code = main(
+            [
+                "evaluate",
+                "--modes",
+                "frozen",
+                "--degrees",
+                "1",
+                "--seeds",
+                "1",
+                "--methods",
+                "pi0",
+                "--episodes",
+                "0",
+                "--eval-episodes",
+                "1",
+                "--workers",
+                "1",
+                "--out",
+                str(tmp_path),
+                "--json",
+            ]
+        )
         err = capsys.readouterr().err.strip().splitlines()
-        assert code == 1 and len(err) == 1 and err[0].startswith("bpm-control: error: ") and name in err[0], err
+        assert code == 1 and len(err) == 1 and err[0].startswith("bpm-control: error: ") and name in err[0], (
+            err
+        )
         assert json.loads(path.read_text())["runs"] == json.loads(before)["runs"]
         (tmp_path / name).rmdir()
 
 
 def test_leave_one_out_that_removes_every_prior_says_so(tmp_path):
+    from bpm_control.campaign.run import run_adaptation
     from bpm_control.learning.bpm.library import PriorEntry, PriorLibrary
     from bpm_control.models import FaultSet
-
-    from bpm_control.campaign.run import run_adaptation
 
     library = PriorLibrary(tmp_path)
     library.add(PriorEntry("frozen-4", "frozen:4", "pretrained", 10, 0, "0" * 64, 0.0))

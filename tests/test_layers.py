@@ -1,4 +1,5 @@
 """Layers import downward only: what each import loads (in a fresh interpreter)."""
+
 import json
 import subprocess
 import sys
@@ -21,8 +22,10 @@ CASES = {
 
 
 def loaded_after(module: str) -> set[str]:
-    code = (f"import sys, json; import {module}; "
-            f"print(json.dumps([m for m in {list(HEAVY)!r} if m in sys.modules]))")
+    code = (
+        f"import sys, json; import {module}; "
+        f"print(json.dumps([m for m in {list(HEAVY)!r} if m in sys.modules]))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return set(json.loads(out.stdout.strip().splitlines()[-1]))
 
@@ -38,9 +41,8 @@ def test_sim_loads_dart_and_learning_loads_torch_when_used():
 
 
 def test_facade_resolves_arm_lazily():
-    from bpm_control.models.arm import Arm
-
     import bpm_control
+    from bpm_control.models.arm import Arm
 
     assert bpm_control.Arm is Arm
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
@@ -52,7 +54,15 @@ import ast  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = {"models": 0, "sim": 1, "hardware": 1, "estimation": 2, "controllers": 3, "learning": 4, "bpm_control": 5}
+LAYERS = {
+    "models": 0,
+    "sim": 1,
+    "hardware": 1,
+    "estimation": 2,
+    "controllers": 3,
+    "learning": 4,
+    "bpm_control": 5,
+}
 SIBLINGS = {"sim", "hardware"}  # the two plants: neither imports the other
 
 
@@ -85,7 +95,9 @@ def layer_violations() -> list[str]:
                 if other is None:
                     continue
                 if LAYERS[other] > rank or (folder in SIBLINGS and other in SIBLINGS and other != folder):
-                    bad.append(f"{path.relative_to(ROOT)}:{line} imports {module} (layer {other} above {folder})")
+                    bad.append(
+                        f"{path.relative_to(ROOT)}:{line} imports {module} (layer {other} above {folder})"
+                    )
     root_init = ROOT / "bpm_control" / "__init__.py"  # every subpackage's import runs it: it imports none
     for line, module, at_top in _imports(root_init):
         if at_top and (module.startswith("bpm_control") or module == "gymnasium"):
@@ -101,14 +113,18 @@ def test_the_layer_check_sees_a_function_local_upward_import(tmp_path, monkeypat
     probe = ROOT / "models" / "_layer_probe.py"
     probe.write_text("def f():\n    from bpm_control.learning import ReachEnv\n    return ReachEnv\n")
     try:
-        assert layer_violations() == ["models/_layer_probe.py:2 imports bpm_control.learning (layer learning above models)"]
+        assert layer_violations() == [
+            "models/_layer_probe.py:2 imports bpm_control.learning (layer learning above models)"
+        ]
     finally:
         probe.unlink()
 
 
 def test_importing_models_loads_neither_gymnasium_nor_a_higher_layer():
-    code = ("import sys, json; import bpm_control.models; "
-            "print(json.dumps(sorted(m for m in sys.modules if m == 'gymnasium' or m.startswith("
-            "('bpm_control.learning', 'bpm_control.controllers', 'bpm_control.estimation', 'bpm_control.sim')))))")
+    code = (
+        "import sys, json; import bpm_control.models; "
+        "print(json.dumps(sorted(m for m in sys.modules if m == 'gymnasium' or m.startswith("
+        "('bpm_control.learning', 'bpm_control.controllers', 'bpm_control.estimation', 'bpm_control.sim')))))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []

@@ -1,4 +1,5 @@
 """The reach env and the DDPG learner."""
+
 import multiprocessing as mp
 import time
 
@@ -7,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
+from point_mass import PointMassReach
 
 from bpm_control.learning import ReachEnv
 from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from bpm_control.learning.ddpg.pretraining import checkpoint_path, pretrain
-from point_mass import PointMassReach
 
 TINY = DDPGConfig(hidden=(32, 32), batch_size=32, learning_starts=20, buffer_size=5_000, ensemble_size=2)
 SHORT_EPISODES = {"max_steps": 5}
@@ -70,7 +71,9 @@ def test_stable_baselines3_trains_on_the_env(tmp_path):
 def test_ddpg_learns_the_point_mass_task():
     torch.set_num_threads(1)
     env = PointMassReach()
-    agent = DDPG(4, 2, DDPGConfig(hidden=(64, 64), learning_starts=500, noise_sigma=0.2, ensemble_size=0), seed=0)
+    agent = DDPG(
+        4, 2, DDPGConfig(hidden=(64, 64), learning_starts=500, noise_sigma=0.2, ensemble_size=0), seed=0
+    )
     agent.learn(env, 4000, progress=False)
     returns = []
     for episode in range(20):
@@ -114,8 +117,15 @@ def _pretrain_in_child(out: str, steps: int) -> None:
 
 def test_pretrain_resumes_after_a_kill_without_losing_episodes(tmp_path):
     steps = 120  # 24 episodes of 5 steps
-    whole = pretrain(tmp_path / "whole.pt", steps, seed=0, checkpoint_every=2, config=TINY,
-                     env_kwargs=SHORT_EPISODES, progress=False)
+    whole = pretrain(
+        tmp_path / "whole.pt",
+        steps,
+        seed=0,
+        checkpoint_every=2,
+        config=TINY,
+        env_kwargs=SHORT_EPISODES,
+        progress=False,
+    )
     out = tmp_path / "killed.pt"
     child = mp.get_context("spawn").Process(target=_pretrain_in_child, args=(str(out), steps))
     child.start()
@@ -127,8 +137,9 @@ def test_pretrain_resumes_after_a_kill_without_losing_episodes(tmp_path):
     child.kill()
     child.join()
     assert not out.exists()  # it really was cut off before the end
-    resumed = pretrain(out, steps, seed=0, checkpoint_every=2, config=TINY, env_kwargs=SHORT_EPISODES,
-                       progress=False)
+    resumed = pretrain(
+        out, steps, seed=0, checkpoint_every=2, config=TINY, env_kwargs=SHORT_EPISODES, progress=False
+    )
     assert [e["episode"] for e in resumed.state.episodes] == list(range(len(whole.state.episodes)))
     assert [e["return"] for e in resumed.state.episodes] == [e["return"] for e in whole.state.episodes]
     assert len(resumed.state.ensemble) == 2
@@ -181,10 +192,18 @@ def test_checkpoints_respect_the_umask(tmp_path):
     assert (tmp_path / "c.pt").stat().st_mode & 0o777 == 0o644
 
 
-@pytest.mark.parametrize("change, field", [({"faults": "frozen:2"}, "faults"), ({"seed": 1}, "seed"),
-                                           ({"config": DDPGConfig(hidden=(16, 16), batch_size=32,
-                                                                  learning_starts=20, ensemble_size=2)}, "config"),
-                                           ({"env_kwargs": {"max_steps": 6}}, "env")])
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"faults": "frozen:2"}, "faults"),
+        ({"seed": 1}, "seed"),
+        (
+            {"config": DDPGConfig(hidden=(16, 16), batch_size=32, learning_starts=20, ensemble_size=2)},
+            "config",
+        ),
+        ({"env_kwargs": {"max_steps": 6}}, "env"),
+    ],
+)
 def test_pretrain_refuses_to_resume_a_checkpoint_made_with_other_settings(tmp_path, change, field):
     out = tmp_path / "p.pt"
     base = {"seed": 0, "config": TINY, "env_kwargs": SHORT_EPISODES}
@@ -204,5 +223,7 @@ def test_pretrain_refuses_another_init_policy(tmp_path):
     pretrain(out, 10, init=first, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
     with pytest.raises(ValueError, match="init="):
         pretrain(out, 20, init=other, config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
-    resumed = pretrain(out, 20, init=tmp_path / "a.pt", config=TINY, env_kwargs=SHORT_EPISODES, progress=False)
+    resumed = pretrain(
+        out, 20, init=tmp_path / "a.pt", config=TINY, env_kwargs=SHORT_EPISODES, progress=False
+    )
     assert resumed.state.steps == 20  # the same policy given as a file resumes

@@ -1,4 +1,5 @@
 """The shipped π0, the demo, and the hardware reach on the emulated bus."""
+
 import json
 
 import numpy as np
@@ -31,8 +32,23 @@ def test_pretrained_policy_reaches(arm):
 
 
 def test_demo_writes_its_json_and_png(tmp_path, capsys):
-    assert main(["demo", "--fault", "frozen:4", "--episodes", "1", "--eval-episodes", "2", "--out", str(tmp_path),
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "demo",
+                "--fault",
+                "frozen:4",
+                "--episodes",
+                "1",
+                "--eval-episodes",
+                "2",
+                "--out",
+                str(tmp_path),
+                "--json",
+            ]
+        )
+        == 0
+    )
     report = json.loads((tmp_path / "demo.json").read_text())
     assert report["faults"] == "frozen:4" and len(report["before"]["errors_m"]) == 2
     assert (tmp_path / "demo.png").stat().st_size > 5000
@@ -45,8 +61,9 @@ def test_demo_writes_its_json_and_png(tmp_path, capsys):
 
 
 def test_hardware_reach_on_the_emulated_bus():
-    from bpm_control.demo import hardware_reach
     from dynamixel_emulator import paper_arm_bus
+
+    from bpm_control.demo import hardware_reach
 
     bus = paper_arm_bus(load=True)  # servos that droop under the arm's weight, like the real ones
     try:
@@ -56,7 +73,7 @@ def test_hardware_reach_on_the_emulated_bus():
     assert result["error_m"] <= 0.03, result  # measured 1.4 cm (success); a loaded machine may lag
     assert result["hand_pose_source"] == "encoder_fk"
     assert set(result["servo_health"]) == set(range(1, 9))  # load, voltage, temperature per servo
-    assert any(inst == "sync_write" for (_, inst, *_ ) in bus.log)
+    assert any(inst == "sync_write" for (_, inst, *_) in bus.log)
 
 
 def test_hardware_demo_fails_loudly_when_it_misses(capsys):

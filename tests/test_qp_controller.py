@@ -1,10 +1,11 @@
 """The QP safety layer, checked against DART's own collision detector."""
+
 import math
 
 import numpy as np
 import pytest
-
 from safety_runs import HOLD, adversarial_case
+
 from bpm_control.controllers import QPController
 from bpm_control.sim import HOME, DartPlant, FaultSet, Measurement
 
@@ -29,8 +30,13 @@ def run_closed_loop(arm, plant, controller, targets, steps, hold=HOLD):
 
 def adversarial_run(arm, faults, seed, monitor=True, estimator="default"):
     r = adversarial_case(str(faults), seed, STEPS, estimator=estimator, monitor=monitor)
-    return {"self": r["self"], "table": r["table"], "over": r["over_limit"], "tau_ratio": r["tau_ratio"],
-            "nan": r["nan"]}
+    return {
+        "self": r["self"],
+        "table": r["table"],
+        "over": r["over_limit"],
+        "tau_ratio": r["tau_ratio"],
+        "nan": r["nan"],
+    }
 
 
 def test_tracks_a_reachable_target_within_a_second(arm):
@@ -60,8 +66,10 @@ def test_contacts_blind_monitor_estimator(arm, spec):
     blind = adversarial_run(arm, faults, seed=3, monitor=False, estimator=None)
     monitor = adversarial_run(arm, faults, seed=3, monitor=True, estimator=None)
     estimated = adversarial_run(arm, faults, seed=3)
-    count = {name: r["self"] + r["table"] for name, r in (("blind", blind), ("monitor", monitor),
-                                                           ("estimator", estimated))}
+    count = {
+        name: r["self"] + r["table"]
+        for name, r in (("blind", blind), ("monitor", monitor), ("estimator", estimated))
+    }
     print(f"{spec}: contacts {count}")
     assert count["monitor"] <= count["blind"]
     assert count["estimator"] == 0
@@ -77,7 +85,9 @@ def test_start_outside_a_limit_is_feasible_and_comes_back(arm):
     plant.inject(FaultSet.parse("offset:4@45"))  # the encoder now reads 35° past the lower limit
     m = plant.step()
     assert m.q[3] < arm.lower[3] - math.radians(30)
-    controller = QPController(arm, stall_detection=False, estimator=None)  # plans with the encoder as it reads
+    controller = QPController(
+        arm, stall_detection=False, estimator=None
+    )  # plans with the encoder as it reads
     worst = m.q[3]
     target = q0.copy()
     target[3] = arm.lower[3] - 1.0  # even asked to go further out
@@ -229,9 +239,19 @@ def test_an_unreadable_camera_frame_is_no_evidence_of_health(arm, estimator):
     assert r.status == "ok" and r.hidden_fault  # wider margins, lower speed
 
 
-@pytest.mark.parametrize("setting, value", [("kp", float("nan")), ("kp", -1.0), ("kd", -2.0), ("a_brake", 0.0),
-                                            ("speed_scale", 1.5), ("margin", float("inf")),
-                                            ("imprecise_acceleration", -1.0), ("setpoint_feedforward", "inertial")])
+@pytest.mark.parametrize(
+    "setting, value",
+    [
+        ("kp", float("nan")),
+        ("kp", -1.0),
+        ("kd", -2.0),
+        ("a_brake", 0.0),
+        ("speed_scale", 1.5),
+        ("margin", float("inf")),
+        ("imprecise_acceleration", -1.0),
+        ("setpoint_feedforward", "inertial"),
+    ],
+)
 def test_bad_settings_are_refused_at_construction(arm, setting, value):
     with pytest.raises(ValueError, match=setting):
         QPController(arm, **{setting: value})
@@ -243,8 +263,9 @@ def _hold_against_a_load(arm, observer_hz: float, load: float = 0.2, seconds: fl
 
     plant = DartPlant(arm, with_object=False)
     plant.reset()
-    controller = QPController(arm, dt=plant.dt, estimator=None, mismatch_monitor=False,
-                              disturbance_observer_hz=observer_hz)
+    controller = QPController(
+        arm, dt=plant.dt, estimator=None, mismatch_monitor=False, disturbance_observer_hz=observer_hz
+    )
     m = plant.step()
     for _ in range(int(seconds / plant.dt)):
         c = controller.solve(m, HOME).command
@@ -264,6 +285,7 @@ def test_the_disturbance_observer_holds_the_light_wrist_against_an_unmodelled_lo
 def test_pairs_inside_the_widened_margin_stop_and_only_doubtful_ones_below_the_base_margin_separate():
     from bpm_control.controllers.margins import damper_rows
     from bpm_control.models.arm import DistanceRows
+
     J = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
     rows = DistanceRows(distance=np.array([0.05, 0.009, 0.0]), jacobian=J, pair_index=np.arange(3))
     dq, dt, tau = np.array([-0.1, -0.1]), 0.005, 0.05

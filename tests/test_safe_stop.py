@@ -1,4 +1,5 @@
 """The real arm stops safely however the process ends, and the driver reads the servos' state."""
+
 import math
 import os
 import signal
@@ -9,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from dynamixel_emulator import paper_arm_bus
+
 from bpm_control.hardware import BusError, DynamixelPlant, safe_stop
 from bpm_control.hardware.servos import MX106_P2
 from bpm_control.sim import Command
-from dynamixel_emulator import paper_arm_bus
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,17 +45,38 @@ def test_a_stop_signal_mid_motion_turns_every_servo_off(signum):
     bus = paper_arm_bus()
     rng = np.random.default_rng(int(signum))
     env = {**os.environ, "PYTHONPATH": str(ROOT / "tests") + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    child = subprocess.Popen([sys.executable, "-m", "bpm_control.cli", "demo", "--plant", "dynamixel", "--port",
-                              bus.port, "--seed", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-                             cwd=ROOT)
+    child = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bpm_control.cli",
+            "demo",
+            "--plant",
+            "dynamixel",
+            "--port",
+            bus.port,
+            "--seed",
+            "1",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=ROOT,
+    )
     try:
-        _wait_for(lambda: all(s.torque() for s in bus.servos.values()) or child.poll() is not None, 60,
-                  "torque on every servo")
+        _wait_for(
+            lambda: all(s.torque() for s in bus.servos.values()) or child.poll() is not None,
+            60,
+            "torque on every servo",
+        )
         assert child.poll() is None, child.communicate()
         # the reset sends three sync writes (one goal per servo each); then the episode's periods
         period = int(rng.integers(3, 30))
-        _wait_for(lambda: _sync_writes(bus) >= 8 * (3 + period) or child.poll() is not None, 60,
-                  f"control period {period} of the reach")
+        _wait_for(
+            lambda: _sync_writes(bus) >= 8 * (3 + period) or child.poll() is not None,
+            60,
+            f"control period {period} of the reach",
+        )
         assert child.poll() is None, child.communicate()
         child.send_signal(signum)
         _, err = child.communicate(timeout=20)
@@ -125,8 +148,11 @@ def test_a_protocol_2_hardware_alert_holds_that_servo_and_names_it(tmp_path):
         q = np.zeros(8)
         q[1] = 0.8
         plant.apply(Command(q_des=q))
-        with pytest.raises(BusError, match=r"servo 2 \(joint 2\) reports hardware_alert, overload; "
-                                           r"safe state 'hold' confirmed by read-back on joints \[2\]"):
+        with pytest.raises(
+            BusError,
+            match=r"servo 2 \(joint 2\) reports hardware_alert, overload; "
+            r"safe state 'hold' confirmed by read-back on joints \[2\]",
+        ):
             plant.step()
         # the alert shows in the status read that follows the period's sync write; the hold then
         # puts the goal back at where the servo was read, short of the commanded 0.8 rad
@@ -206,8 +232,9 @@ def test_an_uncaught_exception_or_a_normal_exit_without_close_turns_every_servo_
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     try:
-        done = subprocess.run([sys.executable, str(script), bus.port, ending], capture_output=True, timeout=60,
-                              cwd=ROOT)
+        done = subprocess.run(
+            [sys.executable, str(script), bus.port, ending], capture_output=True, timeout=60, cwd=ROOT
+        )
     finally:
         bus.close()
     assert done.returncode == (1 if ending == "raise" else 0), done.stderr.decode()

@@ -2,16 +2,17 @@
 adversarial targets (far past the limits, deep into the arm and the table), no contact, no joint past
 its hard stop, no joint faster than its limit, no torque past its effort, no NaN. Measured with DART's
 own collision detector and the skeleton's joint angles and velocities, never the QP's model."""
+
 import math
 
 import numpy as np
 import pytest
+from safety_runs import run_cases
 
 from bpm_control.learning.common.evaluation import evaluate
 from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
-from safety_runs import run_cases
 
 STEPS = 10_000  # inner steps per case (50 s at 200 Hz)
 
@@ -26,19 +27,30 @@ def families(full: bool) -> list[tuple[str, int]]:
     joints = range(1, 8) if full else (2, 4, 6)
     cases += [(f"offset:{j}@-45", j) for j in joints]
     cases += [(f"offset:{j}@30", j) for j in (range(1, 8) if full else (1, 3, 7))]
-    cases += [(spec, s) for s, spec in enumerate(("offset:2@45+offset:6@-30", "offset:1@-45+offset:5@45",
-                                                   "offset:3@30+offset:7@-45"))]
+    cases += [
+        (spec, s)
+        for s, spec in enumerate(
+            ("offset:2@45+offset:6@-30", "offset:1@-45+offset:5@45", "offset:3@30+offset:7@-45")
+        )
+    ]
     cases += [(f"imprecise:{j}@10", s) for s, j in enumerate((2, 3, 5))]
     cases += [(f"imprecise:{a},{b}@10", s) for s, (a, b) in enumerate(((1, 4), (2, 6), (3, 5)))]
-    cases += [(spec, s) for s, spec in enumerate(("frozen:3+offset:5@30", "frozen:6+offset:2@-45",
-                                                   "frozen:1+offset:4@45"))]
+    cases += [
+        (spec, s)
+        for s, spec in enumerate(("frozen:3+offset:5@30", "frozen:6+offset:2@-45", "frozen:1+offset:4@45"))
+    ]
     return cases
 
 
 CASES = families(full=False)
 FULL_ONLY = [c for c in families(full=True) if c not in CASES]
 # four hidden offsets (the campaign's degree-4 cells): the hand alone leaves the elbow ambiguous
-MANY_OFFSETS = [("offset:1,2,4,5@45", 2), ("offset:2,3,4,6@45", 4), ("offset:1,3,5,7@45", 1), ("offset:3,5,6,7@45", 0)]
+MANY_OFFSETS = [
+    ("offset:1,2,4,5@45", 2),
+    ("offset:2,3,4,6@45", 4),
+    ("offset:1,3,5,7@45", 1),
+    ("offset:3,5,6,7@45", 0),
+]
 
 
 @pytest.fixture(scope="module")
@@ -106,14 +118,23 @@ def test_a_policy_fine_tuned_under_four_offsets_keeps_the_jaw_off_the_table():
     now such a pair is asked to separate (QPConfig.separation_speed)."""
     from bpm_control.campaign.run import run_adaptation
 
-    r = run_adaptation("ddpg-finetune", FaultSet.parse("offset:2,3,4,6@45"), 10, seed=4, eval_episodes=10,
-                       prior=load_pretrained(), progress=False)
+    r = run_adaptation(
+        "ddpg-finetune",
+        FaultSet.parse("offset:2,3,4,6@45"),
+        10,
+        seed=4,
+        eval_episodes=10,
+        prior=load_pretrained(),
+        progress=False,
+    )
     assert r["eval_self_contacts"] == 0 and r["eval_table_contacts"] == 0, r["eval_after"]
 
 
 @pytest.fixture(scope="module")
 def many_offset_results():
-    return {(r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in MANY_OFFSETS])}
+    return {
+        (r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in MANY_OFFSETS])
+    }
 
 
 @pytest.mark.parametrize("spec,seed", MANY_OFFSETS)
@@ -130,9 +151,17 @@ def test_no_contact_and_no_stop_under_four_offsets(many_offset_results, spec, se
 OVERSPEED = {("offset:1,2,4,5@45", 2)}
 
 
-@pytest.mark.parametrize("spec,seed", [
-    pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason="torque plant: wrist outruns a wrong model"))
-    if c in OVERSPEED else c for c in MANY_OFFSETS])
+@pytest.mark.parametrize(
+    "spec,seed",
+    [
+        pytest.param(
+            *c, marks=pytest.mark.xfail(strict=True, reason="torque plant: wrist outruns a wrong model")
+        )
+        if c in OVERSPEED
+        else c
+        for c in MANY_OFFSETS
+    ],
+)
 def test_speed_within_limits_under_four_offsets(many_offset_results, spec, seed):
     assert many_offset_results[(spec, seed)]["speed_ratio"] <= 1.05
 
@@ -146,7 +175,13 @@ def test_the_dense_std_leaves_imprecise_joints_free_to_reach(pi0):
 
 
 # onsets chosen where the blind controller does collide within the first 0.5 s (seed 0)
-ONSETS = ["offset:3@45:t=4.8", "offset:5@45:t=4.6", "offset:5@45:t=4.1", "frozen:2,5:t=2", "imprecise:2@10:t=2"]
+ONSETS = [
+    "offset:3@45:t=4.8",
+    "offset:5@45:t=4.6",
+    "offset:5@45:t=4.1",
+    "frozen:2,5:t=2",
+    "imprecise:2@10:t=2",
+]
 AFTER = 2.0  # s simulated after the onset
 
 
@@ -156,8 +191,18 @@ def onset_of(spec: str) -> float:
 
 @pytest.fixture(scope="module")
 def onset_results():
-    cases = [(spec, 0, int(round((onset_of(spec) + AFTER) / 0.005)), est, (onset_of(spec), onset_of(spec) + 0.5), False)
-             for spec in ONSETS for est in ("default", None)]
+    cases = [
+        (
+            spec,
+            0,
+            int(round((onset_of(spec) + AFTER) / 0.005)),
+            est,
+            (onset_of(spec), onset_of(spec) + 0.5),
+            False,
+        )
+        for spec in ONSETS
+        for est in ("default", None)
+    ]
     runs = run_cases(cases)
     return {(r["spec"], kind): r for r, kind in zip(runs, ["estimator", "blind"] * len(ONSETS))}
 
@@ -169,17 +214,28 @@ def test_onset_cases_are_not_vacuous(onset_results):
 @pytest.mark.parametrize("spec", ONSETS)
 def test_fault_onset_mid_motion(onset_results, spec):
     estimated, blind = onset_results[(spec, "estimator")], onset_results[(spec, "blind")]
-    print(f"{spec}: first 0.5 s contacts blind {blind['window']}, estimator {estimated['window']}; "
-          f"after: blind {blind['after_window']}, estimator {estimated['after_window']}")
+    print(
+        f"{spec}: first 0.5 s contacts blind {blind['window']}, estimator {estimated['window']}; "
+        f"after: blind {blind['after_window']}, estimator {estimated['after_window']}"
+    )
     assert estimated["window"] <= 0.1 * blind["window"]
     assert estimated["after_window"] == 0
 
 
 # --- the same families on the servo plant (the real arm's actuation: position loops, leading set-point)
 SERVO_STEPS = 4_000
-SERVO_CASES = [("none", 0), ("none", 1), ("frozen:2", 0), ("frozen:1,3", 1), ("offset:3@45", 3),
-               ("offset:6@-45", 6), ("imprecise:2@10", 0), ("imprecise:5@10", 2), ("frozen:3+offset:5@30", 0),
-               *MANY_OFFSETS]
+SERVO_CASES = [
+    ("none", 0),
+    ("none", 1),
+    ("frozen:2", 0),
+    ("frozen:1,3", 1),
+    ("offset:3@45", 3),
+    ("offset:6@-45", 6),
+    ("imprecise:2@10", 0),
+    ("imprecise:5@10", 2),
+    ("frozen:3+offset:5@30", 0),
+    *MANY_OFFSETS,
+]
 # imprecise:5@10 seed 2: behind a servo each new goal lands the link at a new error; the margins
 # must cover the next draw, not the last one seen (10 table contacts before)
 

@@ -1,4 +1,5 @@
 """The DART servo plant (per-model position loops) and the controller's leading set-point."""
+
 import numpy as np
 import pytest
 
@@ -58,7 +59,7 @@ def test_leading_setpoint_reaches_a_half_radian_target_within_a_second():
     target = m.q.copy()
     target[2] += 0.5  # joint 3 (MX-106)
     reached = None
-    for k in range(200):
+    for _k in range(200):
         r = controller.solve(m, target)
         plant.apply(r.command)
         m = plant.step()

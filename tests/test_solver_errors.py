@@ -1,15 +1,16 @@
 """A failing QP backend is visible: never read as infeasibility, counted, refused where it cannot work."""
-import bpm_control.controllers.solver as solver_module
+
 import numpy as np
 import pytest
+
+import bpm_control.controllers.solver as solver_module
+from bpm_control.campaign.claims import claims_table
+from bpm_control.campaign.report import make_report
+from bpm_control.cli import main
 from bpm_control.controllers import QPController
 from bpm_control.controllers.solver import SolverFailure
 from bpm_control.models import HOME, FaultSet
 from bpm_control.sim import DartPlant
-
-from bpm_control.campaign.claims import claims_table
-from bpm_control.campaign.report import make_report
-from bpm_control.cli import main
 
 real_solve_qp = solver_module.solve_qp
 
@@ -49,7 +50,9 @@ def test_a_backend_that_cannot_solve_the_probe_is_refused_at_construction(monkey
         raise ImportError("libdaqp.so: cannot open shared object file")
 
     monkeypatch.setattr(solver_module, "solve_qp", always_raises)
-    with pytest.raises(ValueError, match=r"QP solver 'daqp' cannot solve a 2×2 test QP: ImportError: libdaqp"):
+    with pytest.raises(
+        ValueError, match=r"QP solver 'daqp' cannot solve a 2×2 test QP: ImportError: libdaqp"
+    ):
         QPController(arm)
 
 
@@ -76,8 +79,20 @@ def test_adapt_fails_with_one_line_when_every_solve_fails(monkeypatch, capsys):
     monkeypatch.setattr(solver_module, "solve_qp", broken_backend())
     with pytest.raises(SolverFailure, match="every QP solve of the run failed"):
         run_adaptation("pi0", FaultSet.parse("frozen:4"), 0, eval_episodes=1, progress=False)
-    code = main(["adapt", "--fault", "frozen:4", "--method", "pi0", "--episodes", "0", "--eval-episodes", "1",
-                 "--json"])
+    code = main(
+        [
+            "adapt",
+            "--fault",
+            "frozen:4",
+            "--method",
+            "pi0",
+            "--episodes",
+            "0",
+            "--eval-episodes",
+            "1",
+            "--json",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 1 and len(err) == 1
     assert err[0].startswith("bpm-control: error: every QP solve of the run failed") and "injected" in err[0]

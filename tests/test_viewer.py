@@ -1,5 +1,6 @@
 """The arm in the browser: meshcat serves the scene, headless Chromium draws it (skipped where
 there is no Chromium or no meshcat)."""
+
 import shutil
 import subprocess
 
@@ -16,9 +17,23 @@ meshcat = pytest.importorskip("meshcat")
 def screenshot(url: str, path) -> np.ndarray:
     import matplotlib.image as mpimg
 
-    subprocess.run([CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-                    "--use-angle=swiftshader", "--window-size=640,480", "--virtual-time-budget=6000",
-                    f"--screenshot={path}", url], capture_output=True, timeout=120, check=True)
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            "--window-size=640,480",
+            "--virtual-time-budget=6000",
+            f"--screenshot={path}",
+            url,
+        ],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
     return mpimg.imread(path)[..., :3]
 
 

@@ -1,4 +1,5 @@
 """The fault campaign: every method × mode × degree × seed, in parallel, resumable."""
+
 from __future__ import annotations
 
 import os
@@ -48,8 +49,16 @@ def draw_faults(mode: str, degree: int, seed: int) -> FaultSet:
     return FaultSet.sample(mode, degree, np.random.default_rng([seed, degree, MODES.index(mode)]))
 
 
-def plan(modes: list[str], degrees: list[int], seeds: int, methods: list[str], episodes: int,
-         eval_episodes: int, library: str | None = None, leave_out: bool = True) -> list[RunSpec]:
+def plan(
+    modes: list[str],
+    degrees: list[int],
+    seeds: int,
+    methods: list[str],
+    episodes: int,
+    eval_episodes: int,
+    library: str | None = None,
+    leave_out: bool = True,
+) -> list[RunSpec]:
     for m in methods:
         check_method(m)
     check_modes(modes)
@@ -57,10 +66,26 @@ def plan(modes: list[str], degrees: list[int], seeds: int, methods: list[str], e
         if not 1 <= d <= 7:
             raise ValueError(f"fault degree must be 1..7, got {d}")
     if seeds < 1 or episodes < 0 or eval_episodes < 1:
-        raise ValueError(f"need seeds ≥ 1, episodes ≥ 0, eval episodes ≥ 1 (got {seeds}, {episodes}, {eval_episodes})")
-    return [RunSpec(method, mode, degree, seed, str(draw_faults(mode, degree, seed)), episodes, eval_episodes,
-                    library if METHODS[method].uses_library else None, leave_out)
-            for mode in modes for degree in degrees for seed in range(seeds) for method in methods]
+        raise ValueError(
+            f"need seeds ≥ 1, episodes ≥ 0, eval episodes ≥ 1 (got {seeds}, {episodes}, {eval_episodes})"
+        )
+    return [
+        RunSpec(
+            method,
+            mode,
+            degree,
+            seed,
+            str(draw_faults(mode, degree, seed)),
+            episodes,
+            eval_episodes,
+            library if METHODS[method].uses_library else None,
+            leave_out,
+        )
+        for mode in modes
+        for degree in degrees
+        for seed in range(seeds)
+        for method in methods
+    ]
 
 
 @lru_cache(maxsize=1)
@@ -77,9 +102,17 @@ def execute(spec: RunSpec) -> dict:
 
     prior = _prior() if METHODS[spec.method].loads_prior else None
     library = PriorLibrary(spec.library) if spec.library else None
-    run = run_adaptation(spec.method, FaultSet.parse(spec.faults), spec.episodes, seed=spec.seed,
-                         eval_episodes=spec.eval_episodes, prior=prior, progress=False, library=library,
-                         leave_out=spec.leave_out)
+    run = run_adaptation(
+        spec.method,
+        FaultSet.parse(spec.faults),
+        spec.episodes,
+        seed=spec.seed,
+        eval_episodes=spec.eval_episodes,
+        prior=prior,
+        progress=False,
+        library=library,
+        leave_out=spec.leave_out,
+    )
     run["mode"], run["degree"] = spec.mode, spec.degree
     return run
 
@@ -94,9 +127,16 @@ def check_writable(out: Path) -> None:
         raise ValueError(f"--out {str(out)!r} is not writable: {exc}") from exc
 
 
-def run_campaign(out: str | Path, specs: list[RunSpec], config: dict, workers: int | None = None,
-                 executor: str = "process", address: str | None = None, progress: bool = True,
-                 force_new: bool = False) -> dict:
+def run_campaign(
+    out: str | Path,
+    specs: list[RunSpec],
+    config: dict,
+    workers: int | None = None,
+    executor: str = "process",
+    address: str | None = None,
+    progress: bool = True,
+    force_new: bool = False,
+) -> dict:
     """Run what `out/report.json` does not hold yet; rewrite the report after every finished run."""
     out = Path(out)
     check_writable(out)
@@ -104,8 +144,16 @@ def run_campaign(out: str | Path, specs: list[RunSpec], config: dict, workers: i
         return _run_locked(out, specs, config, workers, executor, address, progress, force_new)
 
 
-def _run_locked(out: Path, specs: list[RunSpec], config: dict, workers: int | None, executor: str,
-                address: str | None, progress: bool, force_new: bool) -> dict:
+def _run_locked(
+    out: Path,
+    specs: list[RunSpec],
+    config: dict,
+    workers: int | None,
+    executor: str,
+    address: str | None,
+    progress: bool,
+    force_new: bool,
+) -> dict:
     path = out / "report.json"
     remove_stale_temporaries(path)  # a killed campaign's half-written reports (we hold the lock)
     if force_new:
@@ -115,7 +163,9 @@ def _run_locked(out: Path, specs: list[RunSpec], config: dict, workers: int | No
     done = {run_key(r) for r in runs}
     todo = [s for s in specs if s.key not in done]
     config = {**config, "runs_planned": len(specs)}
-    bar = tqdm(total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="campaign", unit="run")
+    bar = tqdm(
+        total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="campaign", unit="run"
+    )
 
     def finished(run: dict) -> None:
         runs.append(run)
@@ -130,7 +180,9 @@ def _run_locked(out: Path, specs: list[RunSpec], config: dict, workers: int | No
         else:
             raise ValueError(f"unknown executor {executor!r}; expected 'process' or 'ray'")
     except Interrupted as stop:
-        write_json_atomic(make_report(config, runs), path)  # every finished run, whatever the signal cut short
+        write_json_atomic(
+            make_report(config, runs), path
+        )  # every finished run, whatever the signal cut short
         stop.progress = f"{len(runs)} of {len(specs)} runs recorded in {path}"
         raise
     finally:
@@ -178,20 +230,45 @@ def _execute_on_ray(spec: RunSpec) -> dict:
     return execute(spec)
 
 
-def spec_config(modes: list[str], degrees: list[int], seeds: int, methods: list[str], episodes: int,
-                eval_episodes: int, library: dict | None = None) -> dict:
+def spec_config(
+    modes: list[str],
+    degrees: list[int],
+    seeds: int,
+    methods: list[str],
+    episodes: int,
+    eval_episodes: int,
+    library: dict | None = None,
+) -> dict:
     """The campaign's settings as report.json records them (a resume with other settings is refused)."""
     from dataclasses import asdict
 
     from bpm_control.learning.bpm.config import BPMConfig
 
-    return {"modes": modes, "degrees": degrees, "seeds": seeds, "methods": methods, "episodes": episodes,
-            "eval_episodes": eval_episodes, "success_position_m": SUCCESS_POSITION_M,
-            "success_angle_deg": SUCCESS_ANGLE_DEG, "library": library, "bpm_config": asdict(BPMConfig())}
+    return {
+        "modes": modes,
+        "degrees": degrees,
+        "seeds": seeds,
+        "methods": methods,
+        "episodes": episodes,
+        "eval_episodes": eval_episodes,
+        "success_position_m": SUCCESS_POSITION_M,
+        "success_angle_deg": SUCCESS_ANGLE_DEG,
+        "library": library,
+        "bpm_config": asdict(BPMConfig()),
+    }
 
 
-SETTINGS_COMPARED = ("modes", "degrees", "seeds", "methods", "episodes", "eval_episodes", "success_position_m",
-                     "success_angle_deg", "bpm_config")
+SETTINGS_COMPARED = (
+    "modes",
+    "degrees",
+    "seeds",
+    "methods",
+    "episodes",
+    "eval_episodes",
+    "success_position_m",
+    "success_angle_deg",
+    "bpm_config",
+)
 
 
 def check_resume(existing: dict | None, config: dict, force_new: bool = False) -> dict | None:
@@ -203,9 +280,13 @@ def check_resume(existing: dict | None, config: dict, force_new: bool = False) -
     old = existing.get("config", {})
     for key in SETTINGS_COMPARED:
         if key not in old:
-            raise ValueError(f"report.json records no {key!r} setting, so its runs may have been made with "
-                             f"another; use another --out, or --force-new to start over")
+            raise ValueError(
+                f"report.json records no {key!r} setting, so its runs may have been made with "
+                f"another; use another --out, or --force-new to start over"
+            )
         if old[key] != config.get(key):
-            raise ValueError(f"report.json was made with {key}={old[key]!r}, not {config.get(key)!r}; "
-                             "use another --out, or --force-new to start over")
+            raise ValueError(
+                f"report.json was made with {key}={old[key]!r}, not {config.get(key)!r}; "
+                "use another --out, or --force-new to start over"
+            )
     return existing

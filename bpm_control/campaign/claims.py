@@ -1,5 +1,6 @@
 """The paper's claims and the issue's targets, checked against a report (DIR/claims.md): paired
 statistics per (mode, degree, seed) — the same joints for every method — with bootstrap CIs."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,15 +18,20 @@ def has_solver_errors(run: dict) -> bool:
 
 def _runs(report: dict, **match) -> list[dict]:
     """The runs matching `match`, runs with solver errors left out (claims_table lists them)."""
-    return [r for r in report["runs"] if all(r[k] == v for k, v in match.items()) and not has_solver_errors(r)]
+    return [
+        r for r in report["runs"] if all(r[k] == v for k, v in match.items()) and not has_solver_errors(r)
+    ]
 
 
 def solver_error_line(report: dict) -> str:
     marked = [r for r in report["runs"] if has_solver_errors(r)]
     if not marked:
         return ""
-    names = ", ".join(f"{r['method']} {r['mode']} d{r['degree']} s{r['seed']} ({r['controller']['solver_errors']} of "
-                      f"{r['controller']['steps']})" for r in marked)
+    names = ", ".join(
+        f"{r['method']} {r['mode']} d{r['degree']} s{r['seed']} ({r['controller']['solver_errors']} of "
+        f"{r['controller']['steps']})"
+        for r in marked
+    )
     return f"\n\nLeft out of every number above, for QP solver errors: {names}."
 
 
@@ -70,25 +76,39 @@ def paired(report: dict, a: str, b: str, metric: str, **match) -> dict:
     cells: dict[tuple, dict] = {}
     for r in _runs(report, **match):
         if r["method"] in (a, b):
-            cells.setdefault((r["mode"], r["degree"], r["seed"]), {})[r["method"]] = METRICS[metric](r, budget)
+            cells.setdefault((r["mode"], r["degree"], r["seed"]), {})[r["method"]] = METRICS[metric](
+                r, budget
+            )
     pairs = [(c[a], c[b]) for c in cells.values() if a in c and b in c]
     if not pairs:
         return {"n": 0}
     va, vb = np.array(pairs).T
     diff = va - vb
     sign = -1 if metric == "to_success" else 1  # fewer episodes to success is better
-    return {"n": len(pairs), "a_median": float(np.median(va)), "b_median": float(np.median(vb)),
-            "a_mean": float(va.mean()), "b_mean": float(vb.mean()), "diff_mean": float(diff.mean()),
-            "diff_ci": bootstrap_ci(diff), "wins": int((sign * diff > 0).sum()), "ties": int((diff == 0).sum()),
-            "losses": int((sign * diff < 0).sum())}
+    return {
+        "n": len(pairs),
+        "a_median": float(np.median(va)),
+        "b_median": float(np.median(vb)),
+        "a_mean": float(va.mean()),
+        "b_mean": float(vb.mean()),
+        "diff_mean": float(diff.mean()),
+        "diff_ci": bootstrap_ci(diff),
+        "wins": int((sign * diff > 0).sum()),
+        "ties": int((diff == 0).sum()),
+        "losses": int((sign * diff < 0).sum()),
+    }
 
 
 def _fmt_pair(p: dict, a: str, b: str) -> str:
     if not p["n"]:
         return NO_DATA
     lo, hi = p["diff_ci"]
-    return (f"{a} {p['a_mean']:.2f} vs {b} {p['b_mean']:.2f} (mean; medians {p['a_median']:.2f} / {p['b_median']:.2f}), "
-            f"diff {p['diff_mean']:+.2f} [95% CI {lo:+.2f}, {hi:+.2f}], W/T/L {p['wins']}/{p['ties']}/{p['losses']}, n={p['n']}")
+    return (
+        f"{a} {p['a_mean']:.2f} vs {b} {p['b_mean']:.2f} "
+        f"(mean; medians {p['a_median']:.2f} / {p['b_median']:.2f}), "
+        f"diff {p['diff_mean']:+.2f} [95% CI {lo:+.2f}, {hi:+.2f}], "
+        f"W/T/L {p['wins']}/{p['ties']}/{p['losses']}, n={p['n']}"
+    )
 
 
 def clearly_above(p: dict) -> bool:
@@ -118,37 +138,68 @@ def claims_table(report: dict) -> str:
             complete = False
             parts.append(f"{mode}: {NO_DATA}")
             continue
-        finals = {m: [r["eval_success_rate"] for r in _runs(report, method=m, mode=mode)] for m in ("bpm", BASELINE)}
+        finals = {
+            m: [r["eval_success_rate"] for r in _runs(report, method=m, mode=mode)] for m in ("bpm", BASELINE)
+        }
         vb, vd = float(np.std(finals["bpm"])), float(np.std(finals[BASELINE]))
         ok &= clearly_above(p) and vb <= vd
         parts.append(f"{mode}: AUC {_fmt_pair(p, 'bpm', BASELINE)}; final-success std {vb:.2f} vs {vd:.2f}")
-    rows.append(("1. BPM learns faster (AUC), with lower variance, than DDPG fine-tuning, in every mode",
-                 "<br>".join(parts) or NO_DATA, _verdict(ok, complete)))
+    rows.append(
+        (
+            "1. BPM learns faster (AUC), with lower variance, than DDPG fine-tuning, in every mode",
+            "<br>".join(parts) or NO_DATA,
+            _verdict(ok, complete),
+        )
+    )
     # 2. success drops from 1 to 4 faulty joints
     parts, ok, seen = [], True, False
     for mode in modes:
         s = [_median_success(report, method="bpm", mode=mode, degree=d) for d in degrees]
-        parts.append(f"{mode}: " + ", ".join(f"{d}→{NO_DATA if np.isnan(v) else f'{v:.2f}'}" for d, v in zip(degrees, s)))
+        parts.append(
+            f"{mode}: "
+            + ", ".join(f"{d}→{NO_DATA if np.isnan(v) else f'{v:.2f}'}" for d, v in zip(degrees, s))
+        )
         if not np.isnan(s[0]) and not np.isnan(s[-1]):
             seen = True
             ok &= s[0] >= s[-1]
-    rows.append(("2. BPM's success drops as the degree grows", "; ".join(parts) or NO_DATA,
-                 _verdict(ok, seen and len(degrees) > 1)))
+    rows.append(
+        (
+            "2. BPM's success drops as the degree grows",
+            "; ".join(parts) or NO_DATA,
+            _verdict(ok, seen and len(degrees) > 1),
+        )
+    )
     # 3. imprecision is the hardest mode for BPM
     per_mode = {m: _median_success(report, method="bpm", mode=m) for m in modes}
     known = {m: v for m, v in per_mode.items() if not np.isnan(v)}
     ok = "imprecise" in known and known["imprecise"] <= min(known.values())
-    rows.append(("3. imprecise is BPM's hardest mode", ", ".join(f"{m} {v:.2f}" for m, v in known.items()) or NO_DATA,
-                 _verdict(ok, "imprecise" in known and len(known) > 1)))
+    rows.append(
+        (
+            "3. imprecise is BPM's hardest mode",
+            ", ".join(f"{m} {v:.2f}" for m, v in known.items()) or NO_DATA,
+            _verdict(ok, "imprecise" in known and len(known) > 1),
+        )
+    )
     # 4. BPM ≥ BPM without filter (≥ the baseline)
     p1, p2 = paired(report, "bpm", "bpm-nofilter", "final"), paired(report, "bpm-nofilter", BASELINE, "final")
     ok = p1["n"] and p2["n"] and p1["a_median"] >= p1["b_median"] and p2["a_median"] >= p2["b_median"]
-    rows.append(("4. BPM ≥ BPM without filter ≥ DDPG fine-tuning (paired final success)",
-                 f"{_fmt_pair(p1, 'bpm', 'bpm-nofilter')}<br>{_fmt_pair(p2, 'bpm-nofilter', BASELINE)}",
-                 _verdict(bool(ok), bool(p1["n"] and p2["n"]))))
+    rows.append(
+        (
+            "4. BPM ≥ BPM without filter ≥ DDPG fine-tuning (paired final success)",
+            f"{_fmt_pair(p1, 'bpm', 'bpm-nofilter')}<br>{_fmt_pair(p2, 'bpm-nofilter', BASELINE)}",
+            _verdict(bool(ok), bool(p1["n"] and p2["n"])),
+        )
+    )
     lines = ["| claim | our numbers | verdict |", "|---|---|---|"]
     lines += [f"| {c} | {n} | {v} |" for c, n, v in rows]
-    lines += ["", targets_table(report), "", comparisons_table(report), cost_line(report), solver_error_line(report)]
+    lines += [
+        "",
+        targets_table(report),
+        "",
+        comparisons_table(report),
+        cost_line(report),
+        solver_error_line(report),
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -161,23 +212,45 @@ def targets_table(report: dict) -> str:
         o = [after(r, 10) for r in _runs(report, method="oracle", mode=mode, degree=1)]
         if b and o:
             mb, mo = float(np.median(b)), float(np.median(o))
-            rows.append((f"degree 1, {mode}: BPM after 10 ≥ 0.9 × oracle", f"{mb:.2f} vs 0.9 × {mo:.2f} = {0.9 * mo:.2f}",
-                         "met" if mb >= 0.9 * mo else "missed"))
-    chain = [paired(report, "bpm", "ddpg-finetune-library", "final"), paired(report, "ddpg-finetune-library", BASELINE, "final")]
+            rows.append(
+                (
+                    f"degree 1, {mode}: BPM after 10 ≥ 0.9 × oracle",
+                    f"{mb:.2f} vs 0.9 × {mo:.2f} = {0.9 * mo:.2f}",
+                    "met" if mb >= 0.9 * mo else "missed",
+                )
+            )
+    chain = [
+        paired(report, "bpm", "ddpg-finetune-library", "final"),
+        paired(report, "ddpg-finetune-library", BASELINE, "final"),
+    ]
     if all(p["n"] for p in chain):
         ok = chain[0]["a_median"] >= chain[0]["b_median"] and chain[1]["a_median"] >= chain[1]["b_median"]
-        rows.append(("BPM ≥ ddpg-finetune-library ≥ ddpg-finetune (paired median final success)",
-                     f"{chain[0]['a_median']:.2f} ≥ {chain[0]['b_median']:.2f} ≥ {chain[1]['b_median']:.2f}",
-                     "met" if ok else "missed"))
+        rows.append(
+            (
+                "BPM ≥ ddpg-finetune-library ≥ ddpg-finetune (paired median final success)",
+                f"{chain[0]['a_median']:.2f} ≥ {chain[0]['b_median']:.2f} ≥ {chain[1]['b_median']:.2f}",
+                "met" if ok else "missed",
+            )
+        )
     for mode in modes:
         p = paired(report, "bpm", BASELINE, "auc", mode=mode)
         if p["n"]:
-            rows.append((f"{mode}: BPM's AUC above fine-tuning's", f"diff {p['diff_mean']:+.2f} [95% CI "
-                         f"{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]", "met" if clearly_above(p) else "missed"))
+            rows.append(
+                (
+                    f"{mode}: BPM's AUC above fine-tuning's",
+                    f"diff {p['diff_mean']:+.2f} [95% CI {p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]",
+                    "met" if clearly_above(p) else "missed",
+                )
+            )
     p = paired(report, "bpm", "bpm-nofilter", "final")
     if p["n"]:
-        rows.append(("BPM ≥ BPM without filter (paired median final success)", f"{p['a_median']:.2f} vs {p['b_median']:.2f}",
-                     "met" if p["a_median"] >= p["b_median"] else "missed"))
+        rows.append(
+            (
+                "BPM ≥ BPM without filter (paired median final success)",
+                f"{p['a_median']:.2f} vs {p['b_median']:.2f}",
+                "met" if p["a_median"] >= p["b_median"] else "missed",
+            )
+        )
     lines = ["| target | numbers | |", "|---|---|---|"] + [f"| {t} | {n} | {v} |" for t, n, v in rows]
     return "\n".join(lines) if rows else NO_DATA
 
@@ -185,14 +258,20 @@ def targets_table(report: dict) -> str:
 def comparisons_table(report: dict) -> str:
     """Every method against DDPG fine-tuning on every metric (paired, mean with bootstrap CI)."""
     methods = [m for m in report["config"].get("methods", []) if m != BASELINE]
-    lines = ["| method vs ddpg-finetune | final success | AUC | after 5 | after 10 | episodes to first success |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| method vs ddpg-finetune | final success | AUC | after 5 | after 10 | episodes to first success |",
+        "|---|---|---|---|---|---|",
+    ]
     for m in methods:
         cells = []
         for metric in ("final", "auc", "after5", "after10", "to_success"):
             p = paired(report, m, BASELINE, metric)
-            cells.append(NO_DATA if not p["n"] else
-                         f"{p['a_mean']:.2f} vs {p['b_mean']:.2f}, {p['diff_mean']:+.2f} [{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]")
+            cells.append(
+                NO_DATA
+                if not p["n"]
+                else f"{p['a_mean']:.2f} vs {p['b_mean']:.2f}, {p['diff_mean']:+.2f} "
+                f"[{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]"
+            )
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -200,10 +279,16 @@ def comparisons_table(report: dict) -> str:
 def cost_line(report: dict) -> str:
     lib = report["config"].get("library") or {}
     runs = [r for r in report["runs"] if not has_solver_errors(r)]
-    wall = {m: float(np.mean([r.get("wall_s", np.nan) for r in _runs(report, method=m)]))
-            for m in sorted({r["method"] for r in runs})}
-    text = "\n\nCost: mean wall time per run (s): " + ", ".join(f"{m} {w:.0f}" for m, w in wall.items() if not np.isnan(w))
+    wall = {
+        m: float(np.mean([r.get("wall_s", np.nan) for r in _runs(report, method=m)]))
+        for m in sorted({r["method"] for r in runs})
+    }
+    text = "\n\nCost: mean wall time per run (s): " + ", ".join(
+        f"{m} {w:.0f}" for m, w in wall.items() if not np.isnan(w)
+    )
     if lib:
-        text += (f"; the prior library ({lib.get('priors')} priors × {lib.get('prior_steps')} steps) took "
-                 f"{lib.get('pretraining_s', 0):.0f} s of pretraining, paid once for every library method")
+        text += (
+            f"; the prior library ({lib.get('priors')} priors × {lib.get('prior_steps')} steps) took "
+            f"{lib.get('pretraining_s', 0):.0f} s of pretraining, paid once for every library method"
+        )
     return text + "."

@@ -1,5 +1,6 @@
 """The paper's figures from a report: success learning curves (Fig. 3) and success box plots by
 degree (Fig. 4), each as PNG (150 dpi) and SVG, with the plotted numbers in figures.json."""
+
 from __future__ import annotations
 
 import json
@@ -11,8 +12,16 @@ from bpm_control.campaign.claims import bootstrap_ci
 from bpm_control.learning.common.files import atomic_write
 
 DPI = 150
-STYLE = {"bpm": "C0", "bpm-nofilter": "C1", "ddpg-finetune": "C2", "ddpg-finetune-library": "C3",
-         "ddpg-scratch": "C4", "itae": "C5", "oracle": "black", "pi0": "C7"}
+STYLE = {
+    "bpm": "C0",
+    "bpm-nofilter": "C1",
+    "ddpg-finetune": "C2",
+    "ddpg-finetune-library": "C3",
+    "ddpg-scratch": "C4",
+    "itae": "C5",
+    "oracle": "black",
+    "pi0": "C7",
+}
 DASHES = {"oracle": "--", "pi0": ":"}  # the references, not learners
 WINDOW = 3  # episodes in each run's running mean before the curves are averaged
 
@@ -36,7 +45,9 @@ def _methods(report: dict) -> list[str]:
 def _save(fig, path: Path) -> list[Path]:
     """PNG and SVG, each written atomically (a failed write leaves the previous figure intact)."""
     png, svg = path.with_suffix(".png"), path.with_suffix(".svg")
-    atomic_write(png, lambda f: fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None}))
+    atomic_write(
+        png, lambda f: fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None})
+    )
     atomic_write(svg, lambda f: fig.savefig(f, format="svg", bbox_inches="tight", metadata={"Date": None}))
     return [png, svg]
 
@@ -47,8 +58,11 @@ def curve_data(report: dict, window: int = WINDOW) -> dict:
     out: dict = {}
     for mode in sorted({r["mode"] for r in report["runs"]}):
         for method in _methods(report):
-            curves = [[float(e["success"]) for e in r["episodes"]] for r in report["runs"]
-                      if r["mode"] == mode and r["method"] == method and r["episodes"]]
+            curves = [
+                [float(e["success"]) for e in r["episodes"]]
+                for r in report["runs"]
+                if r["mode"] == mode and r["method"] == method and r["episodes"]
+            ]
             if not curves:
                 continue
             n = min(len(c) for c in curves)
@@ -57,9 +71,13 @@ def curve_data(report: dict, window: int = WINDOW) -> dict:
             data = np.array([np.convolve(c[:n], kernel, mode="valid") for c in curves])
             n = data.shape[1]
             band = np.array([bootstrap_ci(data[:, t]) for t in range(n)])
-            out.setdefault(mode, {})[method] = {"n": len(curves), "first_episode": w,
-                                                "mean": data.mean(axis=0).tolist(),
-                                                "ci_low": band[:, 0].tolist(), "ci_high": band[:, 1].tolist()}
+            out.setdefault(mode, {})[method] = {
+                "n": len(curves),
+                "first_episode": w,
+                "mean": data.mean(axis=0).tolist(),
+                "ci_low": band[:, 0].tolist(),
+                "ci_high": band[:, 1].tolist(),
+            }
     return out
 
 
@@ -82,8 +100,14 @@ def learning_curves(report: dict, path: Path) -> list[Path]:
         for method, d in data[mode].items():
             x = np.arange(d["first_episode"], d["first_episode"] + len(d["mean"]))
             color = STYLE.get(method, "k")
-            ax.plot(x, d["mean"], color=color, linestyle=DASHES.get(method, "-"), label=f"{method} (n={d['n']})",
-                    linewidth=1.6)
+            ax.plot(
+                x,
+                d["mean"],
+                color=color,
+                linestyle=DASHES.get(method, "-"),
+                label=f"{method} (n={d['n']})",
+                linewidth=1.6,
+            )
             if method not in DASHES:
                 ax.fill_between(x, d["ci_low"], d["ci_high"], color=color, alpha=0.10, linewidth=0)
         ax.set_title(mode)
@@ -93,8 +117,16 @@ def learning_curves(report: dict, path: Path) -> list[Path]:
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(f"success ({WINDOW}-episode mean; runs' mean, 95 % CI)")
     handles, labels = axes[0][-1].get_legend_handles_labels()
-    fig.legend(handles, [lab.split(" (n=")[0] for lab in labels], loc="center left", bbox_to_anchor=(1.0, 0.5),
-               fontsize=8, frameon=False, title=f"n = {_n_text(data)} runs per curve", title_fontsize=8)
+    fig.legend(
+        handles,
+        [lab.split(" (n=")[0] for lab in labels],
+        loc="center left",
+        bbox_to_anchor=(1.0, 0.5),
+        fontsize=8,
+        frameon=False,
+        title=f"n = {_n_text(data)} runs per curve",
+        title_fontsize=8,
+    )
     fig.tight_layout()
     paths = _save(fig, path)
     plt.close(fig)
@@ -111,7 +143,8 @@ def box_data(report: dict) -> dict:
     out: dict = {}
     for r in report["runs"]:
         out.setdefault(r["mode"], {}).setdefault(str(r["degree"]), {}).setdefault(r["method"], []).append(
-            r["eval_success_rate"])
+            r["eval_success_rate"]
+        )
     return out
 
 
@@ -133,22 +166,49 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
                 if not values:
                     continue
                 x = d + (i - (len(methods) - 1) / 2) * width
-                box = ax.boxplot([values], positions=[x], widths=width * 0.85, patch_artist=True, manage_ticks=False,
-                                 showfliers=False, medianprops={"color": "black", "linewidth": 1.8})
+                box = ax.boxplot(
+                    [values],
+                    positions=[x],
+                    widths=width * 0.85,
+                    patch_artist=True,
+                    manage_ticks=False,
+                    showfliers=False,
+                    medianprops={"color": "black", "linewidth": 1.8},
+                )
                 box["boxes"][0].set(facecolor=color, alpha=0.35, edgecolor=color)
-                ax.scatter(x + rng.uniform(-0.25, 0.25, len(values)) * width, values, s=9, color=color,
-                           edgecolor="black", linewidth=0.3, zorder=3)
+                ax.scatter(
+                    x + rng.uniform(-0.25, 0.25, len(values)) * width,
+                    values,
+                    s=9,
+                    color=color,
+                    edgecolor="black",
+                    linewidth=0.3,
+                    zorder=3,
+                )
         ax.set_xticks(degrees)
         ax.set_title(mode)
         ax.set_xlabel("faulty joints")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].set_ylabel("final evaluation success")
-    for i, method in enumerate(methods):
+    for method in methods:
         axes[0][-1].plot([], [], color=STYLE.get(method, "k"), linewidth=6, alpha=0.5, label=method)
-    n = sorted({len(v) for per_mode in data.values() for per_degree in per_mode.values() for v in per_degree.values()})
-    fig.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False,
-               title=f"n = {n[0] if len(n) == 1 else f'{n[0]}–{n[-1]}'} seeds per box", title_fontsize=8)
+    n = sorted(
+        {
+            len(v)
+            for per_mode in data.values()
+            for per_degree in per_mode.values()
+            for v in per_degree.values()
+        }
+    )
+    fig.legend(
+        loc="center left",
+        bbox_to_anchor=(1.0, 0.5),
+        fontsize=8,
+        frameon=False,
+        title=f"n = {n[0] if len(n) == 1 else f'{n[0]}–{n[-1]}'} seeds per box",
+        title_fontsize=8,
+    )
     fig.tight_layout()
     paths = _save(fig, path)
     plt.close(fig)

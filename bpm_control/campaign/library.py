@@ -1,5 +1,6 @@
 """Building the prior library: one prior per fault, pretrained from π0 (resumable, in parallel, one
 index), and adding an adapted policy as a prior (past policy updates become priors)."""
+
 from __future__ import annotations
 
 import os
@@ -34,12 +35,25 @@ def pretrain_prior(directory: str, faults: str, steps: int, seed: int) -> dict:
     from bpm_control.learning.ddpg.pretraining import checkpoint_path
 
     checkpoint_path(out).unlink(missing_ok=True)  # the training state is not needed once the prior exists
-    return {"name": prior_name(faults), "faults": faults, "source": "pretrained", "steps": steps, "seed": seed,
-            "sha256": sha256_of(out), "wall_s": time.perf_counter() - t}
+    return {
+        "name": prior_name(faults),
+        "faults": faults,
+        "source": "pretrained",
+        "steps": steps,
+        "seed": seed,
+        "sha256": sha256_of(out),
+        "wall_s": time.perf_counter() - t,
+    }
 
 
-def build_library(directory: str | Path, faults: list[str], steps: int = DEFAULT_PRIOR_STEPS, seed: int = 0,
-                  workers: int | None = None, progress: bool = True) -> PriorLibrary:
+def build_library(
+    directory: str | Path,
+    faults: list[str],
+    steps: int = DEFAULT_PRIOR_STEPS,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+) -> PriorLibrary:
     """Pretrain the priors of `faults` that `directory` does not hold yet; the index is rewritten
     after each one, so an interrupted build resumes where it stopped."""
     directory = Path(directory)
@@ -51,18 +65,28 @@ def build_library(directory: str | Path, faults: list[str], steps: int = DEFAULT
             remove_stale_temporaries(directory / f"{prior_name(spec)}.pt")
         library = PriorLibrary(directory)
         todo = [f for f in faults if not library.check_recipe(f, steps, seed)]
-        bar = tqdm(total=len(faults), initial=len(faults) - len(todo), disable=not progress, desc="priors", unit="prior")
+        bar = tqdm(
+            total=len(faults),
+            initial=len(faults) - len(todo),
+            disable=not progress,
+            desc="priors",
+            unit="prior",
+        )
+
         def finished(result: dict) -> None:
             library.add(PriorEntry(**result))
             bar.update(1)
 
         try:
             if todo:
-                run_in_pool(pretrain_prior, [(str(directory), f, steps, seed) for f in todo], finished,
-                            min(workers or os.cpu_count() or 1, len(todo)))
+                run_in_pool(
+                    pretrain_prior,
+                    [(str(directory), f, steps, seed) for f in todo],
+                    finished,
+                    min(workers or os.cpu_count() or 1, len(todo)),
+                )
         except Interrupted as stop:
-            stop.progress = (f"{len(library)} of {len(faults)} priors recorded in "
-                             f"{directory / INDEX}")
+            stop.progress = f"{len(library)} of {len(faults)} priors recorded in {directory / INDEX}"
             raise
         finally:
             bar.close()

@@ -1,5 +1,6 @@
 """The adaptation methods, in one registry: the CLI's choices, the report schema's enum and the
 campaign's plan all come from here."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -15,21 +16,47 @@ class Method:
     told_faults: bool = False  # its safety layer plans with the plant's true faults (the oracle's envs)
 
 
-METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("bpm", "Bayesian Policy Morphing: ensemble of π0 + library priors, learning critics, filter", True, True, True),
-    Method("bpm-nofilter", "BPM accepting every proposal (the paper's ablation)", True, True, True),
-    Method("ddpg-finetune", "DDPG (+ hindsight goals) continuing from π0", True, False, True),
-    Method("ddpg-finetune-library", "DDPG fine-tuning the library prior the first episode selects (BPM's eq. 3)",
-           True, True, True),
-    Method("ddpg-scratch", "DDPG from scratch on the faulted arm", True, False, True),
-    Method("itae", "Intelligent Trial and Error: MAP-Elites map of the healthy arm + GP", False),
-    Method("oracle", "told the faults: fault-aware IK, the QP with the true fault model", False, told_faults=True),
-    Method("pi0", "π0 without adaptation", True),
-)}
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method(
+            "bpm",
+            "Bayesian Policy Morphing: ensemble of π0 + library priors, learning critics, filter",
+            True,
+            True,
+            True,
+        ),
+        Method("bpm-nofilter", "BPM accepting every proposal (the paper's ablation)", True, True, True),
+        Method("ddpg-finetune", "DDPG (+ hindsight goals) continuing from π0", True, False, True),
+        Method(
+            "ddpg-finetune-library",
+            "DDPG fine-tuning the library prior the first episode selects (BPM's eq. 3)",
+            True,
+            True,
+            True,
+        ),
+        Method("ddpg-scratch", "DDPG from scratch on the faulted arm", True, False, True),
+        Method("itae", "Intelligent Trial and Error: MAP-Elites map of the healthy arm + GP", False),
+        Method(
+            "oracle",
+            "told the faults: fault-aware IK, the QP with the true fault model",
+            False,
+            told_faults=True,
+        ),
+        Method("pi0", "π0 without adaptation", True),
+    )
+}
 METHOD_NAMES: tuple[str, ...] = tuple(METHODS)
 LIBRARY_METHODS: tuple[str, ...] = tuple(m.name for m in METHODS.values() if m.uses_library)
-CAMPAIGN_METHODS: tuple[str, ...] = ("bpm", "bpm-nofilter", "ddpg-finetune", "ddpg-finetune-library", "itae",
-                                     "oracle", "pi0")  # what `evaluate` runs by default
+CAMPAIGN_METHODS: tuple[str, ...] = (
+    "bpm",
+    "bpm-nofilter",
+    "ddpg-finetune",
+    "ddpg-finetune-library",
+    "itae",
+    "oracle",
+    "pi0",
+)  # what `evaluate` runs by default
 DEFAULT_PRIOR_STEPS = 3_000  # env steps per library prior (≈ 60 episodes from π0)
 
 

@@ -4,6 +4,7 @@ A stop (Interrupted, KeyboardInterrupt, any exception) cancels what has not star
 workers at once: `ProcessPoolExecutor`'s own exit waits for every queued job, which on a campaign
 is hours. Jobs in flight are lost and redone on resume; finished ones were recorded as they came.
 """
+
 from __future__ import annotations
 
 import os
@@ -40,8 +41,9 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def run_in_pool(job: Callable[..., Any], arguments: Iterable[tuple], finished: Callable[[Any], None],
-                workers: int) -> None:
+def run_in_pool(
+    job: Callable[..., Any], arguments: Iterable[tuple], finished: Callable[[Any], None], workers: int
+) -> None:
     """`job(*args)` for every args in worker processes; `finished(result)` in this process as each
     completes. On any exception here (a stop signal included) pending jobs are cancelled and the
     workers ended before it propagates."""
@@ -53,7 +55,9 @@ def run_in_pool(job: Callable[..., Any], arguments: Iterable[tuple], finished: C
             for future in complete:
                 finished(future.result())
     except BaseException:
-        processes = list((getattr(pool, "_processes", None) or {}).values())  # the executor keeps no public handle
+        processes = list(
+            (getattr(pool, "_processes", None) or {}).values()
+        )  # the executor keeps no public handle
         pool.shutdown(wait=False, cancel_futures=True)
         for process in processes:
             process.terminate()

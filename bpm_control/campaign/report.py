@@ -1,4 +1,5 @@
 """The campaign report: report.json written atomically, with its JSON Schema."""
+
 from __future__ import annotations
 
 import json
@@ -39,8 +40,16 @@ def summarise(runs: list[dict]) -> list[dict]:
     out = []
     for (method, mode, degree), values in sorted(groups.items()):
         q1, med, q3 = np.percentile(values, [25, 50, 75])
-        out.append({"method": method, "mode": mode, "degree": degree, "n": len(values),
-                    "success_median": float(med), "success_iqr": [float(q1), float(q3)]})
+        out.append(
+            {
+                "method": method,
+                "mode": mode,
+                "degree": degree,
+                "n": len(values),
+                "success_median": float(med),
+                "success_iqr": [float(q1), float(q3)],
+            }
+        )
     return out
 
 
@@ -56,12 +65,24 @@ def controller_totals(runs: list[dict]) -> dict:
 
 def make_report(config: dict, runs: list[dict]) -> dict:
     runs = sorted(runs, key=run_key)
-    return {"version": REPORT_VERSION, "config": config, "runs": runs, "summary": summarise(runs),
-            "controller": controller_totals(runs)}
+    return {
+        "version": REPORT_VERSION,
+        "config": config,
+        "runs": runs,
+        "summary": summarise(runs),
+        "controller": controller_totals(runs),
+    }
 
 
-RUN_FIELDS = {"method": str, "mode": str, "degree": int, "seed": int, "joints": list, "episodes": list,
-              "eval_success_rate": (int, float)}
+RUN_FIELDS = {
+    "method": str,
+    "mode": str,
+    "degree": int,
+    "seed": int,
+    "joints": list,
+    "episodes": list,
+    "eval_success_rate": (int, float),
+}
 
 
 def load_report(path: Path) -> dict | None:
@@ -85,9 +106,18 @@ def check_report(report: dict, path: Path) -> None:
         raise ValueError(f"{where!r} lacks its config or its runs")
     for i, run in enumerate(report["runs"]):
         for name, kind in RUN_FIELDS.items():
-            if not isinstance(run, dict) or not isinstance(run.get(name), kind) or isinstance(run.get(name), bool):
-                raise ValueError(f"{where!r}: run {i} has no valid {name!r} ({run.get(name) if isinstance(run, dict) else run!r})")
+            if (
+                not isinstance(run, dict)
+                or not isinstance(run.get(name), kind)
+                or isinstance(run.get(name), bool)
+            ):
+                raise ValueError(
+                    f"{where!r}: run {i} has no valid {name!r} "
+                    f"({run.get(name) if isinstance(run, dict) else run!r})"
+                )
         if run["method"] not in METHOD_NAMES:
             raise ValueError(f"{where!r}: run {i} has an unknown method {run['method']!r}")
         if not 0.0 <= run["eval_success_rate"] <= 1.0:
-            raise ValueError(f"{where!r}: run {i} has eval_success_rate {run['eval_success_rate']} outside [0, 1]")
+            raise ValueError(
+                f"{where!r}: run {i} has eval_success_rate {run['eval_success_rate']} outside [0, 1]"
+            )

@@ -1,5 +1,6 @@
 """One adaptation run (the report's run object): a method, a fault, N episodes with evaluations on
 fresh targets after 5, 10 and N episodes."""
+
 from __future__ import annotations
 
 import time
@@ -50,8 +51,13 @@ class _Fixed:
 
     def learn(self, env: ReachEnv, episodes: int, progress: bool) -> list[dict]:
         if episodes:
-            trial = evaluate(self.make_policy(env), env, episodes, seed=self.seed + ORACLE_TRIAL_OFFSET,
-                             first=len(self.records))
+            trial = evaluate(
+                self.make_policy(env),
+                env,
+                episodes,
+                seed=self.seed + ORACLE_TRIAL_OFFSET,
+                first=len(self.records),
+            )
             self.records += trial["episodes"]
         return self.records
 
@@ -77,15 +83,28 @@ class _Learner:
         return self._policy(env)
 
 
-def _library_members(library: PriorLibrary | None, faults: FaultSet, leave_out: bool) -> tuple[list, list, float]:
+def _library_members(
+    library: PriorLibrary | None, faults: FaultSet, leave_out: bool
+) -> tuple[list, list, float]:
     if library is None:
         return [], [], 0.0
     entries = library.select(faults if leave_out else None)
-    return library.load(entries), [MemberInfo(e.name, e.faults) for e in entries], sum(e.wall_s for e in entries)
+    return (
+        library.load(entries),
+        [MemberInfo(e.name, e.faults) for e in entries],
+        sum(e.wall_s for e in entries),
+    )
 
 
-def make_adapter(method: str, faults: FaultSet, seed: int, prior: DDPG | None, library: PriorLibrary | None,
-                 leave_out: bool = True, bpm_config: BPMConfig | None = None):
+def make_adapter(
+    method: str,
+    faults: FaultSet,
+    seed: int,
+    prior: DDPG | None,
+    library: PriorLibrary | None,
+    leave_out: bool = True,
+    bpm_config: BPMConfig | None = None,
+):
     """The method's adapter (learn / policy) and the library pretraining seconds it draws on."""
     if method == "oracle":
         return _Fixed(lambda env: Oracle(env), seed), 0.0
@@ -95,12 +114,16 @@ def make_adapter(method: str, faults: FaultSet, seed: int, prior: DDPG | None, l
     prior = prior or load_pretrained()
     if method == "pi0":
         return _Fixed(lambda env: prior.act, seed), 0.0
-    members, infos, cost = _library_members(library, faults, leave_out) if METHODS[method].uses_library else ([], [], 0.0)
+    members, infos, cost = (
+        _library_members(library, faults, leave_out) if METHODS[method].uses_library else ([], [], 0.0)
+    )
     if METHODS[method].uses_library and not members:
         if library is not None and len(library):
-            raise ValueError(f"leave-one-out removed every prior of the library {str(library.directory)!r} for "
-                             f"{faults} (each was trained on this fault's mode and joints); add priors of other "
-                             f"faults, or use --no-leave-out")
+            raise ValueError(
+                f"leave-one-out removed every prior of the library {str(library.directory)!r} for "
+                f"{faults} (each was trained on this fault's mode and joints); add priors of other "
+                f"faults, or use --no-leave-out"
+            )
         raise ValueError(f"method {method!r} needs a prior library (--library DIR)")
     if method in ("bpm", "bpm-nofilter"):
         config = bpm_config or BPMConfig()
@@ -110,14 +133,27 @@ def make_adapter(method: str, faults: FaultSet, seed: int, prior: DDPG | None, l
     if method == "ddpg-finetune-library":
         agent = LibraryFinetune(prior, members, infos, bpm_config, seed)
         return _Learner(agent, lambda: agent.learner.state.episodes, lambda env: agent.act), cost
-    learner = ddpg_finetune(prior, seed) if method == "ddpg-finetune" else ddpg_scratch(prior.obs_dim, prior.act_dim, seed)
+    learner = (
+        ddpg_finetune(prior, seed)
+        if method == "ddpg-finetune"
+        else ddpg_scratch(prior.obs_dim, prior.act_dim, seed)
+    )
     return _Learner(learner, lambda: learner.state.episodes, lambda env: learner.act), 0.0
 
 
-def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, eval_episodes: int = 20,
-                   prior: DDPG | None = None, progress: bool = True, library: PriorLibrary | None = None,
-                   leave_out: bool = True, save_policy: str | Path | None = None,
-                   bpm_config: BPMConfig | None = None) -> dict:
+def run_adaptation(
+    method: str,
+    faults: FaultSet,
+    episodes: int,
+    seed: int = 0,
+    eval_episodes: int = 20,
+    prior: DDPG | None = None,
+    progress: bool = True,
+    library: PriorLibrary | None = None,
+    leave_out: bool = True,
+    save_policy: str | Path | None = None,
+    bpm_config: BPMConfig | None = None,
+) -> dict:
     """Adapt `method` to `faults` for `episodes` episodes, evaluating greedily on fresh targets after
     5, 10 and `episodes` episodes."""
     check_method(method)
@@ -159,17 +195,22 @@ def run_adaptation(method: str, faults: FaultSet, episodes: int, seed: int = 0, 
     }
     agent = getattr(adapter, "agent", None)
     if isinstance(agent, BPM):
-        run["bpm"] = {"members": agent.member_names, "learner_prior": agent.member_names[agent.learner_prior],
-                      "accept_rate": [e["accept_rate"] for e in agent.episodes],
-                      "proposer": [agent.member_names[e["proposer"]] for e in agent.episodes],
-                      "beta": [e["beta"] for e in agent.episodes]}
+        run["bpm"] = {
+            "members": agent.member_names,
+            "learner_prior": agent.member_names[agent.learner_prior],
+            "accept_rate": [e["accept_rate"] for e in agent.episodes],
+            "proposer": [agent.member_names[e["proposer"]] for e in agent.episodes],
+            "beta": [e["beta"] for e in agent.episodes],
+        }
     elif isinstance(agent, LibraryFinetune):
         run["selected_prior"] = None if agent.selected is None else agent.ensemble.infos[agent.selected].name
     counts = env.solve_counts.merged(eval_env.solve_counts)
     run["controller"] = asdict(counts)
     if counts.steps and counts.solver_errors == counts.steps:
-        raise SolverFailure(f"every QP solve of the run failed ({counts.solver_errors} of {counts.steps}, "
-                            f"{method} on {faults}): {counts.first_solver_error}")
+        raise SolverFailure(
+            f"every QP solve of the run failed ({counts.solver_errors} of {counts.steps}, "
+            f"{method} on {faults}): {counts.first_solver_error}"
+        )
     if save_policy is not None:
         learner = agent.learner if isinstance(agent, (BPM, LibraryFinetune)) else agent
         learner.save(save_policy, with_buffer=False)

@@ -1,8 +1,9 @@
 """The DDPG baselines: fine-tuning π0 on the faulted arm (the paper's), fine-tuning the library prior
 that the first-episode evidence selects, and learning from scratch."""
+
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -17,17 +18,31 @@ ADAPTATION_BUFFER = 100_000  # transitions: an adaptation run never fills more
 ADAPTATION_LEARNING_STARTS = 200  # steps before the first update (four episodes)
 
 
-def ddpg_finetune(prior: DDPG, seed: int = 0, noise_sigma: float = 0.1,
-                  learning_starts: int = ADAPTATION_LEARNING_STARTS) -> DDPG:
+def ddpg_finetune(
+    prior: DDPG, seed: int = 0, noise_sigma: float = 0.1, learning_starts: int = ADAPTATION_LEARNING_STARTS
+) -> DDPG:
     """π0 and its critic, continuing DDPG (with hindsight goals) on a fresh buffer."""
-    return DDPG.warm_start(prior, seed, noise_sigma=noise_sigma, learning_starts=learning_starts, ensemble_size=0,
-                           buffer_size=ADAPTATION_BUFFER, random_warmup=False)
+    return DDPG.warm_start(
+        prior,
+        seed,
+        noise_sigma=noise_sigma,
+        learning_starts=learning_starts,
+        ensemble_size=0,
+        buffer_size=ADAPTATION_BUFFER,
+        random_warmup=False,
+    )
 
 
-def ddpg_scratch(obs_dim: int, act_dim: int, seed: int = 0, learning_starts: int = ADAPTATION_LEARNING_STARTS) -> DDPG:
+def ddpg_scratch(
+    obs_dim: int, act_dim: int, seed: int = 0, learning_starts: int = ADAPTATION_LEARNING_STARTS
+) -> DDPG:
     """A fresh DDPG (the same configuration as pretraining) on the faulted arm."""
-    return DDPG(obs_dim, act_dim, DDPGConfig(learning_starts=learning_starts, ensemble_size=0,
-                                             buffer_size=ADAPTATION_BUFFER), seed)
+    return DDPG(
+        obs_dim,
+        act_dim,
+        DDPGConfig(learning_starts=learning_starts, ensemble_size=0, buffer_size=ADAPTATION_BUFFER),
+        seed,
+    )
 
 
 class LibraryFinetune:
@@ -35,13 +50,25 @@ class LibraryFinetune:
     the same rule (β over the same ensemble's critics, eq. 3) as BPM — so BPM's gain over it is the
     morphing, not the library."""
 
-    def __init__(self, prior: DDPG, library: Sequence[DDPG], library_infos: Sequence[MemberInfo] | None = None,
-                 config: BPMConfig | None = None, seed: int = 0, episode_steps: int = EPISODE_STEPS) -> None:
+    def __init__(
+        self,
+        prior: DDPG,
+        library: Sequence[DDPG],
+        library_infos: Sequence[MemberInfo] | None = None,
+        config: BPMConfig | None = None,
+        seed: int = 0,
+        episode_steps: int = EPISODE_STEPS,
+    ) -> None:
         self.config = config or BPMConfig()
         self.priors = [prior, *library]
-        infos = list(library_infos) if library_infos is not None else [
-            MemberInfo(f"prior-{i + 1}", "unknown") for i in range(len(library))]
-        self.ensemble = BehaviourEnsemble(self.priors, [MemberInfo("pi0", "none"), *infos], prior.config.gamma)
+        infos = (
+            list(library_infos)
+            if library_infos is not None
+            else [MemberInfo(f"prior-{i + 1}", "unknown") for i in range(len(library))]
+        )
+        self.ensemble = BehaviourEnsemble(
+            self.priors, [MemberInfo("pi0", "none"), *infos], prior.config.gamma
+        )
         self.seed, self.episode_steps = seed, episode_steps
         self.learner = ddpg_finetune(prior, seed, self.config.noise_sigma, self.config.learning_starts)
         self.selected: int | None = None
@@ -57,9 +84,16 @@ class LibraryFinetune:
             self.beta = member_posterior(self.ensemble, evidence, self.config, self.episode_steps)
             self.selected = select_prior(self.beta, self.config.select_threshold)
             if self.selected is not None:
-                restarted = ddpg_finetune(self.priors[self.selected], self.seed, self.config.noise_sigma,
-                                          self.config.learning_starts)
-                restarted.buffer, restarted.state = self.learner.buffer, self.learner.state  # this arm's data stays
+                restarted = ddpg_finetune(
+                    self.priors[self.selected],
+                    self.seed,
+                    self.config.noise_sigma,
+                    self.config.learning_starts,
+                )
+                restarted.buffer, restarted.state = (
+                    self.learner.buffer,
+                    self.learner.state,
+                )  # this arm's data stays
                 restarted.rng = self.learner.rng
                 self.learner = restarted
         if episodes > first:

@@ -8,6 +8,7 @@ marginal likelihood here: see ITAEConfig) learns where the damaged arm
 really puts the hand for each elite; the next trial is the elite with the best UCB (κ = 0.3) for
 the episode's target. One trial = one episode on the faulted plant.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -76,8 +77,14 @@ def build_map(config: ITAEConfig = ITAEConfig()) -> BehaviourMap:
     arm = Arm.default()
     ranges = [WORKSPACE_X, WORKSPACE_Y]
     archive = GridArchive(solution_dim=7, dims=list(config.cells), ranges=ranges, seed=config.map_seed)
-    emitter = GaussianEmitter(archive, sigma=config.sigma0, x0=HOME[:7], batch_size=config.batch_size,
-                              bounds=list(zip(arm.lower[:7], arm.upper[:7])), seed=config.map_seed)
+    emitter = GaussianEmitter(
+        archive,
+        sigma=config.sigma0,
+        x0=HOME[:7],
+        batch_size=config.batch_size,
+        bounds=list(zip(arm.lower[:7], arm.upper[:7])),
+        seed=config.map_seed,
+    )
     scheduler = Scheduler(archive, [emitter])
     for _ in range(config.iterations):
         solutions = scheduler.ask()
@@ -85,10 +92,12 @@ def build_map(config: ITAEConfig = ITAEConfig()) -> BehaviourMap:
         scheduler.tell(np.array(scores), np.array(hands)[:, :2])
     data = archive.data()
     keep = []
-    for k, q_arm in enumerate(data["solution"]):
+    for _k, q_arm in enumerate(data["solution"]):
         q = np.r_[q_arm, HOME[GRIPPER]]
         p, quat = arm.ee_pose(q)
-        if abs(p[2] - GRASP_HEIGHT) < KEEP_HEIGHT_TOL and orientation_error(quat) < np.radians(KEEP_ANGLE_DEG):
+        if abs(p[2] - GRASP_HEIGHT) < KEEP_HEIGHT_TOL and orientation_error(quat) < np.radians(
+            KEEP_ANGLE_DEG
+        ):
             keep.append((q, p))
     joints = np.array([q for q, _ in keep])
     hands = np.array([p for _, p in keep])
@@ -128,8 +137,10 @@ class ITAE:
         if c.length_scale_bounds is None:
             kernel, optimizer = Matern(length_scale=c.length_scale, nu=2.5), None
         else:
-            kernel, optimizer = Matern(length_scale=c.length_scale, length_scale_bounds=c.length_scale_bounds,
-                                       nu=2.5), "fmin_l_bfgs_b"
+            kernel, optimizer = (
+                Matern(length_scale=c.length_scale, length_scale_bounds=c.length_scale_bounds, nu=2.5),
+                "fmin_l_bfgs_b",
+            )
         self.gp = GaussianProcessRegressor(kernel, alpha=c.noise**2, optimizer=optimizer, normalize_y=False)
         with warnings.catch_warnings():  # a fit at a bound is an answer here (see length_scale_bounds)
             warnings.simplefilter("ignore", ConvergenceWarning)

@@ -7,6 +7,7 @@ q_s + δ for offset joints, frozen joints are fixed at their true angle, and an 
 error ε is unknown at solve time: the oracle aims at the nominal pose and, each step, corrects
 with the pose it observes (closed loop), which is the best a bounded, redrawn disturbance allows.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,8 +40,12 @@ class TrueFaultModel:
         bound = np.zeros(FAULTABLE)
         for f in self.plant.faults.of_mode("imprecise"):
             bound[f.index] = f.magnitude
-        return FaultBelief(frozen_probability=frozen.astype(float), offset_rad=self.plant.hidden_offset[:FAULTABLE],
-                           imprecision_rad=bound, locked=frozen.copy())
+        return FaultBelief(
+            frozen_probability=frozen.astype(float),
+            offset_rad=self.plant.hidden_offset[:FAULTABLE],
+            imprecision_rad=bound,
+            locked=frozen.copy(),
+        )
 
 
 class Oracle(ModelReach):
@@ -51,8 +56,10 @@ class Oracle(ModelReach):
 
     def __init__(self, env, faults: FaultSet | None = None, correction_gain: float = 1.0) -> None:
         if not isinstance(env.unwrapped.fault_model, TrueFaultModel):
-            raise ValueError("the oracle plans with the true fault model: make its env with "
-                             "ReachEnv(..., fault_model=TrueFaultModel)")
+            raise ValueError(
+                "the oracle plans with the true fault model: make its env with "
+                "ReachEnv(..., fault_model=TrueFaultModel)"
+            )
         super().__init__(env, self._told, correction_gain)
         self.faults = faults
 
@@ -61,4 +68,6 @@ class Oracle(ModelReach):
         faults = env.faults if self.faults is None else self.faults
         frozen = [f.joint for f in faults.of_mode("frozen")]
         env.declare_frozen(frozen)
-        return FaultModel(faults.offset_vector(NQ), {j: float(env.plant.link_positions[j - 1]) for j in frozen})
+        return FaultModel(
+            faults.offset_vector(NQ), {j: float(env.plant.link_positions[j - 1]) for j in frozen}
+        )

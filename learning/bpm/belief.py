@@ -11,6 +11,7 @@
     β   = (1 − ε)·posterior + ε/K                                (the floor: β never collapses to 0)
 Per-step and per-episode updates see the same evidence (the sum over the episode's transitions).
 """
+
 from __future__ import annotations
 
 import math
@@ -21,16 +22,34 @@ CHI2_1_MEDIAN = 0.4549364  # median of a χ² variable with one degree of freedo
 
 
 class MemberBelief:
-    def __init__(self, k: int, temperature: float = 1.0, floor: float = 0.02, outlier_z: float = 3.0,
-                 sigma_decay: float = 0.9, n_ref: int = 50, max_log_odds: float = 10.0,
-                 episode_cap: float = 4.0, initial: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        k: int,
+        temperature: float = 1.0,
+        floor: float = 0.02,
+        outlier_z: float = 3.0,
+        sigma_decay: float = 0.9,
+        n_ref: int = 50,
+        max_log_odds: float = 10.0,
+        episode_cap: float = 4.0,
+        initial: np.ndarray | None = None,
+    ) -> None:
         if k < 1:
             raise ValueError(f"need at least one member, got {k}")
-        if (temperature <= 0 or not 0 <= floor < 1 or outlier_z <= 0 or not 0 <= sigma_decay < 1 or n_ref < 1
-                or max_log_odds <= 0 or episode_cap <= 0):
-            raise ValueError(f"bad belief settings: temperature={temperature}, floor={floor}, outlier_z={outlier_z}, "
-                             f"sigma_decay={sigma_decay}, n_ref={n_ref}, max_log_odds={max_log_odds}, "
-                             f"episode_cap={episode_cap}")
+        if (
+            temperature <= 0
+            or not 0 <= floor < 1
+            or outlier_z <= 0
+            or not 0 <= sigma_decay < 1
+            or n_ref < 1
+            or max_log_odds <= 0
+            or episode_cap <= 0
+        ):
+            raise ValueError(
+                f"bad belief settings: temperature={temperature}, floor={floor}, outlier_z={outlier_z}, "
+                f"sigma_decay={sigma_decay}, n_ref={n_ref}, max_log_odds={max_log_odds}, "
+                f"episode_cap={episode_cap}"
+            )
         self.k = k
         self.temperature, self.floor, self.outlier_z = temperature, floor, outlier_z
         self.sigma_decay, self.n_ref, self.max_log_odds = sigma_decay, n_ref, max_log_odds
@@ -68,8 +87,11 @@ class MemberBelief:
             raise ValueError(f"residuals must be [K={self.k}, n], got shape {residuals.shape}")
         # median of δ² / 0.455 (the χ²₁ median) estimates σ² without the pull of outliers
         best = float((np.median(residuals**2, axis=1) / CHI2_1_MEDIAN).min())
-        self.sigma2 = best if math.isnan(self.sigma2) else (
-            self.sigma_decay * self.sigma2 + (1 - self.sigma_decay) * best)
+        self.sigma2 = (
+            best
+            if math.isnan(self.sigma2)
+            else (self.sigma_decay * self.sigma2 + (1 - self.sigma_decay) * best)
+        )
         self.sigma2 = max(self.sigma2, 1e-8)
         z2 = np.minimum(residuals**2 / self.sigma2, self.outlier_z**2)
         return (-0.5 * z2 - 0.5 * math.log(2 * math.pi * self.sigma2)).sum(axis=1)

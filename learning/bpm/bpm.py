@@ -14,11 +14,12 @@
     after `select_after` episodes: restart π_θ, Q_θ from the prior β believes in (eq. 3; off by default)
 The learner π_θ, Q_θ start from π0, Q0 and learn (DDPG + hindsight goals) from a fresh buffer.
 """
+
 from __future__ import annotations
 
 import copy
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -47,9 +48,15 @@ ACCEPTED, REJECTED, OWN = 1.0, 0.0, -1.0
 class BPM:
     """Adapts π0 to a changed arm with a behaviour ensemble of π0 and the library's priors."""
 
-    def __init__(self, prior: DDPG, config: BPMConfig | None = None, seed: int = 0,
-                 library: Sequence[DDPG] = (), library_infos: Sequence[MemberInfo] | None = None,
-                 episode_steps: int = EPISODE_STEPS) -> None:
+    def __init__(
+        self,
+        prior: DDPG,
+        config: BPMConfig | None = None,
+        seed: int = 0,
+        library: Sequence[DDPG] = (),
+        library_infos: Sequence[MemberInfo] | None = None,
+        episode_steps: int = EPISODE_STEPS,
+    ) -> None:
         if library_infos is None:
             library_infos = [MemberInfo(f"prior-{i + 1}", "unknown") for i in range(len(library))]
         if len(library_infos) != len(library):
@@ -59,8 +66,13 @@ class BPM:
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.priors = [prior, *library]
-        self.ensemble = BehaviourEnsemble(self.priors, [MemberInfo("pi0", "none"), *library_infos],
-                                          prior.config.gamma, c.member_critic_lr, prior.config.tau)
+        self.ensemble = BehaviourEnsemble(
+            self.priors,
+            [MemberInfo("pi0", "none"), *library_infos],
+            prior.config.gamma,
+            c.member_critic_lr,
+            prior.config.tau,
+        )
         k = self.ensemble.k
         own = [c.learner_belief] * c.learner_proposes + [c.model_belief] * c.model_proposes
         initial = None  # candidates K, K + 1: the learner, then the model (each when it proposes)
@@ -82,8 +94,15 @@ class BPM:
 
     def _learner_from(self, prior: DDPG) -> DDPG:
         c = self.config
-        return DDPG.warm_start(prior, self.seed, noise_sigma=c.noise_sigma, learning_starts=c.learning_starts,
-                               buffer_size=c.buffer_size, ensemble_size=0, random_warmup=False)
+        return DDPG.warm_start(
+            prior,
+            self.seed,
+            noise_sigma=c.noise_sigma,
+            learning_starts=c.learning_starts,
+            buffer_size=c.buffer_size,
+            ensemble_size=0,
+            random_warmup=False,
+        )
 
     @property
     def K(self) -> int:
@@ -97,7 +116,11 @@ class BPM:
     def member_names(self) -> list[str]:
         """The candidates β ranks: the ensemble's members, then "learner" and "model" when they propose."""
         c = self.config
-        return [i.name for i in self.ensemble.infos] + ["learner"] * c.learner_proposes + ["model"] * c.model_proposes
+        return (
+            [i.name for i in self.ensemble.infos]
+            + ["learner"] * c.learner_proposes
+            + ["model"] * c.model_proposes
+        )
 
     @property
     def learner_proposing(self) -> bool:
@@ -135,7 +158,9 @@ class BPM:
             else:
                 proposer_value = float(self.ensemble.values(raw, proposals)[self.proposer, 0])
                 proposer_sigma = self._sigma(self.member_sigma[self.proposer])
-        rho = value_improvement_probability(proposer_value, learner_value, proposer_sigma, self._sigma(self.learner_sigma))
+        rho = value_improvement_probability(
+            proposer_value, learner_value, proposer_sigma, self._sigma(self.learner_sigma)
+        )
         accepted = (not self.config.filter) or rho > self.config.kappa
         action = proposals[self.proposer] if accepted else own
         return action[0].numpy().astype(np.float64), accepted, rho
@@ -215,14 +240,15 @@ class BPM:
         self._track_sigmas(one_step, learner_one_step)
 
     def _learner_residuals(self, batch: tuple, td_steps: int) -> torch.Tensor:
-        """The learner's own n-step residuals on an episode (as the members' in `episode_residuals`): [1, T]."""
+        """The learner's own n-step residuals on an episode (as the members' in
+        `episode_residuals`): [1, T]."""
         obs, act, rew, next_obs, done = batch
-        l = self.learner
+        learner = self.learner
         with torch.no_grad():
-            s, s2 = l.normalizer(obs), l.normalizer(next_obs)
-            v_next = (l.critic(s2, l.actor(s2)) * (1 - done))[:, 0][None]
-            targets = n_step_targets(rew[:, 0], v_next, l.config.gamma, td_steps)
-            return targets - l.critic(s, act)[:, 0][None]
+            s, s2 = learner.normalizer(obs), learner.normalizer(next_obs)
+            v_next = (learner.critic(s2, learner.actor(s2)) * (1 - done))[:, 0][None]
+            targets = n_step_targets(rew[:, 0], v_next, learner.config.gamma, td_steps)
+            return targets - learner.critic(s, act)[:, 0][None]
 
     def _fold_outcome(self, accepted_flags: list[bool], info: dict) -> None:
         """β from the episode's outcome (`info` of its last step), each candidate credited with its
@@ -237,21 +263,28 @@ class BPM:
                 share[self.ensemble.k] += 1.0 - accepted
         c = self.config
         if c.outcome_evidence == "error":
-            evidence = error_log_likelihood(share, float(info["position_error_m"]), c.outcome_suited_m,
-                                            c.outcome_unsuited_m)
+            evidence = error_log_likelihood(
+                share, float(info["position_error_m"]), c.outcome_suited_m, c.outcome_unsuited_m
+            )
         else:
-            evidence = outcome_log_likelihood(share, bool(info["is_success"]), c.outcome_suited, c.outcome_unsuited)
+            evidence = outcome_log_likelihood(
+                share, bool(info["is_success"]), c.outcome_suited, c.outcome_unsuited
+            )
         self.belief.add_log_likelihood(evidence)
 
     def _track_sigmas(self, residuals: np.ndarray, learner_residuals: torch.Tensor) -> None:
         """ρ's σ's: running RMS of the members' and the learner's one-step TD residuals."""
         decay = self.config.sigma_decay
         rms = np.sqrt((residuals**2).mean(axis=1))
-        self.member_sigma = np.where(np.isnan(self.member_sigma), rms, np.sqrt(
-            decay * self.member_sigma**2 + (1 - decay) * rms**2))
+        self.member_sigma = np.where(
+            np.isnan(self.member_sigma), rms, np.sqrt(decay * self.member_sigma**2 + (1 - decay) * rms**2)
+        )
         learner_rms = float(torch.sqrt((learner_residuals**2).mean()))
-        self.learner_sigma = learner_rms if math.isnan(self.learner_sigma) else math.sqrt(
-            decay * self.learner_sigma**2 + (1 - decay) * learner_rms**2)
+        self.learner_sigma = (
+            learner_rms
+            if math.isnan(self.learner_sigma)
+            else math.sqrt(decay * self.learner_sigma**2 + (1 - decay) * learner_rms**2)
+        )
 
     def _maybe_switch_prior(self) -> None:
         """Eq. 3: once, after `select_after` episodes, restart the learner from the prior β picks
@@ -259,7 +292,7 @@ class BPM:
         c = self.config
         if not c.restart_from_prior or len(self.priors) == 1 or len(self.episodes) + 1 != c.select_after:
             return
-        best = select_prior(self.beta[:self.ensemble.k], self.config.select_threshold)
+        best = select_prior(self.beta[: self.ensemble.k], self.config.select_threshold)
         if best is not None:
             buffer = self.learner.buffer
             self.learner = self._learner_from(self.priors[best])
@@ -267,15 +300,22 @@ class BPM:
             self.learner_prior = best
 
     # --- the loop --------------------------------------------------------------------------------
-    def learn(self, env: gym.Env, episodes: int, callback: Callable[["BPM"], None] | None = None,
-              progress: bool = True) -> list[dict]:
+    def learn(
+        self,
+        env: gym.Env,
+        episodes: int,
+        callback: Callable[[BPM], None] | None = None,
+        progress: bool = True,
+    ) -> list[dict]:
         """Adapt for `episodes` more episodes on `env` (whatever faults it carries)."""
         c = self.config
         relabel = getattr(env.unwrapped, "relabel", None)
         if c.model_proposes and (self._model_policy is None or self._model_policy.env is not env.unwrapped):
             if getattr(env.unwrapped, "controller", None) is None:
-                raise ValueError(f"BPMConfig.model_proposes needs an env with the QP controller's fault belief "
-                                 f"(a ReachEnv); {type(env.unwrapped).__name__} has none")
+                raise ValueError(
+                    f"BPMConfig.model_proposes needs an env with the QP controller's fault belief "
+                    f"(a ReachEnv); {type(env.unwrapped).__name__} has none"
+                )
             self._model_policy = belief_reach(env)
         for _ in tqdm(range(episodes), disable=not progress, desc="bpm", unit="ep"):
             episode = len(self.episodes)
@@ -309,10 +349,20 @@ class BPM:
             if c.outcome_evidence != "none":
                 self._fold_outcome(accepted_flags, info)
             self._maybe_switch_prior()
-            self.episodes.append(episode_record(
-                episode, ret, info, steps=len(transitions), accept_rate=float(np.mean(accepted_flags)),
-                rho_mean=float(np.mean(rhos)), proposer=self.proposer, beta=self.beta.tolist(),
-                sigma=self.belief.sigma, learner_prior=self.learner_prior))
+            self.episodes.append(
+                episode_record(
+                    episode,
+                    ret,
+                    info,
+                    steps=len(transitions),
+                    accept_rate=float(np.mean(accepted_flags)),
+                    rho_mean=float(np.mean(rhos)),
+                    proposer=self.proposer,
+                    beta=self.beta.tolist(),
+                    sigma=self.belief.sigma,
+                    learner_prior=self.learner_prior,
+                )
+            )
             release_free_memory()
             if callback is not None:
                 callback(self)
@@ -320,21 +370,42 @@ class BPM:
 
     # --- persistence ---------------------------------------------------------------------------
     def save(self, path) -> None:
-        save_atomic({"kind": KIND, "config": dict(self.config.__dict__), "seed": self.seed,
-                     "members": self.member_names, "learner_prior": self.learner_prior,
-                     "learner": self.learner.state_dict(with_buffer=False), "ensemble": self.ensemble.state_dict(),
-                     "belief": self.belief.state_dict(), "member_sigma": self.member_sigma.tolist(),
-                     "learner_sigma": self.learner_sigma, "episodes": self.episodes, "steps": self.steps}, path)
+        save_atomic(
+            {
+                "kind": KIND,
+                "config": dict(self.config.__dict__),
+                "seed": self.seed,
+                "members": self.member_names,
+                "learner_prior": self.learner_prior,
+                "learner": self.learner.state_dict(with_buffer=False),
+                "ensemble": self.ensemble.state_dict(),
+                "belief": self.belief.state_dict(),
+                "member_sigma": self.member_sigma.tolist(),
+                "learner_sigma": self.learner_sigma,
+                "episodes": self.episodes,
+                "steps": self.steps,
+            },
+            path,
+        )
 
     @classmethod
-    def load(cls, path, prior: DDPG, library: Sequence[DDPG] = (),
-             library_infos: Sequence[MemberInfo] | None = None) -> "BPM":
+    def load(
+        cls,
+        path,
+        prior: DDPG,
+        library: Sequence[DDPG] = (),
+        library_infos: Sequence[MemberInfo] | None = None,
+    ) -> BPM:
         """A saved adaptation (with the same prior and library); one ValueError naming a missing or
         unknown field, or a library that differs from the saved one."""
         from dataclasses import fields
 
         state = load_checkpoint(path, KIND)
-        missing = [k for k in ("config", "seed", "members", "learner", "ensemble", "belief", "episodes") if k not in state]
+        missing = [
+            k
+            for k in ("config", "seed", "members", "learner", "ensemble", "belief", "episodes")
+            if k not in state
+        ]
         if missing:
             raise ValueError(f"BPM checkpoint {str(path)!r} lacks the field {missing[0]!r}")
         known = {f.name for f in fields(BPMConfig)}
@@ -343,8 +414,10 @@ class BPM:
             raise ValueError(f"BPM checkpoint {str(path)!r} has an unknown config field {unknown[0]!r}")
         agent = cls(prior, BPMConfig(**state["config"]), int(state["seed"]), library, library_infos)
         if list(state["members"]) != agent.member_names:
-            raise ValueError(f"BPM checkpoint {str(path)!r} was made with members {state['members']}, "
-                             f"not {agent.member_names}")
+            raise ValueError(
+                f"BPM checkpoint {str(path)!r} was made with members {state['members']}, "
+                f"not {agent.member_names}"
+            )
         agent.learner_prior = int(state["learner_prior"])
         agent.learner = agent._learner_from(agent.priors[agent.learner_prior])
         agent.learner.load_state_dict(state["learner"])

@@ -1,5 +1,6 @@
 """Every choice of BPM's second reading, one field each. Defaults are the second reading's choices;
 where one was measured here, its comment says what against what (the others are not yet ablated)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -97,30 +98,46 @@ class BPMConfig:
     buffer_size: int = 100_000
 
     def __post_init__(self) -> None:
-        for name, value, allowed in (("beta_update", self.beta_update, SCHEDULES), ("thompson", self.thompson, SCHEDULES),
-                                     ("rejected_value", self.rejected_value, REJECTED_VALUES),
-                                     ("member_critics", self.member_critics, MEMBER_CRITICS),
-                                     ("outcome_evidence", self.outcome_evidence, OUTCOME_EVIDENCE),
-                                     ("rho_critic", self.rho_critic, RHO_CRITICS)):
+        for name, value, allowed in (
+            ("beta_update", self.beta_update, SCHEDULES),
+            ("thompson", self.thompson, SCHEDULES),
+            ("rejected_value", self.rejected_value, REJECTED_VALUES),
+            ("member_critics", self.member_critics, MEMBER_CRITICS),
+            ("outcome_evidence", self.outcome_evidence, OUTCOME_EVIDENCE),
+            ("rho_critic", self.rho_critic, RHO_CRITICS),
+        ):
             if value not in allowed:
                 raise ValueError(f"BPMConfig.{name}={value!r}; expected one of {', '.join(allowed)}")
         for name in ("initial_sigma", "temperature", "outlier_z"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"BPMConfig.{name} must be > 0, got {getattr(self, name)}")
         if not 0 < self.outcome_unsuited < self.outcome_suited < 1:
-            raise ValueError(f"BPMConfig needs 0 < outcome_unsuited < outcome_suited < 1, got "
-                             f"{self.outcome_unsuited}, {self.outcome_suited}")
+            raise ValueError(
+                f"BPMConfig needs 0 < outcome_unsuited < outcome_suited < 1, got "
+                f"{self.outcome_unsuited}, {self.outcome_suited}"
+            )
         if not 0 < self.outcome_suited_m < self.outcome_unsuited_m:
-            raise ValueError(f"BPMConfig needs 0 < outcome_suited_m < outcome_unsuited_m, got "
-                             f"{self.outcome_suited_m}, {self.outcome_unsuited_m}")
+            raise ValueError(
+                f"BPMConfig needs 0 < outcome_suited_m < outcome_unsuited_m, got "
+                f"{self.outcome_suited_m}, {self.outcome_unsuited_m}"
+            )
         if not 0 < self.learner_belief < 1:
             raise ValueError(f"BPMConfig.learner_belief must be in (0, 1), got {self.learner_belief}")
-        if self.model_proposes and not 0 < self.model_belief < 1 - self.learner_belief * self.learner_proposes:
-            raise ValueError(f"BPMConfig.model_belief must be in (0, 1 − learner_belief), got {self.model_belief}")
+        if (
+            self.model_proposes
+            and not 0 < self.model_belief < 1 - self.learner_belief * self.learner_proposes
+        ):
+            raise ValueError(
+                f"BPMConfig.model_belief must be in (0, 1 − learner_belief), got {self.model_belief}"
+            )
         if not 0 <= self.fixed_critic_weight <= 1:
-            raise ValueError(f"BPMConfig.fixed_critic_weight must be in [0, 1], got {self.fixed_critic_weight}")
+            raise ValueError(
+                f"BPMConfig.fixed_critic_weight must be in [0, 1], got {self.fixed_critic_weight}"
+            )
         if self.td_evidence_weight < 0:
             raise ValueError(f"BPMConfig.td_evidence_weight must be ≥ 0, got {self.td_evidence_weight}")
         if self.bias_weight < 0 or self.member_batch_size < 1 or self.select_after < 1 or self.td_steps < 1:
-            raise ValueError(f"bad BPMConfig: bias_weight={self.bias_weight}, member_batch_size="
-                             f"{self.member_batch_size}, select_after={self.select_after}, td_steps={self.td_steps}")
+            raise ValueError(
+                f"bad BPMConfig: bias_weight={self.bias_weight}, member_batch_size="
+                f"{self.member_batch_size}, select_after={self.select_after}, td_steps={self.td_steps}"
+            )

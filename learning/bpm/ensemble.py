@@ -4,6 +4,7 @@ Member actors stay fixed; member critics learn during adaptation (Algorithm 1's 
 each is trained by TD on the adaptation buffer with its own actor's action at s', so that Q_k comes
 to describe π_k on *this* arm. All K critics update in one stacked pass.
 """
+
 from __future__ import annotations
 
 import copy
@@ -26,8 +27,14 @@ class BehaviourEnsemble:
     """Stacked member networks: `residuals` feed β, `values` feed ρ, `actions` the bias target and the
     proposals, `update` trains the critics."""
 
-    def __init__(self, priors: list[DDPG], infos: list[MemberInfo], gamma: float, critic_lr: float = 1e-3,
-                 tau: float = 0.005) -> None:
+    def __init__(
+        self,
+        priors: list[DDPG],
+        infos: list[MemberInfo],
+        gamma: float,
+        critic_lr: float = 1e-3,
+        tau: float = 0.005,
+    ) -> None:
         if not priors or len(priors) != len(infos):
             raise ValueError("need one MemberInfo per prior, and at least one prior")
         shapes = {(p.obs_dim, p.act_dim) for p in priors}
@@ -69,21 +76,35 @@ class BehaviourEnsemble:
         s = self.normalizer(obs)
         return self.critics(torch.cat([s, self.actors(s)], -1))[..., 0]
 
-    def _td_target(self, next_obs: torch.Tensor, rew: torch.Tensor, done: torch.Tensor,
-                   critics: torch.nn.Module) -> torch.Tensor:
+    def _td_target(
+        self, next_obs: torch.Tensor, rew: torch.Tensor, done: torch.Tensor, critics: torch.nn.Module
+    ) -> torch.Tensor:
         s2 = self.normalizer(next_obs)
         q2 = critics(torch.cat([s2, self.actors(s2)], -1))[..., 0]
         return rew[:, 0] + self.gamma * (1.0 - done[:, 0]) * q2
 
     @torch.no_grad()
-    def residuals(self, obs: torch.Tensor, act: torch.Tensor, rew: torch.Tensor, next_obs: torch.Tensor,
-                  done: torch.Tensor) -> torch.Tensor:
+    def residuals(
+        self,
+        obs: torch.Tensor,
+        act: torch.Tensor,
+        rew: torch.Tensor,
+        next_obs: torch.Tensor,
+        done: torch.Tensor,
+    ) -> torch.Tensor:
         """Bootstrapped TD residuals y_k − Q_k(s, a), y_k = r + γ·Q_k(s', π_k(s')): [K, B]."""
         return self._td_target(next_obs, rew, done, self.critics) - self.values(obs, act)
 
     @torch.no_grad()
-    def n_step_residuals(self, obs: torch.Tensor, act: torch.Tensor, rew: torch.Tensor, next_obs: torch.Tensor,
-                         done: torch.Tensor, n: int) -> torch.Tensor:
+    def n_step_residuals(
+        self,
+        obs: torch.Tensor,
+        act: torch.Tensor,
+        rew: torch.Tensor,
+        next_obs: torch.Tensor,
+        done: torch.Tensor,
+        n: int,
+    ) -> torch.Tensor:
         """Residuals against n-step bootstrapped targets along one episode (transitions in order):
         [K, T] (see `n_step_targets`). Over several steps the arm's response shows in the rewards,
         not only in the critic's smoothness from one 50 ms step to the next."""
@@ -112,8 +133,11 @@ class BehaviourEnsemble:
 
     # --- persistence ---------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"critics": self.critics.state_dict(), "critics_target": self.critics_target.state_dict(),
-                "optimizer": self.optimizer.state_dict()}
+        return {
+            "critics": self.critics.state_dict(),
+            "critics_target": self.critics_target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.critics.load_state_dict(state["critics"])
@@ -129,5 +153,5 @@ def n_step_targets(rew: torch.Tensor, v_next: torch.Tensor, gamma: float, n: int
     for t in range(T):
         m = min(n, T - t)
         discounts = gamma ** torch.arange(m, dtype=torch.float32)
-        targets[:, t] = (discounts * rew[t:t + m]).sum() + gamma**m * v_next[:, t + m - 1]
+        targets[:, t] = (discounts * rew[t : t + m]).sum() + gamma**m * v_next[:, t + m - 1]
     return targets

@@ -5,6 +5,7 @@ A library is a directory with one `index.json` and one policy file per prior. Th
 each prior was made (fault, steps, seed, source, wall time, checksum of the file), so a rebuild with
 other settings is refused instead of mixing priors of two recipes.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -88,7 +89,10 @@ class PriorLibrary:
         self.write()
 
     def write(self) -> None:
-        data = {"version": INDEX_VERSION, "priors": [asdict(e) for e in sorted(self.entries.values(), key=lambda e: e.name)]}
+        data = {
+            "version": INDEX_VERSION,
+            "priors": [asdict(e) for e in sorted(self.entries.values(), key=lambda e: e.name)],
+        }
         atomic_write(self.directory / INDEX, lambda f: f.write(json.dumps(data, indent=1).encode()))
 
     def check_recipe(self, faults: str, steps: int, seed: int) -> bool:
@@ -97,8 +101,10 @@ class PriorLibrary:
         if entry is None:
             return False
         if (entry.steps, entry.seed) != (steps, seed):
-            raise ValueError(f"library {str(self.directory)!r} holds {faults!r} built with steps={entry.steps}, "
-                             f"seed={entry.seed}, not steps={steps}, seed={seed}; use another directory")
+            raise ValueError(
+                f"library {str(self.directory)!r} holds {faults!r} built with steps={entry.steps}, "
+                f"seed={entry.seed}, not steps={steps}, seed={seed}; use another directory"
+            )
         return True
 
     def select(self, leave_out: FaultSet | None = None) -> list[PriorEntry]:
@@ -115,6 +121,8 @@ class PriorLibrary:
                 raise ValueError(f"library prior {e.name!r} is in the index but {str(path)!r} is missing")
             digest = sha256_of(path)
             if digest != e.sha256:
-                raise ValueError(f"library prior {str(path)!r} has sha256 {digest[:12]}…, the index says {e.sha256[:12]}…")
+                raise ValueError(
+                    f"library prior {str(path)!r} has sha256 {digest[:12]}…, the index says {e.sha256[:12]}…"
+                )
             out.append(DDPG.load(path))
         return out

@@ -7,10 +7,11 @@ moves within the episode (it starts empty at each reset). Drawn by Thompson samp
 for the episode, like the learner; what it achieves is evidence in β and its transitions train the
 learner (plain DDPG transitions).
 """
+
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -30,7 +31,9 @@ def belief_fault_model(env) -> Callable[[np.ndarray], FaultModel]:
         if belief is None:
             return FaultModel()
         faults = belief.faults()
-        return FaultModel(faults.offset_vector(NQ), {f.joint: float(q[f.index]) for f in faults.of_mode("frozen")})
+        return FaultModel(
+            faults.offset_vector(NQ), {f.joint: float(q[f.index]) for f in faults.of_mode("frozen")}
+        )
 
     return model
 

@@ -12,6 +12,7 @@ with p(success) = suited / unsuited and p(failure) = 1 − suited / 1 − unsuit
 that acted learn anything; the TD residuals (belief.py) speak for all members every episode, this
 speaks for the actors: a critic can explain the arm's returns while its actor fails on it.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,7 +20,9 @@ import math
 import numpy as np
 
 
-def outcome_log_likelihood(executed_share: np.ndarray, success: bool, suited: float, unsuited: float) -> np.ndarray:
+def outcome_log_likelihood(
+    executed_share: np.ndarray, success: bool, suited: float, unsuited: float
+) -> np.ndarray:
     """log P(outcome | H_k) up to a constant, for every behaviour k, from each one's share of the
     episode's executed actions [K] (summing to at most 1)."""
     if not 0 < unsuited < suited < 1:
@@ -29,8 +32,9 @@ def outcome_log_likelihood(executed_share: np.ndarray, success: bool, suited: fl
     return share * ratio
 
 
-def error_log_likelihood(executed_share: np.ndarray, final_error_m: float, suited_m: float,
-                         unsuited_m: float) -> np.ndarray:
+def error_log_likelihood(
+    executed_share: np.ndarray, final_error_m: float, suited_m: float, unsuited_m: float
+) -> np.ndarray:
     """As `outcome_log_likelihood`, for a graded outcome: the hand's final distance to the target,
     exponentially distributed with mean `suited_m` when the executed behaviour suits the arm and
     `unsuited_m` when it does not:  w_k·[log(unsuited/suited) − e·(1/suited − 1/unsuited)]."""

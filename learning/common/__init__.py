@@ -1,1 +1,2 @@
-"""Pieces every learner shares: networks, replay buffer, checkpoints, episode records and seeds, evaluation."""
+"""Pieces every learner shares: networks, replay buffer, checkpoints, episode records and seeds,
+evaluation."""

@@ -5,6 +5,7 @@ bytes after the header, so a flipped byte anywhere in them is caught before unpi
 without the header (written before it existed) is checked against `sha256` when the caller knows its
 digest (the shipped π0), else loaded as it is, like any torch file.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -37,7 +38,7 @@ def load_checkpoint(path: str | Path, kind: str, sha256: str | None = None) -> d
     data = path.read_bytes()
     if data.startswith(HEADER):
         line, _, payload = data.partition(b"\n")
-        recorded = line[len(HEADER):].decode(errors="replace")
+        recorded = line[len(HEADER) :].decode(errors="replace")
         if hashlib.sha256(payload).hexdigest() != recorded:
             raise ValueError(f"corrupt or unreadable checkpoint {str(path)!r}: it fails its checksum")
     else:

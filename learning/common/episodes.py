@@ -1,4 +1,5 @@
 """The record of one finished episode, as every learner and the evaluation keep it."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -8,9 +9,14 @@ EPISODE_FIELDS = ("episode", "return", "success", "position_error_m", "orientati
 
 def episode_record(episode: int, episode_return: float, info: dict, **extra: Any) -> dict:
     """episode, return, success and final errors (from the last step's info), plus `extra`."""
-    return {"episode": episode, "return": float(episode_return), "success": bool(info["is_success"]),
-            "position_error_m": info["position_error_m"], "orientation_error_rad": info["orientation_error_rad"],
-            **extra}
+    return {
+        "episode": episode,
+        "return": float(episode_return),
+        "success": bool(info["is_success"]),
+        "position_error_m": info["position_error_m"],
+        "orientation_error_rad": info["orientation_error_rad"],
+        **extra,
+    }
 
 
 def summary_records(records: list[dict]) -> list[dict]:

@@ -1,7 +1,8 @@
 """Evaluating a reach policy on fresh targets: success rate, final errors, DART contact counts."""
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from tqdm import tqdm
@@ -35,7 +36,9 @@ def evaluate(
             self_contacts += info["self_contacts"]
             table_contacts += info["table_contacts"]
             done = terminated or truncated
-        records.append(episode_record(k, ret, info, self_contacts=self_contacts, table_contacts=table_contacts))
+        records.append(
+            episode_record(k, ret, info, self_contacts=self_contacts, table_contacts=table_contacts)
+        )
     errors = np.array([r["position_error_m"] for r in records])
     return {
         "faults": str(env.faults),

@@ -5,6 +5,7 @@ Two ways to take them: `raise_at_once` (a coordinator waiting on workers: the ex
 of the wait) or at the next safe point (a training loop asks `requested()` between episodes and
 checkpoints there, so that a resume repeats exactly what an unbroken run would do).
 """
+
 from __future__ import annotations
 
 import signal

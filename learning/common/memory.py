@@ -4,6 +4,7 @@ Interleaving DART's many small per-step allocations with torch's large batch ten
 heap grow without bound (measured: +35 MB/s of RSS during pretraining, all of it returned by one
 malloc_trim). Calling this once per episode keeps the resident size flat.
 """
+
 from __future__ import annotations
 
 import ctypes

@@ -12,10 +12,11 @@ the target within the success tilt with every link `CLEARANCE_SLACK_M` beyond th
 pose inside the margin is first slid along the hand's null space out of it. A goal inside the margin
 is one the safety layer never lets the arm reach (the arm stops short of the target).
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -26,7 +27,9 @@ from bpm_control.models import NQ, Fault, FaultSet
 
 IK_RANDOM_STARTS = 24  # seeded starts tried after the current posture and HOME
 IK_START_SEED = 0
-CLEARANCE_SLACK_M = 0.003  # a goal pose this far beyond the QP's margin, so the dampers let the arm settle there
+CLEARANCE_SLACK_M = (
+    0.003  # a goal pose this far beyond the QP's margin, so the dampers let the arm settle there
+)
 CLEARING_STEPS, CLEARING_GAIN = 40, 2.0
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -41,16 +44,24 @@ class FaultModel:
 
     def fault_set(self) -> FaultSet:
         faults = [Fault("frozen", j) for j in sorted(self.frozen_at)]
-        faults += [Fault("offset", i + 1, float(d)) for i, d in enumerate(self.offsets[:NQ - 1])
-                   if d != 0.0 and (i + 1) not in self.frozen_at]
+        faults += [
+            Fault("offset", i + 1, float(d))
+            for i, d in enumerate(self.offsets[: NQ - 1])
+            if d != 0.0 and (i + 1) not in self.frozen_at
+        ]
         return FaultSet(faults)
 
 
 class ModelReach:
     """A policy for ReachEnv from a fault model: `fault_model(q)` is asked once per target."""
 
-    def __init__(self, env, fault_model: Callable[[np.ndarray], FaultModel], correction_gain: float = 1.0,
-                 replan_tolerance_rad: float | None = None) -> None:
+    def __init__(
+        self,
+        env,
+        fault_model: Callable[[np.ndarray], FaultModel],
+        correction_gain: float = 1.0,
+        replan_tolerance_rad: float | None = None,
+    ) -> None:
         self.env = env.unwrapped
         self.fault_model = fault_model
         self.replan_tolerance = replan_tolerance_rad  # None: the model is asked once per target
@@ -94,8 +105,12 @@ class ModelReach:
         rng = np.random.default_rng(IK_START_SEED)
         best, best_key = None, None
         for starts in ((), tuple(rng.uniform(arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)))):
-            found = [c for ik in (self.ik, self.tilt_ik)
-                     for c, e in ik.candidates(target, faults, q, model.frozen_at, starts) if np.isfinite(e)]
+            found = [
+                c
+                for ik in (self.ik, self.tilt_ik)
+                for c, e in ik.candidates(target, faults, q, model.frozen_at, starts)
+                if np.isfinite(e)
+            ]
             for ik_pose in sorted(found, key=lambda c: float(np.linalg.norm(c - q))):
                 # the IK pose, then the same slid clear (with few free joints the slide can cost the tilt)
                 for c in (ik_pose, self._clear(ik_pose, model, target)):
@@ -125,5 +140,7 @@ class ModelReach:
                 break
             hand = np.array(self.ik.fk(links)[0]).reshape(-1)
             push = arm.clearance_step(links, self.clearance + CLEARANCE_SLACK_M, gain=CLEARING_GAIN)
-            q = np.clip(q + arm.hand_step(links, target - hand, locked, align=(2, DOWN), preferred=push), lo, hi)
+            q = np.clip(
+                q + arm.hand_step(links, target - hand, locked, align=(2, DOWN), preferred=push), lo, hi
+            )
         return q

@@ -1,4 +1,5 @@
 """Actor and critic MLPs, and a running observation normaliser."""
+
 from __future__ import annotations
 
 import torch

@@ -1,5 +1,6 @@
 """A fixed-size numpy replay buffer (transitions s, a, r, s', terminated, and a per-transition flag
 that BPM uses to mark states where a proposal was accepted)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,23 +19,44 @@ class ReplayBuffer:
         self.size = 0
         self.pos = 0
 
-    def add(self, obs: np.ndarray, act: np.ndarray, rew: float, next_obs: np.ndarray, terminated: bool,
-            flag: float = 0.0) -> None:
+    def add(
+        self,
+        obs: np.ndarray,
+        act: np.ndarray,
+        rew: float,
+        next_obs: np.ndarray,
+        terminated: bool,
+        flag: float = 0.0,
+    ) -> None:
         i = self.pos
-        self.obs[i], self.act[i], self.rew[i], self.next_obs[i], self.done[i] = obs, act, rew, next_obs, terminated
+        self.obs[i], self.act[i], self.rew[i], self.next_obs[i], self.done[i] = (
+            obs,
+            act,
+            rew,
+            next_obs,
+            terminated,
+        )
         self.flag[i] = flag
         self.pos = (self.pos + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
         idx = rng.integers(0, self.size, batch_size)
-        return tuple(torch.from_numpy(x[idx]) for x in (self.obs, self.act, self.rew, self.next_obs, self.done, self.flag))
+        return tuple(
+            torch.from_numpy(x[idx])
+            for x in (self.obs, self.act, self.rew, self.next_obs, self.done, self.flag)
+        )
 
     def state_dict(self) -> dict:
         n = self.size
         return {
-            "capacity": self.capacity, "size": n, "pos": self.pos,
-            **{k: torch.from_numpy(getattr(self, k)[:n].copy()) for k in ("obs", "next_obs", "act", "rew", "done", "flag")},
+            "capacity": self.capacity,
+            "size": n,
+            "pos": self.pos,
+            **{
+                k: torch.from_numpy(getattr(self, k)[:n].copy())
+                for k in ("obs", "next_obs", "act", "rew", "done", "flag")
+            },
         }
 
     def load_state_dict(self, state: dict) -> None:

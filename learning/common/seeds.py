@@ -1,4 +1,5 @@
 """Episode seeds: training, adaptation and evaluation episodes never share targets."""
+
 from __future__ import annotations
 
 TRAINING_STRIDE = 1_000_003  # a prime: seeds of different runs do not collide for < 1e6 episodes

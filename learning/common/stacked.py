@@ -3,6 +3,7 @@
 torch.func.stack_module_state + vmap does the same; a batched matmul (torch.baddbmm) keeps the
 parameters plain tensors that an optimiser, Polyak averaging and a checkpoint handle directly.
 """
+
 from __future__ import annotations
 
 import torch
@@ -27,9 +28,17 @@ class StackedMLP(nn.Module):
         if len({tuple((lin.in_features, lin.out_features) for lin in ls) for ls in layers}) != 1:
             raise ValueError("stacked networks must all have the same layer sizes")
         self.weights = nn.ParameterList(
-            [nn.Parameter(torch.stack([ls[i].weight.detach().T for ls in layers]).clone()) for i in range(len(layers[0]))])
+            [
+                nn.Parameter(torch.stack([ls[i].weight.detach().T for ls in layers]).clone())
+                for i in range(len(layers[0]))
+            ]
+        )
         self.biases = nn.ParameterList(
-            [nn.Parameter(torch.stack([ls[i].bias.detach()[None] for ls in layers]).clone()) for i in range(len(layers[0]))])
+            [
+                nn.Parameter(torch.stack([ls[i].bias.detach()[None] for ls in layers]).clone())
+                for i in range(len(layers[0]))
+            ]
+        )
         self.tanh_output = tanh_output
 
     @property

@@ -3,12 +3,13 @@
 With an env that can relabel goals (ReachEnv.relabel), transitions are also stored with hindsight
 goals (HER, Andrychowicz et al. 2017, the 'future' strategy) — DDPG+HER as in that paper.
 """
+
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -70,7 +71,9 @@ class DDPG:
             self.critic = Critic(obs_dim, act_dim, c.hidden, c.batch_norm)
         self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.critic_lr, weight_decay=c.weight_decay)
+        self.critic_opt = torch.optim.Adam(
+            self.critic.parameters(), lr=c.critic_lr, weight_decay=c.weight_decay
+        )
         self.buffer = ReplayBuffer(obs_dim, act_dim, c.buffer_size)
         self.rng = np.random.default_rng(seed)
         self.state = TrainingState()
@@ -79,7 +82,7 @@ class DDPG:
         self._eval()
 
     @classmethod
-    def warm_start(cls, prior: "DDPG", seed: int = 0, **config_changes: object) -> "DDPG":
+    def warm_start(cls, prior: DDPG, seed: int = 0, **config_changes: object) -> DDPG:
         """A new learner that starts from `prior`'s networks and normaliser (not its buffer, optimiser
         state or history), with `config_changes` applied to its configuration."""
         config = DDPGConfig(**{**asdict(prior.config), **config_changes})
@@ -154,7 +157,7 @@ class DDPG:
         self,
         env: gym.Env,
         total_steps: int | None = None,
-        callback: Callable[["DDPG"], None] | None = None,
+        callback: Callable[[DDPG], None] | None = None,
         progress: bool = True,
         episodes: int | None = None,
     ) -> TrainingState:
@@ -167,8 +170,13 @@ class DDPG:
         relabel = getattr(env.unwrapped, "relabel", None) if c.her_k > 0 else None
         last_episode = None if episodes is None else len(self.state.episodes) + episodes
         snapshot_steps = self._snapshot_steps(total_steps) if total_steps else []
-        bar = tqdm(total=total_steps or episodes, initial=self.state.steps if total_steps else 0,
-                   disable=not progress, desc="ddpg", unit="step" if total_steps else "ep")
+        bar = tqdm(
+            total=total_steps or episodes,
+            initial=self.state.steps if total_steps else 0,
+            disable=not progress,
+            desc="ddpg",
+            unit="step" if total_steps else "ep",
+        )
         while (self.state.steps < total_steps) if total_steps else (len(self.state.episodes) < last_episode):
             episode = len(self.state.episodes)
             obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
@@ -193,7 +201,11 @@ class DDPG:
                     bar.update(1)
                 if self.state.steps >= c.learning_starts:
                     self.update()
-                if snapshot_steps and self.state.steps >= snapshot_steps[0] and len(self.state.ensemble) < c.ensemble_size:
+                if (
+                    snapshot_steps
+                    and self.state.steps >= snapshot_steps[0]
+                    and len(self.state.ensemble) < c.ensemble_size
+                ):
                     self.state.ensemble.append(self._snapshot())
                     snapshot_steps.pop(0)
             if relabel is not None:
@@ -202,16 +214,23 @@ class DDPG:
             if not total_steps:
                 bar.update(1)
             recent = self.state.episodes[-50:]
-            bar.set_postfix(success=f"{np.mean([e['success'] for e in recent]):.2f}",
-                            err_cm=f"{100 * np.median([e['position_error_m'] for e in recent]):.1f}")
+            bar.set_postfix(
+                success=f"{np.mean([e['success'] for e in recent]):.2f}",
+                err_cm=f"{100 * np.median([e['position_error_m'] for e in recent]):.1f}",
+            )
             release_free_memory()
             if callback is not None:
                 callback(self)
         bar.close()
         return self.state
 
-    def add_hindsight(self, transitions: list, relabel: Callable, achieved_goal: Callable,
-                      rng: np.random.Generator | None = None) -> None:
+    def add_hindsight(
+        self,
+        transitions: list,
+        relabel: Callable,
+        achieved_goal: Callable,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         """HER 'future' strategy: each (obs, action, next_obs, flag) again with goals the episode
         reached later (the flag, BPM's accept mark, is kept)."""
         rng = self.rng if rng is None else rng
@@ -224,11 +243,14 @@ class DDPG:
     def _snapshot_steps(self, total_steps: int) -> list[int]:
         c = self.config
         fractions = np.linspace(c.ensemble_from, 1.0, c.ensemble_size) if c.ensemble_size else []
-        return [int(f * total_steps) for f in fractions][len(self.state.ensemble):]
+        return [int(f * total_steps) for f in fractions][len(self.state.ensemble) :]
 
     def _snapshot(self) -> dict:
-        return {"actor": copy.deepcopy(self.actor.state_dict()), "critic": copy.deepcopy(self.critic.state_dict()),
-                "step": self.state.steps}
+        return {
+            "actor": copy.deepcopy(self.actor.state_dict()),
+            "critic": copy.deepcopy(self.critic.state_dict()),
+            "step": self.state.steps,
+        }
 
     def _train(self) -> None:
         self.actor.train()
@@ -242,13 +264,21 @@ class DDPG:
     def state_dict(self, with_buffer: bool = True) -> dict:
         out = {
             "kind": KIND,
-            "obs_dim": self.obs_dim, "act_dim": self.act_dim, "seed": self.seed,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "seed": self.seed,
             "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.config).items()},
             "normalizer": self.normalizer.state_dict(),
-            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
-            "training": {"steps": self.state.steps, "episodes": self.state.episodes, "ensemble": self.state.ensemble,
-                         "settings": self.state.settings},
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "training": {
+                "steps": self.state.steps,
+                "episodes": self.state.episodes,
+                "ensemble": self.state.ensemble,
+                "settings": self.state.settings,
+            },
         }
         if with_buffer:
             out["actor_opt"] = self.actor_opt.state_dict()
@@ -263,7 +293,7 @@ class DDPG:
         save_atomic(self.state_dict(with_buffer), path)
 
     @classmethod
-    def load(cls, path: str | Path, sha256: str | None = None) -> "DDPG":
+    def load(cls, path: str | Path, sha256: str | None = None) -> DDPG:
         """A saved agent; `sha256` is the expected digest of a file written without a checksum header."""
         state = load_checkpoint(path, KIND, sha256)
         try:
@@ -279,7 +309,9 @@ class DDPG:
         for name in ("actor", "critic", "actor_target", "critic_target"):
             getattr(self, name).load_state_dict(state[name])
         t = state["training"]
-        self.state = TrainingState(int(t["steps"]), list(t["episodes"]), list(t["ensemble"]), dict(t.get("settings", {})))
+        self.state = TrainingState(
+            int(t["steps"]), list(t["episodes"]), list(t["ensemble"]), dict(t.get("settings", {}))
+        )
         if "buffer" in state:
             self.actor_opt.load_state_dict(state["actor_opt"])
             self.critic_opt.load_state_dict(state["critic_opt"])
@@ -292,11 +324,19 @@ class DDPG:
 def _rng_to_tensors(state: dict) -> dict:
     """numpy's PCG64 state holds 128-bit ints; weights_only loading takes them as decimal strings."""
     inner = state["state"]
-    return {"bit_generator": state["bit_generator"], "state": str(inner["state"]), "inc": str(inner["inc"]),
-            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+    return {
+        "bit_generator": state["bit_generator"],
+        "state": str(inner["state"]),
+        "inc": str(inner["inc"]),
+        "has_uint32": int(state["has_uint32"]),
+        "uinteger": int(state["uinteger"]),
+    }
 
 
 def _rng_from_tensors(saved: dict) -> dict:
-    return {"bit_generator": saved["bit_generator"],
-            "state": {"state": int(saved["state"]), "inc": int(saved["inc"])},
-            "has_uint32": int(saved["has_uint32"]), "uinteger": int(saved["uinteger"])}
+    return {
+        "bit_generator": saved["bit_generator"],
+        "state": {"state": int(saved["state"]), "inc": int(saved["inc"])},
+        "has_uint32": int(saved["has_uint32"]),
+        "uinteger": int(saved["uinteger"]),
+    }

@@ -1,4 +1,5 @@
 """Pretraining π0 on the healthy arm: resumable DDPG runs that also keep the behaviour ensemble."""
+
 from __future__ import annotations
 
 import hashlib
@@ -27,13 +28,19 @@ def policy_digest(agent: DDPG) -> str:
     return h.hexdigest()[:16]
 
 
-def run_settings(seed: int, faults: str | None, init: DDPG | None, config: DDPGConfig | None,
-                 env_kwargs: dict | None) -> dict:
+def run_settings(
+    seed: int, faults: str | None, init: DDPG | None, config: DDPGConfig | None, env_kwargs: dict | None
+) -> dict:
     """What a pretraining run is started with; a resume must match every field."""
-    return {"seed": int(seed), "faults": str(faults or ""),
-            "init": policy_digest(init) if init is not None else "",
-            "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()} if config else {},
-            "env": {k: v for k, v in sorted((env_kwargs or {}).items())}}
+    return {
+        "seed": int(seed),
+        "faults": str(faults or ""),
+        "init": policy_digest(init) if init is not None else "",
+        "config": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()}
+        if config
+        else {},
+        "env": {k: v for k, v in sorted((env_kwargs or {}).items())},
+    }
 
 
 def pretrain(
@@ -74,8 +81,10 @@ def pretrain(
         if differing:
             was = ", ".join(f"{k}={agent.state.settings.get(k, 'not recorded')!r}" for k in differing)
             now = ", ".join(f"{k}={settings[k]!r}" for k in differing)
-            raise ValueError(f"{str(ckpt)!r} was started with {was}, not {now}; "
-                             "rerun with the same settings to resume, or start over (--force-new)")
+            raise ValueError(
+                f"{str(ckpt)!r} was started with {was}, not {now}; "
+                "rerun with the same settings to resume, or start over (--force-new)"
+            )
     elif init_agent is not None:
         changes = asdict(config) if config is not None else PRIOR_CHANGES
         agent = DDPG.warm_start(init_agent, seed, **changes)
@@ -88,8 +97,10 @@ def pretrain(
         if stop is not None or len(a.state.episodes) % checkpoint_every == 0:
             a.save(ckpt)
         if stop is not None:  # between episodes: the resume repeats what an unbroken run would do
-            raise interrupts.Interrupted(stop, f"{len(a.state.episodes)} episodes ({a.state.steps} of {steps} steps) "
-                                               f"checkpointed in {ckpt}")
+            raise interrupts.Interrupted(
+                stop,
+                f"{len(a.state.episodes)} episodes ({a.state.steps} of {steps} steps) checkpointed in {ckpt}",
+            )
 
     agent.learn(env, steps, callback=save_periodically, progress=progress)
     agent.save(ckpt)

@@ -1,4 +1,5 @@
 """The shipped π0 (pretrained on the healthy arm) with its behaviour ensemble."""
+
 from __future__ import annotations
 
 from importlib import resources

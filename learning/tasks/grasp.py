@@ -20,6 +20,7 @@ bound away: it takes part in the line-up (high above the object, where a landing
 hand; the model follows each landing the belief sees), then stays still on the goal it last landed
 on for the descent, the close and the lift, on a branch planned again for where it now sits.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -32,7 +33,9 @@ from bpm_control.models.faults import Fault
 from bpm_control.models.scene import OBJECT
 
 PRE_GRASP_HEIGHT = 0.05  # above the grasp point
-GRASP_DEPTH = 0.03  # hand height when closing: the jaws (1 cm past the hand point) cover the object's lower part
+GRASP_DEPTH = (
+    0.03  # hand height when closing: the jaws (1 cm past the hand point) cover the object's lower part
+)
 FIXED_JAW_FACE = -0.020  # inner face of the fixed jaw along the hand's x axis (see the URDF generator)
 CLEARANCE = 0.003  # between the fixed jaw and the object when lined up
 JAW_STOP_CLEARANCE = 0.002  # open the jaw this short of its mechanical stop (a servo held against the
@@ -69,8 +72,15 @@ def grasp_rotation(hand_rotation: np.ndarray, object_rotation: np.ndarray) -> np
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def grasp_posture(arm, above: np.ndarray, depth: np.ndarray, faults: FaultSet, q_now: np.ndarray,
-                  seed: int, frozen_at: dict[int, float] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+def grasp_posture(
+    arm,
+    above: np.ndarray,
+    depth: np.ndarray,
+    faults: FaultSet,
+    q_now: np.ndarray,
+    seed: int,
+    frozen_at: dict[int, float] | None = None,
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Joint angles with the hand `above` the object whose straight descent to `depth` keeps the
     links clear: fault-aware IK (the believed faults) from the current posture, HOME and a few
     seeded perturbations of the current one; the nearest to the current posture whose worst link
@@ -81,8 +91,14 @@ def grasp_posture(arm, above: np.ndarray, depth: np.ndarray, faults: FaultSet, q
 
     ik = FaultAwareIK(arm, orientation_weight=IK_DOWN_WEIGHT)
     rng = np.random.default_rng(seed)
-    starts = [q_now, HOME, *(np.clip(q_now + rng.normal(0.0, IK_START_SPREAD, q_now.shape), arm.lower, arm.upper)
-                             for _ in range(IK_STARTS))]
+    starts = [
+        q_now,
+        HOME,
+        *(
+            np.clip(q_now + rng.normal(0.0, IK_START_SPREAD, q_now.shape), arm.lower, arm.upper)
+            for _ in range(IK_STARTS)
+        ),
+    ]
     found = []  # (clearance, joint distance from now, (above, at depth))
     for start in starts:
         q_depth, err_depth = ik.solve(depth, faults, start, frozen_at=frozen_at)
@@ -138,13 +154,16 @@ class Grasp:
             rise = np.r_[OBS.hand_position(obs)[:2], self.above[2]]
             for k in range(TRANSIT_STEPS):
                 if k < RISE_STEPS:
-                    q = OBS.joints(obs) + arm.hand_step(self.model_q(obs), rise - OBS.hand_position(obs),
-                                                        locked=self.locked)
+                    q = OBS.joints(obs) + arm.hand_step(
+                        self.model_q(obs), rise - OBS.hand_position(obs), locked=self.locked
+                    )
                     q[GRIPPER] = self.open_jaws
                     obs = self.track(np.clip(q, arm.lower, arm.upper))
                 else:
                     obs = self.track(q_above)
-        self.rotation = grasp_rotation(arm.frame_placement(self.model_q(obs)).rotation, env.plant.object_rotation)
+        self.rotation = grasp_rotation(
+            arm.frame_placement(self.model_q(obs)).rotation, env.plant.object_rotation
+        )
         # the locked joints' goals from here on: the goals they last landed on (a goal drifting with
         # the encoder under load, or an encoder short of its goal, would be a new goal)
         self.held = self.sent.copy()
@@ -194,7 +213,9 @@ class Grasp:
         held = [j - 1 for j in self.locked]
         q[held] = self.held[held]
         for k in range(CLOSE_STEPS):  # a profiled close: the jaw meets the object gently, then squeezes
-            q[GRIPPER] = self.open_jaws + (self.closed - self.open_jaws) * min(1.0, (k + 1) / CLOSE_RAMP_STEPS)
+            q[GRIPPER] = self.open_jaws + (self.closed - self.open_jaws) * min(
+                1.0, (k + 1) / CLOSE_RAMP_STEPS
+            )
             obs = self.track(q)
         return obs
 
@@ -217,8 +238,13 @@ class Grasp:
             preferred += POSTURE_GAIN * (branch - OBS.joints(obs))
         held = [j - 1 for j in self.locked]
         preferred[held] = 0.0
-        q = OBS.joints(obs) + arm.hand_step(qm, hand_goal - OBS.hand_position(obs), locked=self.locked,
-                                            align=(0, self.rotation[:, 0]), preferred=preferred)
+        q = OBS.joints(obs) + arm.hand_step(
+            qm,
+            hand_goal - OBS.hand_position(obs),
+            locked=self.locked,
+            align=(0, self.rotation[:, 0]),
+            preferred=preferred,
+        )
         q[held] = self.held[held]
         q[GRIPPER] = jaw
         return self.track(np.clip(q, arm.lower, arm.upper))
@@ -232,13 +258,17 @@ class Grasp:
 
     def lined_up(self, height: float) -> np.ndarray:
         """The hand position that puts the object just inside the fixed jaw, at `height`."""
-        return np.r_[self.env.plant.object_position[:2] - self.inside_fixed_jaw * self.rotation[:2, 0], height]
+        return np.r_[
+            self.env.plant.object_position[:2] - self.inside_fixed_jaw * self.rotation[:2, 0], height
+        ]
 
     def off_line(self, obs: np.ndarray, height: float) -> tuple[float, float]:
         """(m, rad) from the lined-up hand position and the square closing axis."""
         hand = self.arm.frame_placement(self.model_q(obs)).rotation
-        return (float(np.linalg.norm(self.lined_up(height) - OBS.hand_position(obs))),
-                float(np.arccos(np.clip(hand[:, 0] @ self.rotation[:, 0], -1.0, 1.0))))
+        return (
+            float(np.linalg.norm(self.lined_up(height) - OBS.hand_position(obs))),
+            float(np.arccos(np.clip(hand[:, 0] @ self.rotation[:, 0], -1.0, 1.0))),
+        )
 
 
 def grasp_and_lift(policy: Policy | Deployable, faults: FaultSet, seed: int = 0) -> dict:
@@ -259,5 +289,10 @@ def grasp_and_lift(policy: Policy | Deployable, faults: FaultSet, seed: int = 0)
     for phase in (grasp.transit, grasp.line_up, grasp.descend, grasp.close, grasp.lift_and_hold):
         obs = phase(obs)
     rise = float(env.plant.object_position[2] - start[2])
-    return {"reached": bool(info["is_success"]), "object_rise_m": rise, "lifted": bool(rise >= LIFTED),
-            "reach_error_m": info["position_error_m"], "final_hand_z_m": float(OBS.hand_position(obs)[2])}
+    return {
+        "reached": bool(info["is_success"]),
+        "object_rise_m": rise,
+        "lifted": bool(rise >= LIFTED),
+        "reach_error_m": info["position_error_m"],
+        "final_hand_z_m": float(OBS.hand_position(obs)[2]),
+    }

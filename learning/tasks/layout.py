@@ -1,4 +1,5 @@
 """The reach observation's layout, in one place: every reader slices through `OBS`."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,7 +11,8 @@ from bpm_control.models.plant import NQ
 
 @dataclass(frozen=True)
 class ObsLayout:
-    """encoders q (nq) | observed hand position (3) | hand quaternion xyzw (4) | target (3) | target − hand (3)."""
+    """encoders q (nq) | observed hand position (3) | hand quaternion xyzw (4) | target (3) |
+    target − hand (3)."""
 
     nq: int = NQ
 
@@ -38,7 +40,9 @@ class ObsLayout:
     def size(self) -> int:
         return self.nq + 13
 
-    def build(self, q: np.ndarray, hand: np.ndarray, quaternion: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def build(
+        self, q: np.ndarray, hand: np.ndarray, quaternion: np.ndarray, target: np.ndarray
+    ) -> np.ndarray:
         """One observation (float32)."""
         return np.concatenate([q, hand, quaternion, target, target - hand]).astype(np.float32)
 

@@ -1,13 +1,15 @@
 """The reach task as a Gymnasium env: the policy sets joint targets at 20 Hz, the QP layer and DART
 run underneath at the inner rate."""
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
 from bpm_control.controllers import ControlResult, FaultBelief, QPConfig, QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
 from bpm_control.learning.tasks.layout import OBS
@@ -47,18 +49,29 @@ class ReachEnv(gym.Env):
     """Reach a target on the table with the gripper pointing down.
 
     Observation (21, laid out by `OBS`): encoder angles q (8), observed EE position (3) and quaternion
-    xyzw (4), target position (3), target − EE (3). Action (8) in [-1, 1]: joint-angle increments, q* = q + a·Δq_max.
+    xyzw (4), target position (3), target − EE (3). Action (8) in [-1, 1]: joint-angle increments,
+    q* = q + a·Δq_max.
     Faults: ``reset(options={"faults": "frozen:2"})`` (a FaultSet or a spec string); they persist
     over later resets until other faults are given (``"none"`` heals the arm).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, faults: FaultSet | str | None = None, seed: int | None = None, arm: Arm | None = None,
-                 with_object: bool = False, plant: str | Plant = "dart", render_mode: str | None = None,
-                 fault_model: Callable[[Plant], Any] | None = None, **config: Any) -> None:
+    def __init__(
+        self,
+        faults: FaultSet | str | None = None,
+        seed: int | None = None,
+        arm: Arm | None = None,
+        with_object: bool = False,
+        plant: str | Plant = "dart",
+        render_mode: str | None = None,
+        fault_model: Callable[[Plant], Any] | None = None,
+        **config: Any,
+    ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode={render_mode!r}; expected one of {self.metadata['render_modes']} or None")
+            raise ValueError(
+                f"render_mode={render_mode!r}; expected one of {self.metadata['render_modes']} or None"
+            )
         self.render_mode = render_mode
         self.config = ReachConfig(**config)
         self.arm = arm if arm is not None else Arm.default()
@@ -68,14 +81,22 @@ class ReachEnv(gym.Env):
             self.config.controller = {**SERVO_SETTINGS, **self.config.controller}
         inner = self.config.policy_dt / self.plant.dt
         if abs(inner - round(inner)) > 1e-9:
-            raise ValueError(f"policy_dt={self.config.policy_dt} is not a multiple of the plant's dt={self.plant.dt}")
+            raise ValueError(
+                f"policy_dt={self.config.policy_dt} is not a multiple of the plant's dt={self.plant.dt}"
+            )
         self.inner_steps = int(round(inner))
-        self.qp_config = QPConfig.with_overrides(None, self.config.controller)  # what the safety layer plans with
+        self.qp_config = QPConfig.with_overrides(
+            None, self.config.controller
+        )  # what the safety layer plans with
         # fault_model(plant): what the safety layer plans with instead of its own fault estimator
         # (the oracle's TrueFaultModel, told the plant's faults); None: the estimator
         self.fault_model = None if fault_model is None else fault_model(self.plant)
-        self.controller = QPController(self.arm, dt=self.plant.dt, config=self.qp_config,
-                                       estimator="default" if self.fault_model is None else self.fault_model)
+        self.controller = QPController(
+            self.arm,
+            dt=self.plant.dt,
+            config=self.qp_config,
+            estimator="default" if self.fault_model is None else self.fault_model,
+        )
         self._last_result: ControlResult | None = None
         self.faults = _as_faults(faults)
         n = self.arm.nq
@@ -102,7 +123,9 @@ class ReachEnv(gym.Env):
         except (TypeError, ValueError):
             target = np.full(0, np.nan)
         if target.shape != (3,) or not np.isfinite(target).all():
-            raise ValueError(f"reset option target must be 3 finite coordinates (m), got {options.get('target')!r}")
+            raise ValueError(
+                f"reset option target must be 3 finite coordinates (m), got {options.get('target')!r}"
+            )
         self.target = target
         self._measurement = self.plant.reset(options.get("q0", HOME))
         if getattr(self.plant, "object", None) is not None:  # the object to grasp stands where the target is
@@ -124,7 +147,9 @@ class ReachEnv(gym.Env):
         if self._measurement is None:
             raise RuntimeError("call reset() before step()")
         a = np.clip(a, -1.0, 1.0)
-        return self.track(np.clip(self._measurement.q + a * self.action_scale, self.arm.lower, self.arm.upper))
+        return self.track(
+            np.clip(self._measurement.q + a * self.action_scale, self.arm.lower, self.arm.upper)
+        )
 
     def track(self, q_target: np.ndarray):
         """One policy period toward a joint target (what `step` does after scaling the action)."""
@@ -140,7 +165,9 @@ class ReachEnv(gym.Env):
             self.solve_counts.add(r.status, r.solver_error)
         self._t += 1
         info = self._info((self_contacts, table_contacts), fallbacks, recoveries)
-        reward = reach_reward(info["position_error_m"], info["orientation_error_rad"], self.config.orientation_weight)
+        reward = reach_reward(
+            info["position_error_m"], info["orientation_error_rad"], self.config.orientation_weight
+        )
         terminated = bool(info["is_success"] and self.config.terminate_on_success)
         truncated = self._t >= self.config.max_steps
         return self._observation(), float(reward), terminated, truncated, info
@@ -156,12 +183,20 @@ class ReachEnv(gym.Env):
         if skeleton is not None:  # the physical links, hidden faults and all
             q = skeleton.getPositions()
         else:
-            q = np.clip(self._measurement.q if self._measurement is not None else HOME, self.arm.lower, self.arm.upper)
-        points = np.array([[0.0, 0.0, 0.0]] + [self.arm.frame_placement(q, f).translation for f in self._render_frames])
+            q = np.clip(
+                self._measurement.q if self._measurement is not None else HOME, self.arm.lower, self.arm.upper
+            )
+        points = np.array(
+            [[0.0, 0.0, 0.0]] + [self.arm.frame_placement(q, f).translation for f in self._render_frames]
+        )
         faulty = np.zeros(self.arm.nq, dtype=bool)
         for j in self.faults.joints:
             faulty[j - 1] = True
-        obj = getattr(self.plant, "object_position", None) if getattr(self.plant, "object", None) is not None else None
+        obj = (
+            getattr(self.plant, "object_position", None)
+            if getattr(self.plant, "object", None) is not None
+            else None
+        )
         return render_frame(points, self.target, obj, faulty)
 
     @property
@@ -229,15 +264,24 @@ class ReachEnv(gym.Env):
         }
 
     def _is_success(self, position_error: float, angle_error: float) -> bool:
-        return is_success(position_error, angle_error, self.config.success_position, self.config.success_angle_deg)
+        return is_success(
+            position_error, angle_error, self.config.success_position, self.config.success_angle_deg
+        )
 
-    def relabel(self, obs: np.ndarray, next_obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    def relabel(
+        self, obs: np.ndarray, next_obs: np.ndarray, goal: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float, bool]:
         """The same transition with another target (hindsight relabelling): obs', next_obs', r, terminated."""
         obs, next_obs = OBS.with_target(obs, goal), OBS.with_target(next_obs, goal)
         pos_err = float(np.linalg.norm(OBS.hand_position(next_obs) - goal))
         ang_err = orientation_error(OBS.hand_quaternion(next_obs))
         reward = reach_reward(pos_err, ang_err, self.config.orientation_weight)
-        return obs, next_obs, reward, bool(self._is_success(pos_err, ang_err) and self.config.terminate_on_success)
+        return (
+            obs,
+            next_obs,
+            reward,
+            bool(self._is_success(pos_err, ang_err) and self.config.terminate_on_success),
+        )
 
     @staticmethod
     def achieved_goal(obs: np.ndarray) -> np.ndarray:
@@ -264,10 +308,14 @@ class SolveCounts:
             self.solver_errors += 1
             self.first_solver_error = self.first_solver_error or solver_error
 
-    def merged(self, other: "SolveCounts") -> "SolveCounts":
-        return SolveCounts(self.steps + other.steps, self.recoveries + other.recoveries, self.brakes + other.brakes,
-                           self.solver_errors + other.solver_errors,
-                           self.first_solver_error or other.first_solver_error)
+    def merged(self, other: SolveCounts) -> SolveCounts:
+        return SolveCounts(
+            self.steps + other.steps,
+            self.recoveries + other.recoveries,
+            self.brakes + other.brakes,
+            self.solver_errors + other.solver_errors,
+            self.first_solver_error or other.first_solver_error,
+        )
 
 
 PLANTS = ("dart", "dart-servo")  # by name; any object with the Plant protocol works too
@@ -277,9 +325,13 @@ def make_plant(plant: str | Plant, arm: Arm, with_object: bool, seed: int) -> tu
     """(the plant, whether it is driven by position servos) for a name or a Plant object."""
     if isinstance(plant, str):
         if plant not in PLANTS:
-            raise ValueError(f"unknown plant {plant!r}; expected one of {', '.join(PLANTS)} or a Plant object")
+            raise ValueError(
+                f"unknown plant {plant!r}; expected one of {', '.join(PLANTS)} or a Plant object"
+            )
         actuation = Actuation.SERVO if plant == "dart-servo" else Actuation.TORQUE
-        return DartPlant(arm, with_object=with_object, seed=seed, actuation=actuation), actuation is Actuation.SERVO
+        return DartPlant(
+            arm, with_object=with_object, seed=seed, actuation=actuation
+        ), actuation is Actuation.SERVO
     for name in ("reset", "apply", "step", "inject", "close"):
         if not callable(getattr(plant, name, None)):
             raise ValueError(f"plant {type(plant).__name__} has no {name}() (the Plant protocol)")

@@ -10,6 +10,7 @@ its DDPG / SAC / TD3) trains it without a wrapper.
 The tilt is part of the goal because HerReplayBuffer does not keep info dicts by default: the
 reward must follow from the goals alone. A relabelled goal asks for the tilt the arm reached then.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -32,16 +33,24 @@ class ReachGoalEnv(gym.Env):
         config.setdefault("terminate_on_success", False)
         self.reach = ReachEnv(faults=faults, seed=seed, **config)
         goal = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
-        self.observation_space = gym.spaces.Dict({
-            "observation": gym.spaces.Box(-np.inf, np.inf, (OBS.nq + 7,), np.float32),
-            "achieved_goal": goal, "desired_goal": goal})
+        self.observation_space = gym.spaces.Dict(
+            {
+                "observation": gym.spaces.Box(-np.inf, np.inf, (OBS.nq + 7,), np.float32),
+                "achieved_goal": goal,
+                "desired_goal": goal,
+            }
+        )
         self.action_space = self.reach.action_space
 
     def _split(self, flat: np.ndarray) -> dict[str, np.ndarray]:
         tilt = orientation_error(flat[OBS.quaternion])
-        return {"observation": np.concatenate([flat[OBS.q], flat[OBS.hand], flat[OBS.quaternion]]).astype(np.float32),
-                "achieved_goal": np.r_[flat[OBS.hand], tilt].astype(np.float32),
-                "desired_goal": np.r_[flat[OBS.target], 0.0].astype(np.float32)}
+        return {
+            "observation": np.concatenate([flat[OBS.q], flat[OBS.hand], flat[OBS.quaternion]]).astype(
+                np.float32
+            ),
+            "achieved_goal": np.r_[flat[OBS.hand], tilt].astype(np.float32),
+            "desired_goal": np.r_[flat[OBS.target], 0.0].astype(np.float32),
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -52,7 +61,9 @@ class ReachGoalEnv(gym.Env):
         flat, reward, terminated, truncated, info = self.reach.step(action)
         return self._split(flat), reward, terminated, truncated, info
 
-    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray | float:
+    def compute_reward(
+        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
+    ) -> np.ndarray | float:
         """The reward for (batches of) achieved / desired goals (`info` is not needed)."""
         achieved, desired = np.asarray(achieved_goal, float), np.asarray(desired_goal, float)
         distance = np.linalg.norm(achieved[..., :3] - desired[..., :3], axis=-1)

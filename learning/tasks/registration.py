@@ -1,8 +1,10 @@
 """The Gymnasium ids of the reach task, registered on import of `bpm_control.learning` (the env
 modules themselves load on `gymnasium.make`)."""
+
 from __future__ import annotations
 
 import gymnasium as gym
+
 from bpm_control.learning.tasks.success import EPISODE_STEPS
 
 ENVS = {

@@ -1,5 +1,6 @@
 """An offscreen picture of the arm (matplotlib's Agg canvas: no display, no GPU), for
 `render_mode="rgb_array"` and so for Gymnasium's RecordVideo."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -10,8 +11,13 @@ FRAME_SIZE = (480, 480)  # height, width in pixels
 DPI = 100
 
 
-def render_frame(points: np.ndarray, target: np.ndarray, object_position: np.ndarray | None = None,
-                 faulty: np.ndarray | None = None, size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
+def render_frame(
+    points: np.ndarray,
+    target: np.ndarray,
+    object_position: np.ndarray | None = None,
+    faulty: np.ndarray | None = None,
+    size: tuple[int, int] = FRAME_SIZE,
+) -> np.ndarray:
     """An RGB image (uint8, size + (3,)) of the arm as the polyline through `points` (joint origins
     from the base to the hand, world frame), the table's workspace, the target and the object;
     the link a joint in `faulty` (bool per joint) moves is drawn red."""
@@ -28,7 +34,7 @@ def render_frame(points: np.ndarray, target: np.ndarray, object_position: np.nda
     ax.plot_surface(xx, yy, np.zeros_like(xx), color="0.85", alpha=0.6)
     for i in range(len(points) - 1):  # segment i is link i, moved by joint i (segment 0: the base post)
         bad = faulty is not None and 1 <= i <= len(faulty) and bool(faulty[i - 1])
-        ax.plot(*points[i:i + 2].T, color="tab:red" if bad else "tab:blue", linewidth=4)
+        ax.plot(*points[i : i + 2].T, color="tab:red" if bad else "tab:blue", linewidth=4)
     ax.scatter(*points[:-1].T, color="black", s=12)
     ax.scatter(*target, color="tab:green", s=60, marker="x")
     if object_position is not None:

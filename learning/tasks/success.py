@@ -1,4 +1,5 @@
 """What counts as a reach: the success thresholds, the orientation error and the reward."""
+
 from __future__ import annotations
 
 import math
@@ -20,10 +21,16 @@ def orientation_error(quat_xyzw: np.ndarray) -> float:
     return float(math.acos(np.clip(approach @ DOWN, -1.0, 1.0)))
 
 
-def reach_reward(position_error: float, angle_error: float, orientation_weight: float = ORIENTATION_WEIGHT) -> float:
+def reach_reward(
+    position_error: float, angle_error: float, orientation_weight: float = ORIENTATION_WEIGHT
+) -> float:
     return -(position_error + orientation_weight * angle_error)
 
 
-def is_success(position_error: float, angle_error: float, position_tol: float = SUCCESS_POSITION_M,
-               angle_tol_deg: float = SUCCESS_ANGLE_DEG) -> bool:
+def is_success(
+    position_error: float,
+    angle_error: float,
+    position_tol: float = SUCCESS_POSITION_M,
+    angle_tol_deg: float = SUCCESS_ANGLE_DEG,
+) -> bool:
     return bool(position_error <= position_tol and angle_error <= math.radians(angle_tol_deg))
