@@ -67,11 +67,8 @@ class QPConfig:
     setpoint: str = "one_step"
     setpoint_lead: float = 0.05
     # the torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or "static"
-    # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop). Measured:
-    # "static" lets DART's servo plant (links with inertia) lag the QP's braking plan — 194–574
-    # contacts on 7 of the 9 default servo families. (A servo emulated without link inertia follows
-    # "static" better — tracked IK targets 20 / 20 within 2 cm against 6 / 20 — but with the links'
-    # inertia in the emulator "planned" agrees with DART: 15–19 / 20.)
+    # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop; with it DART's
+    # servo plant, whose links have inertia, lags the QP's braking plan)
     setpoint_feedforward: str = "planned"
     servo_models: tuple[str, ...] = ARM_SERVOS  # joints 1..7 (their loop constants shape the set-point)
 
@@ -139,5 +136,5 @@ def per_joint(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
 # What a position-servo plant needs from the QP layer (ReachEnv, the demo and the safety runs take
 # it from here): the leading set-point, and a damper horizon longer than the servos' lag — an MX-106
 # holding speed v sits b·v/k ≈ 0.08 s·v behind its goal, so approaches are slowed over 0.15 s
-# instead of 0.05 s (measured: 0 DART contacts on the adversarial families; 0.05 s gives 10–89).
+# instead of 0.05 s.
 SERVO_SETTINGS: dict = {"setpoint": "leading", "damper_time": 0.15}

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from bpm_control.controllers.config import QPConfig, per_joint
+from bpm_control.controllers.config import SERVO_SETTINGS, QPConfig, per_joint
 from bpm_control.controllers.disturbance import DisturbanceObserver
 from bpm_control.controllers.fallback import (
     brake_acceleration,
@@ -49,7 +49,7 @@ from bpm_control.controllers.torque import torque_rows
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
 from bpm_control.estimation.fault_belief import FaultBelief
 from bpm_control.estimation.fault_estimator import FaultEstimator
-from bpm_control.models.arm import Arm
+from bpm_control.models.arm import Arm, DistanceRows
 from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.models.plant import (
     DEFAULT_DT,
@@ -80,6 +80,28 @@ class PlanningModel:
     hidden: bool
     unproven: np.ndarray
     imprecise: bool = False  # an imprecise joint is believed: the model is off by an error it cannot see
+
+
+@dataclass
+class StepProblem:
+    """One step's QP: the dynamics it was built on, the acceleration bounds (with the velocity
+    bounds they came from), the tracking objective, and the torque and margin rows."""
+
+    M: np.ndarray
+    h: np.ndarray
+    observer: DisturbanceObserver | None
+    rows: DistanceRows
+    velocity_cap: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    v_lo: np.ndarray
+    v_up: np.ndarray
+    P: np.ndarray
+    cost: np.ndarray
+    G_tau: np.ndarray
+    h_tau: np.ndarray
+    G_d: np.ndarray
+    h_d: np.ndarray
 
 
 class QPController:
@@ -141,6 +163,15 @@ class QPController:
         self.last_result: ControlResult | None = None
 
     # --- public --------------------------------------------------------------------------------
+    @classmethod
+    def for_plant(cls, arm: Arm, plant: Any, **settings: Any) -> QPController:
+        """A controller for `plant`: its control period, and for a plant of position servos
+        (`plant.actuation` is `Actuation.SERVO`: DART's servo plant, the Dynamixel bus) the settings
+        that go with them (the leading set-point, slower dampers); `settings` override either."""
+        actuation = Actuation.parse(getattr(plant, "actuation", Actuation.TORQUE))
+        base = SERVO_SETTINGS if actuation is Actuation.SERVO else {}
+        return cls(arm, dt=plant.dt, **{**base, **settings})
+
     def declare_frozen(self, joints: Iterable[int]) -> None:
         """Tell the controller that these joints (numbered 1..7) are locked."""
         for j in joints:
@@ -180,22 +211,48 @@ class QPController:
 
     def solve(self, measurement: Measurement, q_target: np.ndarray) -> ControlResult:
         """One inner step: assemble the QP from its constraint families, solve, fall back if need be."""
-        c, dt, t0 = self.config, self.dt, time.perf_counter()
+        t0 = time.perf_counter()
         q_star = self.arm.check_q(q_target, "q_target")
         if not (np.isfinite(measurement.q).all() and np.isfinite(measurement.dq).all()):
             return self._bad_measurement()
-        dq = measurement.dq
         self._last_good_q = measurement.q.copy()
         plan = self._planning_model(measurement)
+        timings = {"estimator": time.perf_counter() - t0}
+        problem = self._assemble(measurement, q_star, plan, timings)
+        t = time.perf_counter()
+        errors_before = self.qp.errors
+        x, slack, status = self._solve_or_recover(problem)
+        solver_error = self.qp.last_error if self.qp.errors > errors_before else None
+        timings["solve"] = time.perf_counter() - t
+        braking = x is None
+        if x is None:  # the brake; a backend that raised is reported as such, not as infeasibility
+            x = self._brake(problem, measurement.dq, plan.locked)
+            status = "brake" if solver_error is None else "solver_error"
+        command = self._command(
+            x, problem.M, problem.h, measurement.q, measurement.dq, q_star, braking, problem.velocity_cap
+        )
+        if problem.observer is not None:
+            problem.observer.record(command.tau)
+        self._record_command(command, measurement.dq + x * self.dt, braking, measurement.q)
+        self.last_result = self._result(
+            command, x, braking, status, solver_error, problem, plan, slack, timings
+        )
+        return self.last_result
+
+    def _assemble(
+        self, measurement: Measurement, q_star: np.ndarray, plan: PlanningModel, timings: dict[str, float]
+    ) -> StepProblem:
+        """Every constraint family's bounds and rows for this step, from the planning model."""
+        c, dt, dq = self.config, self.dt, measurement.dq
         q, locked = plan.q, plan.locked
-        t_est = time.perf_counter()
+        t = time.perf_counter()
         M, h = self._dynamics(q, dq)
         observer = self._disturbance_observer()
         if observer is not None:  # plan with what the model does not explain (a held object's load)
             h = h - observer.update(M, h, dq, locked)
-        t_dyn = time.perf_counter()
+        timings["dynamics"], t = time.perf_counter() - t, time.perf_counter()
         rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)
-        t_dist = time.perf_counter()
+        timings["distances"], t = time.perf_counter() - t, time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         velocity_cap = self._velocity_limit * speed
         lb, ub, v_lo, v_up = acceleration_bounds(
@@ -203,9 +260,8 @@ class QPController:
         )
         lb, ub = self._probe_bounds(lb, ub, v_lo, v_up, dq, q_star - measurement.q, plan.probing)
         lb, ub = self._gentle_bounds(lb, ub, plan)
-        q_ref = reference_acceleration(
-            measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing
-        )  # encoders
+        # the reference from the encoders (what the target is set in), not from the planning model
+        q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)
         P, cost = tracking_objective(q_ref, c.regularization)
         G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
         G_d, h_d = damper_rows(
@@ -218,37 +274,63 @@ class QPController:
             c.separation_speed,
             c.margin,
         )
-        t_build = time.perf_counter()
-        errors_before = self.qp.errors
-        x, slack, status = self._solve_or_recover(P, cost, G_tau, h_tau, G_d, h_d, lb, ub)
-        solver_error = self.qp.last_error if self.qp.errors > errors_before else None
-        t_solve = time.perf_counter()
-        braking = x is None
-        if x is None:  # the brake; a backend that raised is reported as such, not as infeasibility
-            x = brake_solve(self.qp, G_tau, h_tau, lb, ub, dq, locked, dt)
-            x = brake_acceleration(M, h, dq, locked, self._tau_max, dt) if x is None else x
-            status = "brake" if solver_error is None else "solver_error"
-        command = self._command(x, M, h, measurement.q, dq, q_star, braking, velocity_cap)
-        if observer is not None:
-            observer.record(command.tau)
-        self._record_command(command, dq + x * dt, braking, measurement.q)
+        timings["build"] = time.perf_counter() - t
+        return StepProblem(
+            M=M,
+            h=h,
+            observer=observer,
+            rows=rows,
+            velocity_cap=velocity_cap,
+            lb=lb,
+            ub=ub,
+            v_lo=v_lo,
+            v_up=v_up,
+            P=P,
+            cost=cost,
+            G_tau=G_tau,
+            h_tau=h_tau,
+            G_d=G_d,
+            h_d=h_d,
+        )
+
+    def _brake(self, problem: StepProblem, dq: np.ndarray, locked: np.ndarray) -> np.ndarray:
+        """The brake QP; if even that fails, the clipped torques that stop the joints."""
+        x = brake_solve(self.qp, problem.G_tau, problem.h_tau, problem.lb, problem.ub, dq, locked, self.dt)
+        return (
+            brake_acceleration(problem.M, problem.h, dq, locked, self._tau_max, self.dt) if x is None else x
+        )
+
+    def _result(
+        self,
+        command: Command,
+        x: np.ndarray,
+        braking: bool,
+        status: str,
+        solver_error: str | None,
+        problem: StepProblem,
+        plan: PlanningModel,
+        slack: np.ndarray,
+        timings: dict[str, float],
+    ) -> ControlResult:
+        """The step's ControlResult: its command, status and which constraints bind."""
+        rows = problem.rows
         active = active_sets(
             x,
             braking,
-            lb,
-            ub,
-            v_lo,
-            v_up,
-            velocity_cap,
+            problem.lb,
+            problem.ub,
+            problem.v_lo,
+            problem.v_up,
+            problem.velocity_cap,
             command.tau,
             self._tau_max,
-            locked,
+            plan.locked,
             rows,
-            G_d,
-            h_d,
+            problem.G_d,
+            problem.h_d,
             slack,
         )
-        self.last_result = ControlResult(
+        return ControlResult(
             command=command,
             qdd=x,
             fallback=braking,
@@ -258,21 +340,14 @@ class QPController:
             active_velocity=active.velocity,
             active_torque=active.torque,
             active_pairs=active.pairs,
-            frozen=locked,
+            frozen=plan.locked,
             min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),
             max_slack=float(slack.max()) if len(slack) else 0.0,
             residual=plan.residual,
             hidden_fault=plan.hidden,
-            timings={
-                "estimator": t_est - t0,
-                "dynamics": t_dyn - t_est,
-                "distances": t_dist - t_dyn,
-                "build": t_build - t_dist,
-                "solve": t_solve - t_build,
-            },
+            timings=timings,
             belief=self.belief,
         )
-        return self.last_result
 
     def _bad_measurement(self) -> ControlResult:
         """Non-finite encoders or velocities: hold where the arm last was, learn nothing from it."""
@@ -318,7 +393,14 @@ class QPController:
             residual = self._blind_residual(measurement, q)
             none = np.zeros(nv, dtype=bool)
             return PlanningModel(
-                q, locked, none, np.zeros(nv), 0.0, residual, residual > c.mismatch_threshold, none
+                q=q,
+                locked=locked,
+                probing=none,
+                u=np.zeros(nv),
+                reach=0.0,
+                residual=residual,
+                hidden=residual > c.mismatch_threshold,
+                unproven=none,
             )
         self.belief = b = self.estimator.update(measurement, self._last_command)
         probing = np.zeros(nv, dtype=bool)
@@ -333,15 +415,15 @@ class QPController:
         unproven = np.zeros(nv, dtype=bool)
         unproven[: len(b.proven)] = ~b.proven & ~b.locked
         return PlanningModel(
-            q + b.model_offset(),
-            locked,
-            probing & ~self.declared_frozen,
-            u,
-            LEVER_ARM * float(u.sum()),
-            residual,
-            not b.converged,
-            unproven,
-            bool(b.imprecision_rad.any()),
+            q=q + b.model_offset(),
+            locked=locked,
+            probing=probing & ~self.declared_frozen,
+            u=u,
+            reach=LEVER_ARM * float(u.sum()),
+            residual=residual,
+            hidden=not b.converged,
+            unproven=unproven,
+            imprecise=bool(b.imprecision_rad.any()),
         )
 
     def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
@@ -390,13 +472,25 @@ class QPController:
         if self.estimator is None and self.config.stall_detection:
             self.stall.commanded(v_next)
 
-    def _solve_or_recover(self, P, cost, G_tau, h_tau, G_d, h_d, lb, ub):
+    def _solve_or_recover(self, problem: StepProblem) -> tuple[np.ndarray | None, np.ndarray, str]:
         """The hard QP; if infeasible, the recovery QP; (q̈ or None, slack, status)."""
-        x = self.qp.solve(P, cost, np.vstack([G_tau, G_d]), np.concatenate([h_tau, h_d]), lb, ub)
-        slack, status = np.zeros(len(h_d)), "ok"
-        if x is None and len(h_d):
+        p = problem
+        x = self.qp.solve(
+            p.P, p.cost, np.vstack([p.G_tau, p.G_d]), np.concatenate([p.h_tau, p.h_d]), p.lb, p.ub
+        )
+        slack, status = np.zeros(len(p.h_d)), "ok"
+        if x is None and len(p.h_d):
             recovered = recovery_solve(
-                self.qp, P, cost, G_tau, h_tau, G_d, h_d, lb, ub, self.config.recovery_tracking_weight
+                self.qp,
+                p.P,
+                p.cost,
+                p.G_tau,
+                p.h_tau,
+                p.G_d,
+                p.h_d,
+                p.lb,
+                p.ub,
+                self.config.recovery_tracking_weight,
             )
             if recovered is not None and recovered[1].max() <= self.config.recovery_slack_limit:
                 (x, slack), status = recovered, "recovery"

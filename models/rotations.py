@@ -2,7 +2,7 @@
 
 eigenpy 3.13 (Pinocchio 4.1's bindings) leaks 80 bytes on every `pin.Quaternion(R)` whose `R` is a
 C-ordered numpy array (a DART transform's rotation is one); a column-major copy does not leak
-(measured by `scripts/memory_profile.py`: 0.077 MB per 1,000 control steps before, 0 after).
+(`scripts/memory_profile.py` shows the difference).
 """
 
 from __future__ import annotations

@@ -30,9 +30,8 @@ from bpm_control.sim.world import (
 )
 
 DEFAULT_SIM_DT = 0.0025  # DART time step (2 per control period)
-# servo actuation: 8 per period — the stiff loops of the light AX-12A wrist joints are a step artefact
-# away from overshooting their motors' no-load speed: measured on the adversarial families, 6 % at
-# 2.5 ms, up to 15 % (and 28 table contacts) at 1.25 ms under imprecise faults, ≤ 4.5 % and none at 0.625 ms
+# servo actuation: 8 per period — the stiff loops of the light AX-12A wrist joints overshoot their
+# motors' no-load speed in DART at coarser steps (a step artefact, not the servos)
 SERVO_SIM_DT = 0.000625
 ACTUATIONS = tuple(a.value for a in Actuation)
 

@@ -251,3 +251,17 @@ def test_a_killed_writers_temp_files_are_removed_on_the_next_start(tmp_path):
         progress=False,
     )
     assert not stale.exists() and (tmp_path / "report.json").exists()
+
+
+def test_every_method_is_built_behind_one_protocol():
+    """One builder per registered method, each object with learn / policy / summary / save, and a
+    run that names no method (no per-method branch)."""
+    import inspect
+
+    from bpm_control.campaign import run
+    from bpm_control.campaign.adapters import BUILDERS
+    from bpm_control.campaign.methods import METHODS
+
+    assert set(BUILDERS) == set(METHODS)
+    source = inspect.getsource(run)
+    assert [name for name in METHODS if f'"{name}"' in source] == []

@@ -13,24 +13,19 @@ import pytest
 from bpm_control.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-# four π0 runs, one worker: each is a few evaluation episodes, so runs are still queued when the signal comes
-EVALUATE = [
-    "evaluate",
-    "--modes",
-    "frozen",
-    "--degrees",
-    "1",
-    "--seeds",
-    "4",
-    "--methods",
-    "pi0",
-    "--episodes",
-    "0",
-    "--eval-episodes",
-    "3",
-    "--workers",
-    "1",
-]
+
+
+def evaluate_args(
+    out: Path, seeds: int = 1, eval_episodes: int = 1, methods: str = "pi0", *extra: str
+) -> list[str]:
+    """`evaluate` on frozen degree 1 with π0-like cheap runs (no adaptation episodes), one worker."""
+    return [
+        *f"evaluate --modes frozen --degrees 1 --seeds {seeds} --methods {methods} --episodes 0 "
+        f"--eval-episodes {eval_episodes} --workers 1 --out".split(),
+        str(out),
+        *extra,
+        "--json",
+    ]
 
 
 def _cli(*args: str) -> subprocess.Popen:
@@ -59,7 +54,7 @@ def _wait_for(condition, timeout: float, what: str) -> None:
 
 def test_evaluate_stops_on_sigint_within_seconds_and_resumes_without_repeating_a_run(tmp_path):
     report = tmp_path / "report.json"
-    child = _cli(*EVALUATE, "--out", str(tmp_path), "--json")
+    child = _cli(*evaluate_args(tmp_path, seeds=4, eval_episodes=3))
     try:
         _wait_for(lambda: _recorded(report) or child.poll() is not None, 120, "the first recorded run")
         assert child.poll() is None, child.communicate()
@@ -79,7 +74,7 @@ def test_evaluate_stops_on_sigint_within_seconds_and_resumes_without_repeating_a
     assert (
         f"interrupted: {len(kept)} of 4 runs recorded in {report}; rerun the same command to resume" in text
     )
-    assert main([*EVALUATE, "--out", str(tmp_path), "--json"]) == 0
+    assert main(evaluate_args(tmp_path, seeds=4, eval_episodes=3)) == 0
     final = _recorded(report)
     assert sorted(r["seed"] for r in final) == [0, 1, 2, 3]
     for run in kept:  # the finished runs were kept as they were, not run again
@@ -111,31 +106,7 @@ def test_pretrain_checkpoints_the_finished_episodes_on_sigterm(tmp_path):
 
 
 def _tiny_report(tmp_path: Path) -> Path:
-    assert (
-        main(
-            [
-                "evaluate",
-                "--modes",
-                "frozen",
-                "--degrees",
-                "1",
-                "--seeds",
-                "1",
-                "--methods",
-                "pi0",
-                "--episodes",
-                "0",
-                "--eval-episodes",
-                "1",
-                "--workers",
-                "1",
-                "--out",
-                str(tmp_path),
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert main(evaluate_args(tmp_path)) == 0
     return tmp_path / "report.json"
 
 
@@ -144,28 +115,7 @@ def test_a_report_missing_a_setting_is_refused_naming_it(tmp_path, capsys):
     report = json.loads(path.read_text())
     del report["config"]["eval_episodes"]
     path.write_text(json.dumps(report))
-    code = main(
-        [
-            "evaluate",
-            "--modes",
-            "frozen",
-            "--degrees",
-            "1",
-            "--seeds",
-            "1",
-            "--methods",
-            "pi0",
-            "--episodes",
-            "0",
-            "--eval-episodes",
-            "2",
-            "--workers",
-            "1",
-            "--out",
-            str(tmp_path),
-            "--json",
-        ]
-    )
+    code = main(evaluate_args(tmp_path, eval_episodes=2))
     assert code == 2
     assert "report.json records no 'eval_episodes' setting" in capsys.readouterr().err
     assert json.loads(path.read_text()) == report  # untouched
@@ -197,32 +147,7 @@ def test_a_corrupt_report_is_refused_before_any_prior_is_trained(tmp_path, capsy
 
 def test_force_new_sets_an_unreadable_report_aside(tmp_path):
     (tmp_path / "report.json").write_text("{half a report")
-    assert (
-        main(
-            [
-                "evaluate",
-                "--modes",
-                "frozen",
-                "--degrees",
-                "1",
-                "--seeds",
-                "1",
-                "--methods",
-                "pi0",
-                "--episodes",
-                "0",
-                "--eval-episodes",
-                "1",
-                "--workers",
-                "1",
-                "--out",
-                str(tmp_path),
-                "--force-new",
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert main(evaluate_args(tmp_path, 1, 1, "pi0", "--force-new")) == 0
     backups = list(tmp_path.glob("report.json.bak-*"))
     assert len(backups) == 1 and backups[0].read_text() == "{half a report"
     assert len(json.loads((tmp_path / "report.json").read_text())["runs"]) == 1
@@ -235,28 +160,7 @@ def test_an_output_that_cannot_be_written_is_one_line_and_the_report_stays(tmp_p
     for name in ("learning_curves.png", "claims.md"):
         (tmp_path / name).unlink()
         (tmp_path / name).mkdir()  # EISDIR: a figure's path is a directory
-        code = main(
-            [
-                "evaluate",
-                "--modes",
-                "frozen",
-                "--degrees",
-                "1",
-                "--seeds",
-                "1",
-                "--methods",
-                "pi0",
-                "--episodes",
-                "0",
-                "--eval-episodes",
-                "1",
-                "--workers",
-                "1",
-                "--out",
-                str(tmp_path),
-                "--json",
-            ]
-        )
+        code = main(evaluate_args(tmp_path))
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 1 and len(err) == 1 and err[0].startswith("bpm-control: error: ") and name in err[0], (
             err
@@ -282,7 +186,7 @@ def test_an_unwritable_directory_is_refused_before_the_work(tmp_path, capsys):
     locked.mkdir()
     locked.chmod(0o500)
     try:
-        code = main(["evaluate", "--methods", "pi0", "--out", str(locked / "campaign"), "--json"])
+        code = main(evaluate_args(locked / "campaign"))
     finally:
         locked.chmod(0o700)
     assert code == 2 and "is not writable" in capsys.readouterr().err

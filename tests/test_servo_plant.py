@@ -99,3 +99,24 @@ def test_the_gripper_servo_profiles_its_goal_and_squeezes_when_blocked():
     assert f == pytest.approx(5.0)
     with pytest.raises(ValueError, match="speed"):
         GripperServo(speed=float("nan"))
+
+
+def test_a_controller_made_for_a_servo_plant_tracks_it(arm):
+    """QPController.for_plant takes the plant's period and actuation: on DART's servo plant the
+    leading set-point brings a joint to its target, where a controller made for torque misses it."""
+    errors = {}
+    for how in ("for_plant", "torque settings"):
+        plant = DartPlant(arm, with_object=False, actuation="servo")
+        m = plant.reset()
+        if how == "for_plant":
+            controller = QPController.for_plant(arm, plant)
+        else:
+            controller = QPController(arm, dt=plant.dt)
+        target = HOME.copy()
+        target[2] += 0.4
+        for _ in range(int(round(1.5 / plant.dt))):
+            plant.apply(controller.solve(m, target).command)
+            m = plant.step()
+        errors[how] = abs(m.q[2] - target[2])
+    assert errors["for_plant"] <= 0.03, errors
+    assert errors["torque settings"] > 0.1, errors

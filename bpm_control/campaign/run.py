@@ -7,24 +7,16 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+from bpm_control.campaign.adapters import BUILDERS, Adapter, BuildArgs
 from bpm_control.campaign.methods import METHODS, check_method
 from bpm_control.controllers.solver import SolverFailure
-from bpm_control.learning.baselines.finetune import (
-    LibraryFinetune,
-    ddpg_finetune,
-    ddpg_scratch,
-)
-from bpm_control.learning.baselines.itae import ITAE
-from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
-from bpm_control.learning.bpm.bpm import BPM
+from bpm_control.learning.baselines.oracle import TrueFaultModel
 from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.ensemble import MemberInfo
 from bpm_control.learning.bpm.library import PriorLibrary, fault_key
 from bpm_control.learning.common.episodes import summary_records
 from bpm_control.learning.common.evaluation import evaluate
-from bpm_control.learning.common.seeds import ORACLE_TRIAL_OFFSET
 from bpm_control.learning.ddpg.ddpg import DDPG
-from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
 
@@ -41,46 +33,6 @@ def episodes_to_success(records: list[dict]) -> int | None:
 
 def checkpoints(episodes: int) -> list[int]:
     return sorted({c for c in EVAL_CHECKPOINTS if c < episodes} | {episodes})
-
-
-class _Fixed:
-    """A policy that does not adapt (π0, the oracle): its trial episodes are plain episodes."""
-
-    def __init__(self, make_policy, seed: int) -> None:
-        self.make_policy, self.seed, self.records = make_policy, seed, []
-
-    def learn(self, env: ReachEnv, episodes: int, progress: bool) -> list[dict]:
-        if episodes:
-            trial = evaluate(
-                self.make_policy(env),
-                env,
-                episodes,
-                seed=self.seed + ORACLE_TRIAL_OFFSET,
-                first=len(self.records),
-            )
-            self.records += trial["episodes"]
-        return self.records
-
-    def policy(self, env: ReachEnv):
-        return self.make_policy(env)
-
-
-class _Learner:
-    """A learner with `learn(env, episodes=n)` (DDPG) or `learn(env, n)` (BPM, library fine-tune, IT&E)."""
-
-    def __init__(self, agent, records, policy) -> None:
-        self.agent, self._records, self._policy = agent, records, policy
-
-    def learn(self, env: ReachEnv, episodes: int, progress: bool) -> list[dict]:
-        if episodes:
-            if isinstance(self.agent, DDPG):
-                self.agent.learn(env, episodes=episodes, progress=progress)
-            else:
-                self.agent.learn(env, episodes, progress=progress)
-        return self._records()
-
-    def policy(self, env: ReachEnv):
-        return self._policy(env)
 
 
 def _library_members(
@@ -104,20 +56,11 @@ def make_adapter(
     library: PriorLibrary | None,
     leave_out: bool = True,
     bpm_config: BPMConfig | None = None,
-):
-    """The method's adapter (learn / policy) and the library pretraining seconds it draws on."""
-    if method == "oracle":
-        return _Fixed(lambda env: Oracle(env), seed), 0.0
-    if method == "itae":
-        itae = ITAE(seed=seed)
-        return _Learner(itae, lambda: itae.episodes, itae.policy), 0.0
-    prior = prior or load_pretrained()
-    if method == "pi0":
-        return _Fixed(lambda env: prior.act, seed), 0.0
-    members, infos, cost = (
-        _library_members(library, faults, leave_out) if METHODS[method].uses_library else ([], [], 0.0)
-    )
-    if METHODS[method].uses_library and not members:
+) -> tuple[Adapter, float]:
+    """The method's adapter and the library pretraining seconds it draws on."""
+    uses_library = METHODS[method].uses_library
+    members, infos, cost = _library_members(library, faults, leave_out) if uses_library else ([], [], 0.0)
+    if uses_library and not members:
         if library is not None and len(library):
             raise ValueError(
                 f"leave-one-out removed every prior of the library {str(library.directory)!r} for "
@@ -125,20 +68,7 @@ def make_adapter(
                 f"faults, or use --no-leave-out"
             )
         raise ValueError(f"method {method!r} needs a prior library (--library DIR)")
-    if method in ("bpm", "bpm-nofilter"):
-        config = bpm_config or BPMConfig()
-        config.filter = method == "bpm"
-        agent = BPM(prior, config, seed=seed, library=members, library_infos=infos)
-        return _Learner(agent, lambda: agent.episodes, agent.policy), cost
-    if method == "ddpg-finetune-library":
-        agent = LibraryFinetune(prior, members, infos, bpm_config, seed)
-        return _Learner(agent, lambda: agent.learner.state.episodes, lambda env: agent.act), cost
-    learner = (
-        ddpg_finetune(prior, seed)
-        if method == "ddpg-finetune"
-        else ddpg_scratch(prior.obs_dim, prior.act_dim, seed)
-    )
-    return _Learner(learner, lambda: learner.state.episodes, lambda env: learner.act), 0.0
+    return BUILDERS[method](BuildArgs(faults, seed, prior, members, infos, bpm_config)), cost
 
 
 def run_adaptation(
@@ -166,11 +96,10 @@ def run_adaptation(
     told = {"fault_model": TrueFaultModel} if METHODS[method].told_faults else {}
     env, eval_env = ReachEnv(faults=faults, seed=seed, **told), ReachEnv(faults=faults, **told)
     done, evals, records = 0, {}, []
-    fixed = isinstance(adapter, _Fixed)
     for c in checkpoints(episodes):
         records = adapter.learn(env, c - done, progress)
         done = c
-        if fixed and evals:  # a policy that does not adapt scores the same at every checkpoint
+        if adapter.fixed and evals:  # a policy that does not adapt scores the same at every checkpoint
             evals[c] = next(iter(evals.values()))
         else:
             evals[c] = evaluate(adapter.policy(eval_env), eval_env, eval_episodes, seed=seed)
@@ -193,17 +122,7 @@ def run_adaptation(
         "wall_s": time.perf_counter() - t,
         "library_pretraining_s": library_cost,
     }
-    agent = getattr(adapter, "agent", None)
-    if isinstance(agent, BPM):
-        run["bpm"] = {
-            "members": agent.member_names,
-            "learner_prior": agent.member_names[agent.learner_prior],
-            "accept_rate": [e["accept_rate"] for e in agent.episodes],
-            "proposer": [agent.member_names[e["proposer"]] for e in agent.episodes],
-            "beta": [e["beta"] for e in agent.episodes],
-        }
-    elif isinstance(agent, LibraryFinetune):
-        run["selected_prior"] = None if agent.selected is None else agent.ensemble.infos[agent.selected].name
+    run.update(adapter.summary())
     counts = env.solve_counts.merged(eval_env.solve_counts)
     run["controller"] = asdict(counts)
     if counts.steps and counts.solver_errors == counts.steps:
@@ -212,6 +131,5 @@ def run_adaptation(
             f"{method} on {faults}): {counts.first_solver_error}"
         )
     if save_policy is not None:
-        learner = agent.learner if isinstance(agent, (BPM, LibraryFinetune)) else agent
-        learner.save(save_policy, with_buffer=False)
+        adapter.save(save_policy)
     return run

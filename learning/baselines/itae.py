@@ -46,9 +46,7 @@ class ITAEConfig:
     sigma0: float = 0.15
     length_scale: float = 0.1
     # None: the length scale stays `length_scale` (Cully's fixed prior); (lo, hi): fitted to the trials
-    # by maximum marginal likelihood within these bounds after each one. Measured on development
-    # seeds 10–14 (degree 1): hand within 5 cm in training 0.20 → 0.37 (offset), 0.30 → 0.52 (frozen);
-    # the fit runs to the upper bound: a joint's fault moves the hand alike over the whole table
+    # by maximum marginal likelihood within these bounds after each one
     length_scale_bounds: tuple[float, float] | None = (0.05, 2.0)
     noise: float = 0.03
     kappa: float = 0.3

@@ -1,5 +1,5 @@
-"""Every choice of BPM's second reading, one field each. Defaults are the second reading's choices;
-where one was measured here, its comment says what against what (the others are not yet ablated)."""
+"""Every choice of BPM, one field each, with what it does. The measurements behind the defaults
+are in docs/experiments.md, under the field's name."""
 
 from __future__ import annotations
 
@@ -19,10 +19,7 @@ class BPMConfig:
     filter: bool = True  # False: every proposal accepted (BPM without filter)
     # which critic values the proposal in ρ: "member" — its own critic (Algorithm 1: Q_φ̂(s, π_φ̂(s))
     # against Q_θ(s, π_θ(s))); "learner" — the learner's critic values both actions (one critic, one
-    # scale, trained on this arm only; σ_θ for both). Measured on development seeds 10–14 (AUC /
-    # success after 10, learner vs member): frozen 1 0.84 / 0.90 vs 0.82 / 0.88, frozen 2 0.26 / 0.16
-    # vs 0.36 / 0.35, offset 1 0.80 / 0.90 vs 0.83 / 0.82, offset 2 0.77 / 0.80 vs 0.68 / 0.74 — the
-    # same mean AUC (0.67), so Algorithm 1's stays
+    # scale, trained on this arm only; σ_θ for both)
     rho_critic: str = "member"
     initial_sigma: float = 1.0  # σ of a critic before any of its TD residuals were seen (ρ's first episode)
     # the confidence β (eq. 2) and Thompson sampling
@@ -33,47 +30,34 @@ class BPMConfig:
     outlier_z: float = 3.0  # standardised TD residuals clipped here in the likelihood
     sigma_decay: float = 0.9  # per update, the running residual variance keeps this much of its past
     beta_update: str = "episode"  # or "step"
-    # n of the bootstrapped targets in β's likelihood (per-episode updates; per step: 1). Measured on
-    # offset:3@45 and frozen:2 (leave-one-out): the prior ranked first after one episode scores 0.1 / 0.1
-    # there with n = 1, 0.5 / 0.1 with n = 10, and n = 10 is less overconfident (max β 0.2–0.3, not 0.7)
+    # n of the bootstrapped targets in β's likelihood (per-episode updates; per step: 1)
     td_steps: int = 10
-    # how much the TD residuals count in β against the episode outcomes; 0 and 0.25 measured within
-    # the seed-to-seed spread of 1 on development seeds (offset better, frozen degree 2 worse at 0)
+    # how much the TD residuals count in β against the episode outcomes
     td_evidence_weight: float = 1.0
     thompson: str = "episode"  # φ̂ ~ β drawn per "episode" or per "step"
     # the learner's current policy as a candidate behaviour ("past policy updates as priors"): drawn,
-    # it acts alone for the episode; β starts with `learner_belief` of its mass on it. With the outcome
-    # evidence below: where π0 already works BPM stops executing priors that fail there (the campaign's
-    # offset AUC gap to fine-tuning −0.09 → −0.02; development seeds in docs/design.md)
+    # it acts alone for the episode; β starts with `learner_belief` of its mass on it
     learner_proposes: bool = True
     learner_belief: float = 0.5
     # the safety layer's fault belief as a candidate (model_candidate.py): drawn, the fault-aware IK
     # under the estimator's belief reaches for the episode; β starts with `model_belief` on it, and
-    # BPM deploys it after adaptation when β believes in it most. Measured on development seeds 10–14
-    # (AUC / success after 10, with vs without): offset 1 0.98 / 1.00 vs 0.83 / 0.82, offset 2
-    # 0.99 / 1.00 vs 0.68 / 0.74, frozen 1 0.92 / 0.96 vs 0.82 / 0.88, frozen 2 0.44 / 0.48 vs
-    # 0.36 / 0.35 (DDPG fine-tuning 0.79 / 0.74, 0.71 / 0.66, 0.87 / 0.86, 0.23 / 0.20); in the
-    # campaign, AUC over fine-tuning +0.07 [+0.02, +0.13] frozen, +0.17 [+0.10, +0.24] offset
-    # (+0.00 / +0.00 without it). 77 s a run with it here against 24 s without, most of it the IK
-    # pose search
+    # BPM deploys it after adaptation when β believes in it most
     model_proposes: bool = True
     model_belief: float = 0.25
     # True: the learner's own episodes bootstrap without Q0 (no proposal was rejected there); False:
-    # they count as rejected states (what the shipped campaign ran). Measured on six development cells
-    # where π0 fails: AUC 0.60 vs 0.58, success after 10 0.75 vs 0.72 — within the seeds' spread
+    # they count as rejected states
     own_episodes_plain: bool = False
     # episode outcomes as evidence in β (performance.py): "error" — an executed behaviour that suits
     # the arm ends at an exponentially distributed distance from the target with mean
     # `outcome_suited_m`, one that does not with mean `outcome_unsuited_m`; "success" — it succeeds
-    # with probability `outcome_suited`, else `outcome_unsuited`; "none". Measured on development
-    # seeds 10–14 (degrees 1–2): "error" and "success" within ±0.06 AUC of each other in every group
+    # with probability `outcome_suited`, else `outcome_unsuited`; "none"
     outcome_evidence: str = "error"
     outcome_suited: float = 0.9
     outcome_unsuited: float = 0.2
     outcome_suited_m: float = 0.02
     outcome_unsuited_m: float = 0.06
     # member critics (Algorithm 1's ∇L_critic(φ))
-    member_critics: str = "learn"  # or "frozen" (the first reading: an ablation)
+    member_critics: str = "learn"  # or "frozen" (the members' critics stay as pretrained: an ablation)
     member_batch_size: int = 64
     member_critic_lr: float = 1e-3
     # the learner's objective
@@ -82,12 +66,9 @@ class BPMConfig:
     fixed_critic_weight: float = 0.5  # w0: share of Q0 in a rejected transition's bootstrapped value
     fixed_critic_halflife: float = 5.0  # episodes over which w0 halves (the learner's critic takes over)
     # representations (eq. 3)
-    # whether the learner restarts from the prior β picks after `select_after` episodes. Measured on
-    # development seeds 10–14 (degree 1, leave-one-out library, not the campaign's seeds): with the
-    # restart, AUC 0.68 frozen / 0.73 offset and final success 0.64 / 0.90; without, 0.78 / 0.79 and
-    # 0.82 / 0.90 (DDPG fine-tuning 0.87 / 0.79, 0.96 / 0.96): β ranks critics by how well they
-    # explain the arm's TD targets, which says little about whether their actors suit it, and a
-    # restart from a poor prior throws π0's competence away
+    # whether the learner restarts from the prior β picks after `select_after` episodes (β ranks
+    # critics by how well they explain the arm's TD targets, which says little about whether their
+    # actors suit it; a restart from a poor prior throws π0's competence away)
     restart_from_prior: bool = False
     select_threshold: float = 0.4  # β mass a library prior needs for the learner to restart from it
     select_after: int = 1  # episodes of evidence before the choice (made once)

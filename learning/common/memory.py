@@ -1,8 +1,8 @@
 """Hand freed heap memory back to the OS.
 
 Interleaving DART's many small per-step allocations with torch's large batch tensors makes glibc's
-heap grow without bound (measured: +35 MB/s of RSS during pretraining, all of it returned by one
-malloc_trim). Calling this once per episode keeps the resident size flat.
+heap grow without bound; glibc returns it on `malloc_trim`. Calling this once per episode keeps the
+resident size flat.
 """
 
 from __future__ import annotations
