@@ -134,7 +134,7 @@ class QPController:
         self.a_brake = per_joint(c.a_brake, nv, "a_brake")
         # a position servo (the leading set-point) does not move its link as planned: the estimator
         # must know which actuation it watches
-        actuation = Actuation.SERVO if c.setpoint == "leading" else Actuation.TORQUE
+        self.actuation = actuation = Actuation.SERVO if c.setpoint == "leading" else Actuation.TORQUE
         self.estimator = (
             FaultEstimator(arm, self.dt, actuation=actuation)
             if isinstance(estimator, str) and estimator == "default"
@@ -212,6 +212,11 @@ class QPController:
     def solve(self, measurement: Measurement, q_target: np.ndarray) -> ControlResult:
         """One inner step: assemble the QP from its constraint families, solve, fall back if need be."""
         t0 = time.perf_counter()
+        if measurement.actuation is not None and measurement.actuation is not self.actuation:
+            raise ValueError(
+                f"this controller is set up for {self.actuation} actuation, the measurement comes from a "
+                f"{measurement.actuation} plant: make it with QPController.for_plant(arm, plant)"
+            )
         q_star = self.arm.check_q(q_target, "q_target")
         if not (np.isfinite(measurement.q).all() and np.isfinite(measurement.dq).all()):
             return self._bad_measurement()

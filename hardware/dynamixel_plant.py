@@ -48,8 +48,8 @@ RESET_TOLERANCE = 0.1  # rad: the arm has settled near its start pose (position 
 RESET_STILL = 0.002  # rad per period: settled
 RESET_TIMEOUT = 10.0  # s
 MIN_SPEED = 0.05  # rad/s: a moving speed of 0 means "as fast as possible" on a Dynamixel
-DEFAULT_DT = 0.025  # s: 40 Hz, a divisor of the reach task's 50 ms policy period; eight servos'
-#                     status reads at 1 Mbps with a 1 ms latency timer take ≈ 10 ms of it
+DEFAULT_DT = 0.01  # s: 100 Hz, five periods per 50 ms policy period; eight protocol-1.0 status reads at
+#                    1 Mbps with a 1 ms latency timer take most of it (`period_summary` counts overruns)
 STALE_REPLY_WAIT = 0.01  # s: a signal can land between a request and its reply; let the reply arrive
 
 
@@ -570,6 +570,7 @@ class DynamixelPlant:
             ee_pose=pose,
             servo_errors=dict(self.servo_errors),
             servo_health={j: dict(h) for j, h in self.health.items()},
+            actuation=self.actuation,
         )
 
 

@@ -94,6 +94,7 @@ class Measurement:
     object_contacts: int = 0
     servo_errors: dict[int, list[str]] = field(default_factory=dict)  # hardware: joint -> error flags
     servo_health: dict[int, dict[str, float]] = field(default_factory=dict)  # joint -> load %, voltage, °C
+    actuation: Actuation | None = None  # what moves the links of the plant that measured (None: not said)
 
 
 @runtime_checkable

@@ -285,4 +285,5 @@ class DartPlant:
             self_contacts=int(self_contacts),
             table_contacts=int(table_contacts),
             object_contacts=int(object_contacts),
+            actuation=self.actuation,
         )

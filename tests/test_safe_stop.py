@@ -205,7 +205,7 @@ def test_the_reach_env_runs_on_the_bus_with_the_driver_defaults():
                 done = terminated or truncated
     finally:
         bus.close()
-    assert info["position_error_m"] <= 0.03, info  # measured 1.2 cm; a loaded machine may lag
+    assert info["position_error_m"] <= 0.03, info  # a loaded machine may lag the real-time servos
     assert [sid for sid, s in bus.servos.items() if s.torque()] == []
 
 

@@ -1,5 +1,7 @@
 """The DART servo plant (per-model position loops) and the controller's leading set-point."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -69,9 +71,9 @@ def test_leading_setpoint_reaches_a_half_radian_target_within_a_second():
     # the same controller one period ahead (q + v·dt) leaves a position servo nearly where it was
     plant.reset()
     m = plant.step()
-    lagging = QPController(arm, dt=plant.dt)
+    lagging = QPController(arm, dt=plant.dt)  # (told nothing of the plant: it would refuse the measurement)
     for _ in range(100):
-        plant.apply(lagging.solve(m, target).command)
+        plant.apply(lagging.solve(replace(m, actuation=None), target).command)
         m = plant.step()
     assert abs(m.q[2] - target[2]) > 0.3
 
@@ -101,22 +103,18 @@ def test_the_gripper_servo_profiles_its_goal_and_squeezes_when_blocked():
         GripperServo(speed=float("nan"))
 
 
-def test_a_controller_made_for_a_servo_plant_tracks_it(arm):
+def test_a_controller_made_for_a_servo_plant_tracks_it_and_one_made_for_torque_is_refused(arm):
     """QPController.for_plant takes the plant's period and actuation: on DART's servo plant the
-    leading set-point brings a joint to its target, where a controller made for torque misses it."""
-    errors = {}
-    for how in ("for_plant", "torque settings"):
-        plant = DartPlant(arm, with_object=False, actuation="servo")
-        m = plant.reset()
-        if how == "for_plant":
-            controller = QPController.for_plant(arm, plant)
-        else:
-            controller = QPController(arm, dt=plant.dt)
-        target = HOME.copy()
-        target[2] += 0.4
-        for _ in range(int(round(1.5 / plant.dt))):
-            plant.apply(controller.solve(m, target).command)
-            m = plant.step()
-        errors[how] = abs(m.q[2] - target[2])
-    assert errors["for_plant"] <= 0.03, errors
-    assert errors["torque settings"] > 0.1, errors
+    leading set-point brings a joint to its target; a controller set up for a torque plant refuses
+    the servo plant's measurement at the first step, naming both."""
+    plant = DartPlant(arm, with_object=False, actuation="servo")
+    m = plant.reset()
+    with pytest.raises(ValueError, match="set up for torque actuation.*from a servo plant.*for_plant"):
+        QPController(arm, dt=plant.dt).solve(m, HOME)
+    controller = QPController.for_plant(arm, plant)
+    target = HOME.copy()
+    target[2] += 0.4
+    for _ in range(int(round(1.5 / plant.dt))):
+        plant.apply(controller.solve(m, target).command)
+        m = plant.step()
+    assert abs(m.q[2] - target[2]) <= 0.03
