@@ -52,20 +52,24 @@ def _wait_for(condition, timeout: float, what: str) -> None:
         time.sleep(0.02)
 
 
+def _stop(child: subprocess.Popen, signum: int) -> tuple[float, str]:
+    """Signal a running child: (seconds until it exited, its stderr)."""
+    assert child.poll() is None, child.communicate()
+    t = time.monotonic()
+    child.send_signal(signum)
+    _, err = child.communicate(timeout=30)
+    return time.monotonic() - t, err.decode()
+
+
 def test_evaluate_stops_on_sigint_within_seconds_and_resumes_without_repeating_a_run(tmp_path):
     report = tmp_path / "report.json"
     child = _cli(*evaluate_args(tmp_path, seeds=4, eval_episodes=3))
     try:
         _wait_for(lambda: _recorded(report) or child.poll() is not None, 120, "the first recorded run")
-        assert child.poll() is None, child.communicate()
-        t = time.monotonic()
-        child.send_signal(signal.SIGINT)
-        _, err = child.communicate(timeout=30)
-        stopped_in = time.monotonic() - t
+        stopped_in, text = _stop(child, signal.SIGINT)
     finally:
         if child.poll() is None:
             child.kill()
-    text = err.decode()
     assert child.returncode == 130, text
     assert stopped_in <= 5.0, stopped_in
     assert "Traceback" not in text
@@ -89,16 +93,11 @@ def test_pretrain_checkpoints_the_finished_episodes_on_sigterm(tmp_path):
     checkpoint = tmp_path / "pi.train.pt"
     try:
         time.sleep(6.0)  # imports, then a few episodes (none checkpointed: every 1000)
-        assert child.poll() is None, child.communicate()
         assert not stale.exists()
-        t = time.monotonic()
-        child.send_signal(signal.SIGTERM)
-        _, err = child.communicate(timeout=30)
-        stopped_in = time.monotonic() - t
+        stopped_in, text = _stop(child, signal.SIGTERM)
     finally:
         if child.poll() is None:
             child.kill()
-    text = err.decode()
     assert child.returncode == 143, text
     assert stopped_in <= 5.0 and "Traceback" not in text
     assert checkpoint.is_file()

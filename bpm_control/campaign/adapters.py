@@ -100,16 +100,28 @@ class DDPGAdapter:
         self.agent.save(path, with_buffer=False)
 
 
-@dataclass
-class BPMAdapter:
-    """Bayesian Policy Morphing (with or without its filter)."""
+class _EpisodeLearner:
+    """An agent with `learn(env, episodes, progress=...)` (BPM, library fine-tuning, IT&E)."""
 
-    agent: BPM
-    fixed: bool = False
+    agent: Any
+    fixed = False
 
     def learn(self, env: ReachEnv, episodes: int, progress: bool) -> list[dict]:
         if episodes:
             self.agent.learn(env, episodes, progress=progress)
+        return self.records()
+
+    def records(self) -> list[dict]:
+        raise NotImplementedError
+
+
+@dataclass
+class BPMAdapter(_EpisodeLearner):
+    """Bayesian Policy Morphing (with or without its filter)."""
+
+    agent: BPM
+
+    def records(self) -> list[dict]:
         return self.agent.episodes
 
     def policy(self, env: ReachEnv) -> Policy:
@@ -132,15 +144,12 @@ class BPMAdapter:
 
 
 @dataclass
-class LibraryFinetuneAdapter:
+class LibraryFinetuneAdapter(_EpisodeLearner):
     """DDPG fine-tuning the library prior its first episode selects."""
 
     agent: LibraryFinetune
-    fixed: bool = False
 
-    def learn(self, env: ReachEnv, episodes: int, progress: bool) -> list[dict]:
-        if episodes:
-            self.agent.learn(env, episodes, progress=progress)
+    def records(self) -> list[dict]:
         return self.agent.learner.state.episodes
 
     def policy(self, env: ReachEnv) -> Policy:
@@ -155,15 +164,12 @@ class LibraryFinetuneAdapter:
 
 
 @dataclass
-class ITAEAdapter:
+class ITAEAdapter(_EpisodeLearner):
     """Intelligent Trial and Error."""
 
     agent: ITAE
-    fixed: bool = False
 
-    def learn(self, env: ReachEnv, episodes: int, progress: bool) -> list[dict]:
-        if episodes:
-            self.agent.learn(env, episodes, progress=progress)
+    def records(self) -> list[dict]:
         return self.agent.episodes
 
     def policy(self, env: ReachEnv) -> Policy:
