@@ -15,6 +15,7 @@ from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo
 from bpm_control.learning.bpm.library import PriorEntry, PriorLibrary, prior_name, single_joint_faults
 from bpm_control.learning.bpm.selection import member_posterior, select_prior
 from bpm_control.learning.bpm.value_improvement import value_improvement_probability
+from bpm_control.learning.common.replay_buffer import Batch
 from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from bpm_control.models import FaultSet
 
@@ -169,7 +170,7 @@ def test_rejected_states_bootstrap_from_q0_with_the_configured_weight(rejected_v
         bpm.learner.critic_target.net[-1].bias.fill_(-1.0)
     obs = torch.zeros(4, OBS)
     flags = torch.tensor([[1.0], [0.0], [1.0], [0.0]])  # accepted, rejected, ...
-    batch = (obs, torch.zeros(4, ACT), torch.zeros(4, 1), obs, torch.zeros(4, 1), flags)
+    batch = Batch(obs, torch.zeros(4, ACT), torch.zeros(4, 1), obs, torch.zeros(4, 1), flags)
     with torch.no_grad():  # as in DDPG.update
         s2 = bpm.learner.normalizer(obs)
         next_value = bpm.learner.critic_target(s2, bpm.learner.actor_target(s2))
@@ -254,9 +255,9 @@ def test_bias_term_is_scaled_to_q_and_only_on_accepted_states():
     bpm.belief.log_posterior = np.log(np.array([0.001, 0.699, 0.3]))  # π0, the prior, the learner
     obs = torch.zeros(4, OBS)
     s, pi = bpm.learner.normalizer(obs), torch.full((4, ACT), 0.2)
-    none = (obs,) + (None,) * 4 + (torch.zeros(4, 1),)
+    none = Batch(obs, None, None, None, None, torch.zeros(4, 1))
     assert float(bpm._bias_term(s, pi, none)) == 0.0
-    every = (obs,) + (None,) * 4 + (torch.ones(4, 1),)
+    every = Batch(obs, None, None, None, None, torch.ones(4, 1))
     actions = [bpm.ensemble.actions(obs)[k, 0].numpy() for k in range(2)] + [pi[0].numpy()]
     target = bpm.beta @ np.array(actions)
     with torch.no_grad():

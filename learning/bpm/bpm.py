@@ -35,6 +35,7 @@ from bpm_control.learning.bpm.value_improvement import value_improvement_probabi
 from bpm_control.learning.common.checkpoint import load_checkpoint, save_atomic
 from bpm_control.learning.common.episodes import episode_record
 from bpm_control.learning.common.memory import release_free_memory
+from bpm_control.learning.common.replay_buffer import Batch
 from bpm_control.learning.common.seeds import training_episode_seed
 from bpm_control.learning.ddpg.ddpg import DDPG
 from bpm_control.learning.tasks.success import EPISODE_STEPS  # the evidence unit of β
@@ -180,16 +181,16 @@ class BPM:
         return belief_reach(env) if self.deploys_model else self.act
 
     # --- the learner's objective ---------------------------------------------------------------
-    def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: tuple) -> torch.Tensor:
+    def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: Batch) -> torch.Tensor:
         """λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² averaged over the batch's accepted states (the
         learner's own share of β pulls toward its own action: no pull)."""
-        accepted = (batch[5] == ACCEPTED).float()
+        accepted = (batch.flag == ACCEPTED).float()
         weight = self.config.bias_weight * self.belief.confidence
         if weight <= 0 or float(accepted.sum()) == 0:
             return torch.zeros(())
         with torch.no_grad():
             b = torch.as_tensor(self.beta, dtype=torch.float32)[:, None, None]
-            actions = self.ensemble.actions(batch[0])
+            actions = self.ensemble.actions(batch.obs)
             own = self.config.learner_proposes + self.config.model_proposes  # their shares: no pull
             if own:
                 actions = torch.cat([actions, pi.detach()[None].expand(own, -1, -1)])
@@ -204,14 +205,13 @@ class BPM:
             return 0.0
         return c.fixed_critic_weight * 0.5 ** (len(self.episodes) / c.fixed_critic_halflife)
 
-    def _bootstrap(self, next_value: torch.Tensor, s2: torch.Tensor, batch: tuple) -> torch.Tensor:
+    def _bootstrap(self, next_value: torch.Tensor, s2: torch.Tensor, batch: Batch) -> torch.Tensor:
         """Rejected transitions bootstrap partly from Q0 (V(s) ← FixedCritic)."""
         w = self.fixed_critic_weight()
         if w <= 0:
             return next_value
-        rejected = (batch[5] == REJECTED).float()
-        next_obs = batch[3]
-        q0 = self.q0(self.q0_normalizer(next_obs), self.learner.actor_target(s2))
+        rejected = (batch.flag == REJECTED).float()
+        q0 = self.q0(self.q0_normalizer(batch.next_obs), self.learner.actor_target(s2))
         return next_value + w * rejected * (q0 - next_value)
 
     def _update(self) -> None:

@@ -3,8 +3,21 @@ that BPM uses to mark states where a proposal was accepted)."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import torch
+
+
+class Batch(NamedTuple):
+    """A sampled minibatch, one row per transition (a tuple: it also unpacks in this order)."""
+
+    obs: torch.Tensor
+    action: torch.Tensor
+    reward: torch.Tensor
+    next_obs: torch.Tensor
+    terminated: torch.Tensor
+    flag: torch.Tensor  # BPM: whether the state's proposal was accepted (1), rejected (0) or its own (−1)
 
 
 class ReplayBuffer:
@@ -40,11 +53,13 @@ class ReplayBuffer:
         self.pos = (self.pos + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
         idx = rng.integers(0, self.size, batch_size)
-        return tuple(
-            torch.from_numpy(x[idx])
-            for x in (self.obs, self.act, self.rew, self.next_obs, self.done, self.flag)
+        return Batch(
+            *(
+                torch.from_numpy(x[idx])
+                for x in (self.obs, self.act, self.rew, self.next_obs, self.done, self.flag)
+            )
         )
 
     def state_dict(self) -> dict:
