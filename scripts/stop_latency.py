@@ -45,14 +45,16 @@ def _signal_and_time(child: subprocess.Popen, signum: int) -> tuple[float, int, 
     return time.monotonic() - t, child.returncode, err.decode().strip()
 
 
+def _cli(command: str) -> subprocess.Popen:
+    """`bpm-control COMMAND` (a space-separated argument string) in a child process."""
+    return subprocess.Popen(
+        [*PYTHON_CLI, *command.split()], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT
+    )
+
+
 def hardware(signum: int, rng: np.random.Generator) -> dict:
     bus = paper_arm_bus()
-    child = subprocess.Popen(
-        [*PYTHON_CLI, "demo", "--plant", "dynamixel", "--port", bus.port, "--seed", "1"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        cwd=ROOT,
-    )
+    child = _cli(f"demo --plant dynamixel --port {bus.port} --seed 1")
     try:
         _wait_for(lambda: all(s.torque() for s in bus.servos.values()), 60)
         period = int(rng.integers(3, 30))
@@ -75,31 +77,9 @@ def hardware(signum: int, rng: np.random.Generator) -> dict:
 def evaluate() -> dict:
     with tempfile.TemporaryDirectory() as out:
         report = Path(out) / "report.json"
-        child = subprocess.Popen(
-            [
-                *PYTHON_CLI,
-                "evaluate",
-                "--modes",
-                "frozen",
-                "--degrees",
-                "1",
-                "--seeds",
-                "4",
-                "--methods",
-                "pi0",
-                "--episodes",
-                "0",
-                "--eval-episodes",
-                "3",
-                "--workers",
-                "1",
-                "--out",
-                out,
-                "--json",
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            cwd=ROOT,
+        child = _cli(
+            f"evaluate --modes frozen --degrees 1 --seeds 4 --methods pi0 --episodes 0 "
+            f"--eval-episodes 3 --workers 1 --out {out} --json"
         )
         _wait_for(lambda: report.exists(), 120)
         seconds, code, line = _signal_and_time(child, signal.SIGINT)
@@ -117,22 +97,7 @@ def evaluate() -> dict:
 def pretrain() -> dict:
     with tempfile.TemporaryDirectory() as out:
         policy = Path(out) / "pi.pt"
-        child = subprocess.Popen(
-            [
-                *PYTHON_CLI,
-                "pretrain",
-                "--steps",
-                "100000",
-                "--out",
-                str(policy),
-                "--checkpoint-every",
-                "1000",
-                "--json",
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            cwd=ROOT,
-        )
+        child = _cli(f"pretrain --steps 100000 --out {policy} --checkpoint-every 1000 --json")
         time.sleep(8.0)
         seconds, code, line = _signal_and_time(child, signal.SIGTERM)
         saved = (Path(out) / "pi.train.pt").is_file()

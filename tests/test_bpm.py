@@ -1,4 +1,4 @@
-"""BPM's pieces (second reading) on constructed ensembles, the prior library, and the oracle."""
+"""BPM's pieces on constructed ensembles, the prior library, and the oracle."""
 
 import math
 

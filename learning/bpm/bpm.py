@@ -1,4 +1,4 @@
-"""Bayesian Policy Morphing (Algorithm 1 of the paper, our second reading; docs/design.md).
+"""Bayesian Policy Morphing (Algorithm 1 of the paper, as docs/design.md reads it).
 
     ensemble {(π_k, Q_k)}: π0 and the library's priors (other arms); actors fixed, critics learn here
     candidates: the ensemble and the learner itself (its current policy: a past policy update);

@@ -37,12 +37,6 @@ def requested() -> int | None:
     return _requested[0] if _requested else None
 
 
-def check() -> None:
-    """Raise Interrupted at a safe point when a stop was requested."""
-    if _requested:
-        raise Interrupted(_requested[0])
-
-
 @contextmanager
 def stop_requests(raise_at_once: bool) -> Iterator[None]:
     """Within the block, a stop signal raises Interrupted at once or is kept for `requested()`;
