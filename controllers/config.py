@@ -47,6 +47,11 @@ class QPConfig:
     hidden_fault_hold: float = 2.0  # s: decay time of the residual's peak
     # fallback
     recovery_tracking_weight: float = 1e-6  # tracking weight in the recovery QP (margins first)
+    # 1/s²: the brake's pull toward where it began (0: it only damps velocity). 400 is critical
+    # damping with the brake's velocity gain 1/(5·dt) at dt = 5 ms; the hold stays for
+    # `brake_hold_steps` steps after the last brake (brakes and solved steps alternate on a wrong fit)
+    brake_stiffness: float = 400.0
+    brake_hold_steps: int = 20
     # m/s: a recovery that still approaches some pair this much faster than its damper allows is not
     # taken: the brake slows every point of the arm at once, which no set of pairs can conflict with
     recovery_slack_limit: float = 0.05
@@ -89,6 +94,8 @@ class QPConfig:
             "regularization",
             "hidden_fault_margin",
             "recovery_slack_limit",
+            "brake_stiffness",
+            "brake_hold_steps",
             "unproven_acceleration",
             "imprecise_acceleration",
             "approach_brake",

@@ -1,7 +1,10 @@
 """When the hard QP is infeasible: the recovery QP (margins soft), then the brake.
 
 The brake asks every joint to stop within BRAKE_PERIODS control periods: slowing the whole arm at
-once lowers every pair's approach speed together, which no set of margins can conflict with. It is
+once lowers every pair's approach speed together, which no set of margins can conflict with. A
+brake that only damps velocity lets the arm drift wherever the model's torques are wrong (a wrong
+fault fit's gravity), so it also pulls each joint back toward where the brake began, with a bounded
+stiffness (unlike integral action, which would push through a contact). It is
 itself a QP under the torque limits and the joint position / velocity bounds; if even that fails, the
 torques that stop the joints are clipped to the limits.
 """
@@ -49,20 +52,35 @@ def brake_solve(
     dq: np.ndarray,
     locked: np.ndarray,
     dt: float,
+    hold: np.ndarray | None = None,
 ) -> np.ndarray | None:
-    """The acceleration closest to a stop in BRAKE_PERIODS periods within torque and joint bounds."""
-    target = -dq / (BRAKE_PERIODS * dt)
-    target[locked] = 0.0
+    """The acceleration closest to a stop in BRAKE_PERIODS periods within torque and joint bounds,
+    pulled back toward where the brake began by `hold` (a stiffness × the displacement since)."""
+    target = brake_target(dq, locked, dt, hold)
     return solver.solve(np.eye(len(dq)), -target, G_tau, h_tau, lb, ub)
 
 
+def brake_target(dq: np.ndarray, locked: np.ndarray, dt: float, hold: np.ndarray | None) -> np.ndarray:
+    """The brake's acceleration: velocity damped out over BRAKE_PERIODS periods, less `hold`."""
+    target = -dq / (BRAKE_PERIODS * dt)
+    if hold is not None:
+        target = target - hold
+    target[locked] = 0.0
+    return target
+
+
 def brake_acceleration(
-    M: np.ndarray, h: np.ndarray, dq: np.ndarray, locked: np.ndarray, tau_max: np.ndarray, dt: float
+    M: np.ndarray,
+    h: np.ndarray,
+    dq: np.ndarray,
+    locked: np.ndarray,
+    tau_max: np.ndarray,
+    dt: float,
+    hold: np.ndarray | None = None,
 ) -> np.ndarray:
     """Decelerate to rest over a few periods within the torque limits: the acceleration the clipped
     torques actually give the free joints of the locked chain."""
-    x = -dq / (BRAKE_PERIODS * dt)
-    x[locked] = 0.0
+    x = brake_target(dq, locked, dt, hold)
     tau = np.clip(M @ x + h, -tau_max, tau_max)
     free = ~locked
     xf = np.zeros_like(x)

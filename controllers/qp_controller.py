@@ -18,8 +18,9 @@ monitor only), for comparison.
 
 If the torque limits cannot honour a margin in one step (after a model error, say), a recovery QP
 minimises the margin violation first and tracking second; if that fails too, a defined brake
-(fallback.py), flagged, never an exception. It returns τ = M q̈ + h for torque-driven plants, with
-q_des / dq_des (one step ahead) for position-servo plants.
+(fallback.py) that also holds the arm where it began braking, flagged, never an exception. It
+returns τ = M q̈ + h for torque-driven plants, with q_des / dq_des (one step ahead) for
+position-servo plants.
 """
 
 from __future__ import annotations
@@ -158,6 +159,10 @@ class QPController:
             arm.velocity_limit[GRIPPER], c.gripper_gain, c.gripper_damping, float(self._tau_max[GRIPPER])
         )
         self._observer: DisturbanceObserver | None = None
+        # how far each joint travelled since the brake began (its measured velocity integrated: the
+        # encoders jump with an imprecise joint's draws, the planning model with each new fit)
+        self._brake_travel: np.ndarray | None = None
+        self._since_brake = 0
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
         self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
         self.last_result: ControlResult | None = None
@@ -200,6 +205,7 @@ class QPController:
         self._planned_jaw_speed = None
         self._gripper.reset()
         self._observer = None
+        self._brake_travel, self._since_brake = None, 0
         self._setpoint = None
         self.hidden_response.reset()
         self.qp.warm_start = None
@@ -230,9 +236,15 @@ class QPController:
         solver_error = self.qp.last_error if self.qp.errors > errors_before else None
         timings["solve"] = time.perf_counter() - t
         braking = x is None
+        if self._brake_travel is not None:
+            self._brake_travel += measurement.dq * self.dt
         if x is None:  # the brake; a backend that raised is reported as such, not as infeasibility
             x = self._brake(problem, measurement.dq, plan.locked)
             status = "brake" if solver_error is None else "solver_error"
+        else:
+            self._since_brake += 1
+            if self._since_brake > self.config.brake_hold_steps:
+                self._brake_travel = None
         command = self._command(
             x, problem.M, problem.h, measurement.q, measurement.dq, q_star, braking, problem.velocity_cap
         )
@@ -299,11 +311,18 @@ class QPController:
         )
 
     def _brake(self, problem: StepProblem, dq: np.ndarray, locked: np.ndarray) -> np.ndarray:
-        """The brake QP; if even that fails, the clipped torques that stop the joints."""
-        x = brake_solve(self.qp, problem.G_tau, problem.h_tau, problem.lb, problem.ub, dq, locked, self.dt)
-        return (
-            brake_acceleration(problem.M, problem.h, dq, locked, self._tau_max, self.dt) if x is None else x
+        """The brake QP, pulled back toward where the brake began; if even that fails, the clipped
+        torques that stop the joints."""
+        if self._brake_travel is None:
+            self._brake_travel = np.zeros_like(dq)
+        self._since_brake = 0
+        hold = self.config.brake_stiffness * self._brake_travel
+        x = brake_solve(
+            self.qp, problem.G_tau, problem.h_tau, problem.lb, problem.ub, dq, locked, self.dt, hold
         )
+        if x is None:
+            x = brake_acceleration(problem.M, problem.h, dq, locked, self._tau_max, self.dt, hold)
+        return x
 
     def _result(
         self,

@@ -124,6 +124,7 @@ class FaultEstimator:
         frame = self.camera.observe(measurement)
         if frame is not None:
             self._new_frame(q, frame)
+        self.fit.keep_within_stops(q)
         stale = np.zeros(FAULTABLE, dtype=bool)
         if self._q_at_frame is not None:
             travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])

@@ -22,6 +22,7 @@ from bpm_control.models.arm import Arm
 MAX_STEP = 0.5  # rad: one Gauss–Newton step moves an offset at most this far
 DAMPING = 1e-9  # Levenberg–Marquardt damping of the normal equations
 CONVERGED_STEP = 1e-7  # rad: a step this small ends the iterations
+BACKTRACKS = 6  # halvings of a step that raises the cost before the fit stops where it is
 LIMIT_SLACK = 0.02  # rad: how far past a hard stop a link may seem (its compliance, the fit's noise)
 DENSE_FROM = 2  # large offsets the fit needs before its dense std counts (another set of joints could do)
 DENSE_OFFSET = np.radians(20.0)  # rad: an offset this large can put the elbow on another branch
@@ -87,19 +88,32 @@ class OffsetFit:
         self, active: list[int], delta: np.ndarray
     ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
         """Fit δ on `active` (others fixed at 0) from `delta`: (δ, cost, r, J) at the result."""
-        delta = delta.copy()
         low, high = self._bounds
+        delta = delta.copy()
+        delta[active] = np.clip(delta[active], low[active], high[active])  # the window's stops move
         r, J = self._linearize(self.samples, delta)
+        cost = float(r @ r)
         for _ in range(self.iterations if active else 0):
             JA = J[:, active]
             step = -np.linalg.solve(JA.T @ JA + DAMPING * np.eye(len(active)), JA.T @ r)
             step = np.clip(step, -MAX_STEP, MAX_STEP)
-            delta[active] = np.angle(np.exp(1j * (delta[active] + step)))  # wrapped to (−π, π]
-            delta[active] = np.clip(delta[active], low[active], high[active])
-            r, J = self._linearize(self.samples, delta)
+            # backtracking: a step is taken only if it lowers the cost. A full Gauss–Newton step on
+            # a far-off branch (large offsets, one frame after a window restart) can overshoot into
+            # another basin that explains the hand far worse than where it started
+            for _ in range(BACKTRACKS):
+                trial = delta.copy()
+                trial[active] = np.angle(np.exp(1j * (delta[active] + step)))  # wrapped to (−π, π]
+                trial[active] = np.clip(trial[active], low[active], high[active])
+                r_trial, J_trial = self._linearize(self.samples, trial)
+                if float(r_trial @ r_trial) <= cost:
+                    break
+                step = 0.5 * step
+            else:
+                break
+            delta, r, J, cost = trial, r_trial, J_trial, float(r_trial @ r_trial)
             if np.abs(step).max() < CONVERGED_STEP:
                 break
-        return delta, float(r @ r), r, J
+        return delta, cost, r, J
 
     def _physical_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The offsets that keep every window frame's links within their hard stops (a link cannot
@@ -109,6 +123,15 @@ class OffsetFit:
             self.arm.lower[: self.n] - q.min(axis=0) - LIMIT_SLACK,
             self.arm.upper[: self.n] - q.max(axis=0) + LIMIT_SLACK,
         )
+
+    def keep_within_stops(self, q: np.ndarray) -> None:
+        """Bring the offsets back to where the links at these encoder angles are within their hard
+        stops: a link cannot be past its stop at any reading, between frames too (the arm moves on
+        from the last frame, and a fit pinned at a stop would put the link beyond it)."""
+        n = self.n
+        low = self.arm.lower[:n] - q[:n] - LIMIT_SLACK
+        high = self.arm.upper[:n] - q[:n] + LIMIT_SLACK
+        self.delta = np.clip(self.delta, np.minimum(low, 0.0), np.maximum(high, 0.0))
 
     def shift(self, joint: int, change: float) -> None:
         """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer

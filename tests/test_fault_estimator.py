@@ -67,12 +67,16 @@ def test_four_offsets_give_no_redraws_and_no_link_past_its_stop(arm, spec, seed)
     """Four 45° offsets mis-predict gravity, so the links miss the plan every period: that is the
     links' own motion, not an imprecise redraw (each miss was once read as one and shifted the fit, and
     the wandering estimates looked like joints imprecise by 60–300°). No fit may put a link past its
-    hard stop (the elbow-flipped branches that explain the hand as well)."""
-    worst = [-np.inf]
+    hard stop (the elbow-flipped branches that explain the hand as well), at any reading it was given:
+    between frames too, as the arm moves on from the last frame and a fit pinned at a stop would
+    carry the link beyond it."""
+    worst, given = [-np.inf], [None]
 
     def past_stop(m, controller):
-        links = m.q + controller.belief.model_offset()
-        worst[0] = max(worst[0], float(np.max(links - arm.upper)), float(np.max(arm.lower - links)))
+        if given[0] is not None:  # the belief was formed from the reading the controller was given
+            links = given[0] + controller.belief.model_offset()
+            worst[0] = max(worst[0], float(np.max(links - arm.upper)), float(np.max(arm.lower - links)))
+        given[0] = m.q.copy()
 
     belief, _ = drive(arm, spec, 2.0, seed=seed, settled=True, watch=past_stop)
     assert worst[0] <= 0.02 + 1e-9  # the fit's slack past a stop
@@ -82,6 +86,33 @@ def test_four_offsets_give_no_redraws_and_no_link_past_its_stop(arm, spec, seed)
 def test_two_offsets_at_once(arm):
     belief, _ = drive(arm, "offset:2@45+offset:6@-30", 1.0)
     assert np.degrees(belief.offset_rad) == pytest.approx([0, 45, 0, 0, 0, -30, 0], abs=2.0)
+
+
+def test_a_fit_from_a_far_branch_never_explains_the_hand_worse(arm):
+    """A window restart leaves one frame and a start on another branch (four 45° offsets, the fit
+    holding four others): a full Gauss–Newton step overshot into a basin up to 40 cm off the hand,
+    and the QP then planned the jaw into the table. Each fit must end no worse than it started."""
+    from bpm_control.estimation.offset_fit import OffsetFit
+
+    rng = np.random.default_rng(0)
+    worse = []
+    for case in range(200):
+        fit = OffsetFit(arm)
+        q = np.zeros(arm.nq)
+        q[:7] = rng.uniform(0.5 * arm.lower[:7], 0.5 * arm.upper[:7])
+        q_link = q.copy()
+        q_link[rng.choice(7, 4, replace=False)] += np.radians(45.0) * rng.choice([-1.0, 1.0], 4)
+        placement = arm.frame_placement(q_link)
+        fit.samples = [(q, placement.translation.copy(), placement.rotation.copy())]
+        fit._bounds = fit._physical_bounds()
+        start = np.zeros(7)
+        held = sorted(rng.choice(7, 4, replace=False).tolist())
+        start[held] = rng.uniform(-1.5, 1.5, 4)
+        r0, _ = fit._linearize(fit.samples, start)
+        cost = fit._gauss_newton(held, start)[1]
+        if cost > float(r0 @ r0) * (1 + 1e-9):
+            worse.append((case, float(r0 @ r0), cost))
+    assert not worse, worse
 
 
 @pytest.mark.parametrize("joint", range(1, 8))

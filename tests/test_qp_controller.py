@@ -302,3 +302,57 @@ def test_pairs_inside_the_widened_margin_stop_and_only_doubtful_ones_below_the_b
     # ... and a margin widened by half a millimetre asks half the separation speed at most
     _, h_half = damper_rows(rows, dq, np.full(3, 0.0105), tau, 10.0, dt, 0.02, 0.01)
     assert -(h_half - J @ dq)[2] == pytest.approx(0.01)
+
+
+class WrongModel:
+    """An estimator whose belief is fixed and wrong (a fit on another branch), for the brake."""
+
+    probe_duration = 0.0
+
+    def __init__(self, offset_rad):
+        from bpm_control.estimation.fault_belief import FaultBelief
+
+        self.belief = FaultBelief(offset_rad=np.asarray(offset_rad, float))
+
+    def update(self, measurement, command):
+        return self.belief
+
+    def reset(self):
+        pass
+
+    def declare_frozen(self, joints):
+        pass
+
+
+@pytest.mark.parametrize("stiffness", [0.0, 400.0])
+def test_the_brake_holds_the_arm_on_a_wrong_model(monkeypatch, arm, stiffness):
+    """The fine-tuning cell offset:2,3,4,6@45 seed 4: the QP stayed infeasible for 0.9 s on a wrong
+    fit, the brake (which only damps velocity) let the shoulder sag 1.5 cm into the base. Here the hard
+    QP is down and the model is 20° wrong on joints 2 and 3: damping velocity alone, the brake lets the
+    arm drift by radians; pulled back toward where it began, it holds."""
+    import bpm_control.controllers.solver as solver_module
+
+    real = solver_module.backend_solve
+
+    def hard_qp_down(name, P, c, *args, **kwargs):
+        if len(c) > 2 and P[0, 0] != 1.0:  # the brake QP's Hessian is the identity, the hard QP's is not
+            raise RuntimeError("hard QP down (injected)")
+        return real(name, P, c, *args, **kwargs)
+
+    monkeypatch.setattr(solver_module, "backend_solve", hard_qp_down)
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(
+        arm, dt=plant.dt, estimator=WrongModel([0, 0.35, 0.35, 0, 0, 0, 0]), brake_stiffness=stiffness
+    )
+    q0, drift = m.q.copy(), 0.0
+    for _ in range(400):
+        r = controller.solve(m, HOME)
+        assert r.fallback
+        plant.apply(r.command)
+        m = plant.step()
+        drift = max(drift, float(np.abs(plant.link_positions - q0).max()))
+    if stiffness == 0.0:
+        assert drift > 1.0  # the case is not vacuous: velocity damping alone lets the arm go
+    else:
+        assert drift < 0.5 and np.abs(m.dq).max() < 0.01, (drift, np.abs(m.dq).max())
