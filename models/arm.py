@@ -244,10 +244,18 @@ class Arm:
             pin.computeJointJacobians(self.model, self.data, q)
             J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
             res = self._results
-            p = np.array(
-                [[res[k].getNearestPoint2() for k in near], [res[k].getNearestPoint1() for k in near]]
-            )
-            n = np.array([res[k].normal for k in near])
+            # one pass over the near pairs' witness points and normals: each Eigen vector costs a
+            # Python call, and np.array over a list of them costs as much again
+            witness = np.fromiter(
+                (
+                    v
+                    for k in near
+                    for v in (res[k].getNearestPoint2(), res[k].getNearestPoint1(), res[k].normal)
+                ),
+                dtype=(float, 3),
+                count=3 * len(near),
+            ).reshape(len(near), 3, 3)
+            p, n = witness[:, :2].transpose(1, 0, 2), witness[:, 2]
             # weights on (v_O; ω) of each witness body: ±(n, p × n); the first body's enter negatively
             w = np.concatenate(
                 [np.concatenate([n, _cross(p[0], n)], 1), -np.concatenate([n, _cross(p[1], n)], 1)]

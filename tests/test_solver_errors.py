@@ -12,26 +12,26 @@ from bpm_control.controllers.solver import SolverFailure
 from bpm_control.models import HOME, FaultSet
 from bpm_control.sim import DartPlant
 
-real_solve_qp = solver_module.solve_qp
+real_backend = solver_module.backend_solve
 
 
 def broken_backend(every: int = 1):
     """A backend that solves the 2×2 probe but raises on every `every`-th larger problem."""
     calls = {"n": 0}
 
-    def solve_qp(P, q, *args, **kwargs):
+    def backend_solve(name, P, q, *args, **kwargs):
         if len(q) <= 2:
-            return real_solve_qp(P, q, *args, **kwargs)
+            return real_backend(name, P, q, *args, **kwargs)
         calls["n"] += 1
         if calls["n"] % every == 0:
             raise RuntimeError("backend crashed (injected)")
-        return real_solve_qp(P, q, *args, **kwargs)
+        return real_backend(name, P, q, *args, **kwargs)
 
-    return solve_qp
+    return backend_solve
 
 
 def test_a_raising_backend_is_a_solver_error_and_the_arm_still_brakes(monkeypatch, arm):
-    monkeypatch.setattr(solver_module, "solve_qp", broken_backend())
+    monkeypatch.setattr(solver_module, "backend_solve", broken_backend())
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
     controller = QPController(arm, dt=plant.dt)
@@ -49,7 +49,7 @@ def test_a_backend_that_cannot_solve_the_probe_is_refused_at_construction(monkey
     def always_raises(*args, **kwargs):
         raise ImportError("libdaqp.so: cannot open shared object file")
 
-    monkeypatch.setattr(solver_module, "solve_qp", always_raises)
+    monkeypatch.setattr(solver_module, "backend_solve", always_raises)
     with pytest.raises(
         ValueError, match=r"QP solver 'daqp' cannot solve a 2×2 test QP: ImportError: libdaqp"
     ):
@@ -59,7 +59,7 @@ def test_a_backend_that_cannot_solve_the_probe_is_refused_at_construction(monkey
 def test_solver_errors_are_counted_in_the_run_record_and_left_out_of_the_claims(monkeypatch):
     from bpm_control.campaign.run import run_adaptation
 
-    monkeypatch.setattr(solver_module, "solve_qp", broken_backend(every=3))
+    monkeypatch.setattr(solver_module, "backend_solve", broken_backend(every=3))
     run = run_adaptation("pi0", FaultSet.parse("frozen:4"), 0, seed=0, eval_episodes=1, progress=False)
     counts = run["controller"]
     assert 0 < counts["solver_errors"] < counts["steps"]  # the hard QP raised; the recovery QP solved
@@ -76,7 +76,7 @@ def test_solver_errors_are_counted_in_the_run_record_and_left_out_of_the_claims(
 def test_adapt_fails_with_one_line_when_every_solve_fails(monkeypatch, capsys):
     from bpm_control.campaign.run import run_adaptation
 
-    monkeypatch.setattr(solver_module, "solve_qp", broken_backend())
+    monkeypatch.setattr(solver_module, "backend_solve", broken_backend())
     with pytest.raises(SolverFailure, match="every QP solve of the run failed"):
         run_adaptation("pi0", FaultSet.parse("frozen:4"), 0, eval_episodes=1, progress=False)
     code = main(
