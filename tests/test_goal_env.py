@@ -42,6 +42,7 @@ def test_compute_reward_matches_the_env_reward_on_1000_transitions():
     )  # infos unused
 
 
+@pytest.mark.slow  # training (SB3 SAC with HER), behind `slow` with the other training runs
 def test_sb3_her_with_sac_trains_the_goal_env_unchanged(tmp_path):
     from stable_baselines3 import SAC, HerReplayBuffer
     from stable_baselines3.common.logger import configure
