@@ -112,7 +112,11 @@ class _EpisodeLearner:
         return self.records()
 
     def records(self) -> list[dict]:
-        raise NotImplementedError
+        """The agent's episode records (BPM and IT&E keep them as `episodes`)."""
+        return self.agent.episodes
+
+    def policy(self, env: ReachEnv) -> Policy:
+        return self.agent.policy(env)
 
 
 @dataclass
@@ -120,12 +124,6 @@ class BPMAdapter(_EpisodeLearner):
     """Bayesian Policy Morphing (with or without its filter)."""
 
     agent: BPM
-
-    def records(self) -> list[dict]:
-        return self.agent.episodes
-
-    def policy(self, env: ReachEnv) -> Policy:
-        return self.agent.policy(env)
 
     def summary(self) -> dict:
         a = self.agent
@@ -168,12 +166,6 @@ class ITAEAdapter(_EpisodeLearner):
     """Intelligent Trial and Error."""
 
     agent: ITAE
-
-    def records(self) -> list[dict]:
-        return self.agent.episodes
-
-    def policy(self, env: ReachEnv) -> Policy:
-        return self.agent.policy(env)
 
     def summary(self) -> dict:
         return {}
