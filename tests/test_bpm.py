@@ -126,7 +126,7 @@ def test_beta_concentrates_on_the_member_whose_critic_predicts_td_targets():
     """r = −0.02 each step: a constant critic −1 has residual r − (1−γ)·(−1) = 0; −3 does not."""
     bpm = BPM(make_prior(critic_value=-3.0), paper(), seed=0, library=[make_prior(1, critic_value=-1.0)])
     for episode in range(10):
-        bpm._fold_evidence(transitions(50, -0.02, seed=episode))
+        bpm.fold_evidence(transitions(50, -0.02, seed=episode))
     assert bpm.beta[1] > 0.95
     assert bpm.belief.sigma > 0
 
@@ -206,7 +206,7 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     bpm = BPM(
         main, paper(restart_from_prior=True, learner_proposes=False), seed=0, library=lib, library_infos=infos
     )
-    bpm._fold_evidence(evidence)
+    bpm.fold_evidence(evidence)
     bpm._maybe_switch_prior()
     finetune = LibraryFinetune(main, lib, infos, paper(), seed=0)
     beta = member_posterior(finetune.ensemble, [evidence], paper(), 50)
@@ -215,7 +215,7 @@ def test_library_finetune_selects_the_prior_bpm_selects_on_the_same_evidence():
     obs = np.full(OBS, 0.3, np.float32)
     np.testing.assert_allclose(bpm.act(obs), lib[0].act(obs))  # the learner restarted from it
     default = BPM(main, paper(), seed=0, library=lib, library_infos=infos)
-    default._fold_evidence(evidence)
+    default.fold_evidence(evidence)
     default._maybe_switch_prior()
     assert default.learner_prior == 0  # by default the learner stays π0's (measured: see BPMConfig)
     np.testing.assert_allclose(default.act(obs), main.act(obs))
@@ -256,14 +256,14 @@ def test_bias_term_is_scaled_to_q_and_only_on_accepted_states():
     obs = torch.zeros(4, OBS)
     s, pi = bpm.learner.normalizer(obs), torch.full((4, ACT), 0.2)
     none = Batch(obs, None, None, None, None, torch.zeros(4, 1))
-    assert float(bpm._bias_term(s, pi, none)) == 0.0
+    assert float(bpm.bias_term(s, pi, none)) == 0.0
     every = Batch(obs, None, None, None, None, torch.ones(4, 1))
     actions = [bpm.ensemble.actions(obs)[k, 0].numpy() for k in range(2)] + [pi[0].numpy()]
     target = bpm.beta @ np.array(actions)
     with torch.no_grad():
         scale = float(bpm.learner.critic(s, pi).abs().mean())
     expected = 0.1 * bpm.belief.confidence * scale * float(((pi[0].numpy() - target) ** 2).sum())
-    assert expected > 0 and float(bpm._bias_term(s, pi, every)) == pytest.approx(expected, rel=1e-4)
+    assert expected > 0 and float(bpm.bias_term(s, pi, every)) == pytest.approx(expected, rel=1e-4)
 
 
 def test_thompson_frequencies_match_beta():
@@ -417,11 +417,11 @@ def test_episode_outcomes_move_beta_toward_the_actors_that_succeed_on_the_arm():
     start = np.exp(bpm.belief.log_posterior)
     for _episode in range(3):
         bpm.proposer = 1
-        bpm._fold_outcome(
+        bpm.fold_outcome(
             [True] * 40 + [False] * 10, {"is_success": False}
         )  # 80 % of the actions were prior 1's
         bpm.proposer = 2
-        bpm._fold_outcome([True] * 40 + [False] * 10, {"is_success": True})
+        bpm.fold_outcome([True] * 40 + [False] * 10, {"is_success": True})
     assert bpm.beta[2] > 10 * bpm.beta[1]
     per_episode = 0.8 * (
         math.log(c.outcome_suited / c.outcome_unsuited)
@@ -449,9 +449,9 @@ def test_final_errors_rank_the_executed_actors_by_the_exponential_model():
     )
     before = bpm.belief.log_posterior.copy()
     bpm.proposer = 1
-    bpm._fold_outcome([True] * 50, {"position_error_m": 0.015, "is_success": True})
+    bpm.fold_outcome([True] * 50, {"position_error_m": 0.015, "is_success": True})
     bpm.proposer = 2
-    bpm._fold_outcome([True] * 25 + [False] * 25, {"position_error_m": 0.10, "is_success": False})
+    bpm.fold_outcome([True] * 25 + [False] * 25, {"position_error_m": 0.10, "is_success": False})
     moved = bpm.belief.log_posterior - before
     mu_s, mu_u = c.outcome_suited_m, c.outcome_unsuited_m
     ratio = lambda e: math.log(mu_u / mu_s) - e * (1 / mu_s - 1 / mu_u)  # noqa: E731
@@ -526,7 +526,7 @@ def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
         s2 = bpm.learner.normalizer(batch[3])
         next_value = bpm.learner.critic_target(s2, bpm.learner.actor_target(s2))
         np.testing.assert_allclose(bpm._bootstrap(next_value, s2, batch).numpy(), next_value.numpy())
-        assert float(bpm._bias_term(s2, torch.zeros(8, ACT), batch)) == 0.0
+        assert float(bpm.bias_term(s2, torch.zeros(8, ACT), batch)) == 0.0
 
 
 def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_on_td_evidence():
@@ -543,7 +543,7 @@ def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_
     action, accepted, rho = bpm.decide(np.zeros(OBS, np.float32))
     assert not accepted and rho == 0.5 and np.allclose(action, [-0.4, 0.3])  # no filter, no network
     before = bpm.belief.log_posterior.copy()
-    bpm._fold_outcome([False] * 50, {"position_error_m": 0.01, "is_success": True})
+    bpm.fold_outcome([False] * 50, {"position_error_m": 0.01, "is_success": True})
     moved = bpm.belief.log_posterior - before
     c = BPMConfig()
     credit = math.log(c.outcome_unsuited_m / c.outcome_suited_m) - 0.01 * (
@@ -552,7 +552,7 @@ def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_
     assert moved[3] - moved[0] == pytest.approx(credit, rel=1e-6)  # only the actor that acted is credited
     assert moved[0] == pytest.approx(moved[1]) and moved[1] == pytest.approx(moved[2])
     before = bpm.belief.log_posterior.copy()
-    bpm._fold_evidence(transitions(50, reward=-1.0, seed=4), td_steps=1)
+    bpm.fold_evidence(transitions(50, reward=-1.0, seed=4), td_steps=1)
     moved = bpm.belief.log_posterior - before
     assert moved[3] >= moved[:3].max() - 1e-9  # per transition the smallest residual of any critic
 

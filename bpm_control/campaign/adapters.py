@@ -17,9 +17,9 @@ import numpy as np
 from bpm_control.learning.baselines.finetune import LibraryFinetune, ddpg_finetune, ddpg_scratch
 from bpm_control.learning.baselines.itae import ITAE
 from bpm_control.learning.baselines.oracle import Oracle
+from bpm_control.learning.bpm import MemberInfo
 from bpm_control.learning.bpm.bpm import BPM
 from bpm_control.learning.bpm.config import BPMConfig
-from bpm_control.learning.bpm.ensemble import MemberInfo
 from bpm_control.learning.common.evaluation import evaluate
 from bpm_control.learning.common.seeds import ORACLE_TRIAL_OFFSET
 from bpm_control.learning.ddpg.ddpg import DDPG

@@ -11,8 +11,8 @@ from bpm_control.campaign.adapters import BUILDERS, Adapter, BuildArgs
 from bpm_control.campaign.methods import METHODS, check_method
 from bpm_control.controllers.solver import SolverFailure
 from bpm_control.learning.baselines.oracle import TrueFaultModel
+from bpm_control.learning.bpm import MemberInfo
 from bpm_control.learning.bpm.config import BPMConfig
-from bpm_control.learning.bpm.ensemble import MemberInfo
 from bpm_control.learning.bpm.library import PriorLibrary, fault_key
 from bpm_control.learning.common.episodes import summary_records
 from bpm_control.learning.common.evaluation import evaluate

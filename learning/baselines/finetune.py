@@ -8,9 +8,7 @@ from collections.abc import Sequence
 import gymnasium as gym
 import numpy as np
 
-from bpm_control.learning.bpm.config import BPMConfig
-from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo
-from bpm_control.learning.bpm.selection import member_posterior, select_prior
+from bpm_control.learning.bpm import BehaviourEnsemble, BPMConfig, MemberInfo, member_posterior, select_prior
 from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from bpm_control.learning.tasks.success import EPISODE_STEPS
 

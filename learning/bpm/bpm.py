@@ -181,7 +181,7 @@ class BPM:
         return belief_reach(env) if self.deploys_model else self.act
 
     # --- the learner's objective ---------------------------------------------------------------
-    def _bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: Batch) -> torch.Tensor:
+    def bias_term(self, s: torch.Tensor, pi: torch.Tensor, batch: Batch) -> torch.Tensor:
         """λ·|Q̄|·c(β)·‖π_θ(s) − Σ β_k π_k(s)‖² averaged over the batch's accepted states (the
         learner's own share of β pulls toward its own action: no pull)."""
         accepted = (batch.flag == ACCEPTED).float()
@@ -216,12 +216,12 @@ class BPM:
 
     def _update(self) -> None:
         for _ in range(self.config.updates_per_step):
-            self.learner.update(actor_extra=self._bias_term, bootstrap=self._bootstrap)
+            self.learner.update(actor_extra=self.bias_term, bootstrap=self._bootstrap)
             if self.config.member_critics == "learn":
                 self.ensemble.update(self.learner.buffer.sample(self.config.member_batch_size, self.rng))
 
     # --- the confidence β --------------------------------------------------------------------------
-    def _fold_evidence(self, transitions: list[tuple], td_steps: int = 1) -> None:
+    def fold_evidence(self, transitions: list[tuple], td_steps: int = 1) -> None:
         """β and the critics' σ from the TD residuals of real (not relabelled) transitions (ρ's σ's
         always from one-step residuals: they are the critics' own TD errors)."""
         batch = transitions_batch(transitions)
@@ -250,7 +250,7 @@ class BPM:
             targets = n_step_targets(rew[:, 0], v_next, learner.config.gamma, td_steps)
             return targets - learner.critic(s, act)[:, 0][None]
 
-    def _fold_outcome(self, accepted_flags: list[bool], info: dict) -> None:
+    def fold_outcome(self, accepted_flags: list[bool], info: dict) -> None:
         """β from the episode's outcome (`info` of its last step), each candidate credited with its
         share of the executed actions."""
         share = np.zeros(self.belief.k)
@@ -337,7 +337,7 @@ class BPM:
                 accepted_flags.append(accepted)
                 rhos.append(rho)
                 if c.beta_update == "step":
-                    self._fold_evidence(transitions[-1:])
+                    self.fold_evidence(transitions[-1:])
                 obs, ret, done = next_obs, ret + reward, terminated or truncated
                 self.steps += 1
                 if self.steps >= c.learning_starts:
@@ -345,9 +345,9 @@ class BPM:
             if relabel is not None:
                 self.learner.add_hindsight(flagged, relabel, env.unwrapped.achieved_goal, self.rng)
             if c.beta_update == "episode":
-                self._fold_evidence(transitions, c.td_steps)
+                self.fold_evidence(transitions, c.td_steps)
             if c.outcome_evidence != "none":
-                self._fold_outcome(accepted_flags, info)
+                self.fold_outcome(accepted_flags, info)
             self._maybe_switch_prior()
             self.episodes.append(
                 episode_record(
