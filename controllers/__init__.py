@@ -1,8 +1,8 @@
 """The QP safety layer: joint-space tracking under limits, torque bounds and distance margins.
 
-One constraint family per module (limits, torque, margins), each a function returning its bounds or
-rows; the fault estimator and its belief, which the QP plans with; tracking objective, fallback
-(recovery QP, brake), monitors and the fault-aware IK beside them.
+Constraint families (limits, joint modes, margins), each a small class returning its bounds or rows
+for the step (step.py); the planning model from the fault estimator's belief (planning.py); tracking
+objective, fallback (recovery QP, brake), monitors and the fault-aware IK beside them.
 """
 
 from bpm_control.controllers.config import QPConfig

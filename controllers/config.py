@@ -12,70 +12,106 @@ from bpm_control.models.servo_models import ARM_SERVOS
 
 @dataclass
 class QPConfig:
-    """Every setting of QPController; a field may be passed as a keyword to QPController too."""
+    """Every setting of QPController; a field may be passed as a keyword to QPController too.
 
-    # tracking: q̈_ref = Kp (q* − q) − Kd q̇, critically damped unless kd is given
+    Grouped by what it tunes: tracking, limits, margins, the estimator's and monitor's faults, the
+    fallback, the gripper, and the output stage for position servos. Each field's docstring says
+    what it does and its unit."""
+
+    # --- tracking -------------------------------------------------------------------------------
     kp: float | np.ndarray = 2500.0
+    """1/s²: the PD reference's stiffness, q̈_ref = Kp (q* − q) − Kd q̇ (scalar or per joint)."""
     kd: float | np.ndarray | None = None
-    regularization: float = 1e-4  # ½·reg·‖q̈‖² keeps the Hessian well conditioned
-    # limits
-    speed_scale: float = 0.6  # fraction of each joint's velocity limit the QP may use
-    torque_scale: float = 0.95  # fraction of each actuator's stall torque
-    a_brake: float | np.ndarray = 10.0  # rad/s², the deceleration a joint keeps in reserve before a limit
-    # self / table margins (velocity dampers on coal distances)
-    margin: float = 0.01  # m
-    detection_distance: float = (
-        0.25  # m: pairs farther apart give no row (far enough to brake from full speed)
-    )
-    damper_time: float = 0.05  # s
-    approach_brake: float = 10.0  # m/s², deceleration in reserve for an approaching pair
-    # m/s: the most a pair closer than `margin` is asked to separate at, where the model's doubt
-    # widened its margin (there its motion can miss the plan: a wrong fit's gravity sags the jaw
-    # onto the table); with a sure model the dampers' millimetre of slack is left alone (margins.py)
+    """1/s: the PD reference's damping; None: critically damped, 2·√Kp."""
+    regularization: float = 1e-4
+    """½·reg·‖q̈‖² added to the objective: keeps the Hessian well conditioned (dimensionless)."""
+
+    # --- limits ---------------------------------------------------------------------------------
+    speed_scale: float = 0.6
+    """Fraction of each joint's velocity limit the QP may use."""
+    torque_scale: float = 0.95
+    """Fraction of each actuator's stall torque the QP may use."""
+    a_brake: float | np.ndarray = 10.0
+    """rad/s²: the deceleration a joint keeps in reserve before a position limit."""
+
+    # --- self / table margins (velocity dampers on coal distances) --------------------------------
+    margin: float = 0.01
+    """m: the base distance every checked pair keeps (widened by the model's uncertainty)."""
+    detection_distance: float = 0.25
+    """m: pairs farther apart give no row (far enough to brake from full speed)."""
+    damper_time: float = 0.05
+    """s: the damper's horizon; the margin is approached at most exponentially with it."""
+    approach_brake: float = 10.0
+    """m/s²: deceleration in reserve for an approaching pair (its braking-distance cap)."""
     separation_speed: float = 0.02
-    # faults the controller can see
+    """m/s: the most a pair closer than `margin` is asked to separate at, where the model's doubt
+    widened its margin (there its motion can miss the plan: a wrong fit's gravity sags the jaw onto
+    the table); with a sure model the dampers' millimetre of slack is left alone (margins.py)."""
+
+    # --- faults the controller can see -----------------------------------------------------------
     stall_detection: bool = True
-    # rad/s²: a joint that has not yet followed a command since the reset accelerates at most this
-    # much (a joint frozen unannounced then shakes the rest of the arm little before it is locked)
+    """Lock joints the stall evidence (or the blind stall detector) calls frozen."""
     unproven_acceleration: float = 40.0
-    imprecise_acceleration: float = 300.0  # rad/s², every joint's while an imprecise joint is believed
+    """rad/s²: a joint that has not yet followed a command since the reset accelerates at most this
+    much (a joint frozen unannounced then shakes the rest of the arm little before it is locked)."""
+    imprecise_acceleration: float = 300.0
+    """rad/s²: every joint's acceleration cap while an imprecise joint is believed."""
     mismatch_monitor: bool = True
-    mismatch_threshold: float = 0.01  # m between FK(q) and the observed hand: a hidden fault
-    hidden_fault_margin: float = 0.02  # m: the most a hidden fault widens the margin
-    hidden_fault_speed_scale: float = 0.5  # speed factor under a hidden fault
-    hidden_fault_ramp: float = 0.2  # s over which the response comes in (a step would jerk the arm)
-    hidden_fault_hold: float = 2.0  # s: decay time of the residual's peak
-    # fallback
-    recovery_tracking_weight: float = 1e-6  # tracking weight in the recovery QP (margins first)
-    # 1/s²: the brake's pull toward where it began (0: it only damps velocity). 400 is critical
-    # damping with the brake's velocity gain 1/(5·dt) at dt = 5 ms; the hold stays for
-    # `brake_hold_steps` steps after the last brake (brakes and solved steps alternate on a wrong fit)
+    """Blind layer only: compare FK of the encoders with the observed hand."""
+    mismatch_threshold: float = 0.01
+    """m between FK(q) and the observed hand above which a hidden fault is flagged."""
+    hidden_fault_margin: float = 0.02
+    """m: the most a hidden fault widens the margin."""
+    hidden_fault_speed_scale: float = 0.5
+    """Speed factor under a hidden fault."""
+    hidden_fault_ramp: float = 0.2
+    """s over which the hidden-fault response comes in (a step would jerk the arm)."""
+    hidden_fault_hold: float = 2.0
+    """s: decay time of the residual's peak."""
+
+    # --- fallback -------------------------------------------------------------------------------
+    recovery_tracking_weight: float = 1e-6
+    """Tracking weight in the recovery QP (margins first, dimensionless)."""
     brake_stiffness: float = 400.0
+    """1/s²: the brake's pull toward where it began (0: it only damps velocity). 400 is critical
+    damping with the brake's velocity gain 1/(5·dt) at dt = 5 ms."""
     brake_hold_steps: int = 20
-    # m/s: a recovery that still approaches some pair this much faster than its damper allows is not
-    # taken: the brake slows every point of the arm at once, which no set of pairs can conflict with
+    """Control steps the brake's hold point stays after the last brake (brakes and solved steps
+    alternate on a wrong fit)."""
     recovery_slack_limit: float = 0.05
-    # gripper: a position servo squeezing with its force limit instead of computed torque
-    # fraction of the jaw's speed limit the QP plans with: the 15 g jaw feels every error in the
-    # arm's model (an imprecise draw, an unannounced freeze) and needs the headroom
+    """m/s: a recovery that still approaches some pair this much faster than its damper allows is
+    not taken: the brake slows every point of the arm at once, which no set of pairs can conflict
+    with."""
+
+    # --- gripper --------------------------------------------------------------------------------
     gripper_speed_scale: float = 0.3
+    """Fraction of the jaw's speed limit the QP plans with: the 15 g jaw feels every error in the
+    arm's model (an imprecise draw, an unannounced freeze) and needs the headroom."""
     gripper_servo: bool = False
-    gripper_gain: float = 2000.0  # N/m
-    gripper_damping: float = 20.0  # N·s/m
-    gripper_force: float = 5.0  # N: the squeeze (the servo's torque-limit register while grasping)
-    # Hz of the joint-torque disturbance observer (disturbance.py); 0: off. Holding an object, the
-    # light wrist needs it: computed torque alone makes it as stiff as its inertia
+    """Drive the jaws with the gripper servo's own loop, squeezing with its force limit, instead of
+    computed torque (the grasp mode)."""
+    gripper_gain: float = 2000.0
+    """N/m: the gripper servo's stiffness."""
+    gripper_damping: float = 20.0
+    """N·s/m: the gripper servo's damping."""
+    gripper_force: float = 5.0
+    """N: the squeeze (the servo's torque-limit register while grasping)."""
     disturbance_observer_hz: float = 0.0
-    # what q_des a plant gets: "one_step" (q + v⁺·dt, for torque plants, where it is only a record) or
-    # "leading" (position-servo plants: the QP's velocities integrated from the last set-point, kept
-    # within `setpoint_lead` rad of the encoders, so the servo sees an error it moves for)
+    """Hz: bandwidth of the joint-torque disturbance observer (disturbance.py); 0: off. Holding an
+    object, the light wrist needs it: computed torque alone makes it as stiff as its inertia."""
+
+    # --- output stage for position servos ---------------------------------------------------------
     setpoint: str = "one_step"
+    """What q_des a plant gets: "one_step" (q + v⁺·dt, for torque plants, where it is only a record)
+    or "leading" (position-servo plants: the QP's velocities integrated from the last set-point, kept
+    within `setpoint_lead` of the encoders, so the servo sees an error it moves for)."""
     setpoint_lead: float = 0.05
-    # the torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or "static"
-    # (h: gravity, Coriolis, damping — the inertial part left to the servo's own loop; with it DART's
-    # servo plant, whose links have inertia, lags the QP's braking plan)
+    """rad: how far a leading set-point may run ahead of the encoders."""
     setpoint_feedforward: str = "planned"
-    servo_models: tuple[str, ...] = ARM_SERVOS  # joints 1..7 (their loop constants shape the set-point)
+    """The torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or
+    "static" (h: gravity, Coriolis, damping; the inertial part left to the servo's own loop)."""
+    servo_models: tuple[str, ...] = ARM_SERVOS
+    """Joints 1..7's servo models (their loop constants shape the set-point)."""
 
     def check(self, dt: float) -> None:
         """One clear error for a setting that cannot work."""

@@ -1,4 +1,5 @@
-"""Joint position and velocity limits as bounds on the next-step velocity v⁺ = q̇ + q̈·dt.
+"""The joints' limits: position and velocity as bounds on the next-step velocity v⁺ = q̇ + q̈·dt,
+and the actuators' torque through the dynamics, −τ_max ≤ M(q) q̈ + h(q, q̇) ≤ τ_max.
 
 Discrete-time position bound: q + v⁺·dt ≤ q_max. Braking distance: v⁺ ≤ sqrt(2·a_brake·(q_max − q)),
 so the joint can always stop before the limit with deceleration a_brake. A joint already past a limit
@@ -9,6 +10,8 @@ side, v⁺ ≥ 0 at the lower, which keeps the problem feasible and lets it move
 from __future__ import annotations
 
 import numpy as np
+
+from bpm_control.controllers.step import Bounds, Inequalities, StepState
 
 
 def next_velocity_bounds(
@@ -43,3 +46,43 @@ def acceleration_bounds(
     lb[locked] = 0.0
     ub[locked] = 0.0
     return lb, ub, v_lo, v_up
+
+
+class JointLimits:
+    """Position limits with braking and the velocity cap, at the model's angles narrowed by its
+    uncertainty on both sides; locked joints held (q̈ = 0)."""
+
+    name = "joint_limits"
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, a_brake: np.ndarray) -> None:
+        self.lower, self.upper, self.a_brake = lower, upper, a_brake
+
+    def compute(self, step: StepState, bounds: Bounds | None) -> Bounds:
+        plan = step.plan
+        lb, ub, v_lo, v_up = acceleration_bounds(
+            plan.q,
+            step.dq,
+            self.lower + plan.u,
+            self.upper - plan.u,
+            step.velocity_cap,
+            self.a_brake,
+            step.dt,
+            plan.locked,
+        )
+        return Bounds(lb, ub, v_lo, v_up)
+
+
+class TorqueLimits:
+    """Hard rows; a locked joint's rows are dropped (its torque is the lock's business), a probed
+    one's kept."""
+
+    name = "torque"
+    soft = False
+
+    def __init__(self, tau_max: np.ndarray) -> None:
+        self.tau_max = tau_max
+
+    def compute(self, step: StepState) -> Inequalities:
+        free = ~step.plan.locked | step.plan.probing
+        Mf, hf, tmax = step.M[free], step.h[free], self.tau_max[free]
+        return Inequalities(np.vstack([Mf, -Mf]), np.concatenate([tmax - hf, tmax + hf]))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bpm_control.controllers.step import Inequalities, StepState
 from bpm_control.models.arm import DistanceRows
 
 DOUBT_FULL_M = (
@@ -51,3 +52,29 @@ def damper_rows(
     separation = np.minimum((separate_below - rows.distance) / damper_time, max_separation_speed * doubt)
     allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time), -np.maximum(separation, 0.0))
     return -J * dt, J @ dq + allowed_approach
+
+
+class DistanceMargins:
+    """Self and table margins on the near pairs, each widened by how far the model's uncertainty can
+    move the pair (|J_d|·u); soft in the recovery QP."""
+
+    name = "margins"
+    soft = True
+
+    def __init__(self, damper_time: float, approach_brake: float, separation_speed: float, base: float):
+        self.damper_time, self.approach_brake = damper_time, approach_brake
+        self.separation_speed, self.base = separation_speed, base
+
+    def compute(self, step: StepState) -> Inequalities:
+        rows = step.rows
+        G, h = damper_rows(
+            rows,
+            step.dq,
+            step.margin + np.abs(rows.jacobian) @ step.plan.u,
+            self.damper_time,
+            self.approach_brake,
+            step.dt,
+            self.separation_speed,
+            self.base,
+        )
+        return Inequalities(G, h)

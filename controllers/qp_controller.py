@@ -4,9 +4,13 @@ Each inner step solves, in joint accelerations q̈ (nv = 8),
 
     min ½‖q̈ − q̈_ref‖² + ½·reg·‖q̈‖²,    q̈_ref = Kp (q* − q) − Kd q̇          (tracking.py)
     s.t. v_lo ≤ q̇ + q̈·dt ≤ v_up           (position limits with braking, velocity limits: limits.py)
-         −τ_max ≤ M(q) q̈ + h(q, q̇) ≤ τ_max  (torque limits, locked joints' rows dropped: torque.py)
+         −τ_max ≤ M(q) q̈ + h(q, q̇) ≤ τ_max  (torque limits, locked joints' rows dropped: limits.py)
          J_d (q̇ + q̈·dt) ≥ −min(√(2a_d(d − d_s)), (d − d_s)/τ_d)   (self / table margins: margins.py)
-         q̈_i = 0 for locked joints          (declared, or believed frozen)
+         q̈_i = 0 for locked joints          (declared, or believed frozen); probed and unproven
+                                            joints move gently (joint_modes.py)
+
+Each constraint family is one small class with one interface (step.py); `solve` builds the step's
+state and loops over them.
 
 It plans with the fault belief (fault_estimator.py): kinematics, distances, dynamics and the physical
 joint limits at encoder + estimated offset; margins and limits widened by how far the true link
@@ -27,7 +31,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,16 +44,18 @@ from bpm_control.controllers.fallback import (
     recovery_solve,
 )
 from bpm_control.controllers.hidden_fault import HiddenFaultResponse
-from bpm_control.controllers.limits import acceleration_bounds
-from bpm_control.controllers.margins import damper_rows
+from bpm_control.controllers.joint_modes import GentleJoints, ProbedJoints
+from bpm_control.controllers.limits import JointLimits, TorqueLimits
+from bpm_control.controllers.margins import DistanceMargins
 from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
+from bpm_control.controllers.planning import PlanningModel, believed_model, blind_model
 from bpm_control.controllers.result import ControlResult, active_sets
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
-from bpm_control.controllers.torque import torque_rows
+from bpm_control.controllers.step import BoundFamily, Bounds, RowFamily, StepProblem, StepState
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
 from bpm_control.estimation.fault_belief import FaultBelief
 from bpm_control.estimation.fault_estimator import FaultEstimator
-from bpm_control.models.arm import Arm, DistanceRows
+from bpm_control.models.arm import Arm
 from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.models.plant import (
     DEFAULT_DT,
@@ -61,48 +66,7 @@ from bpm_control.models.plant import (
 )
 from bpm_control.models.servo_models import servo_loop_constants
 
-PROBE_SPEED = 0.2  # rad/s: the most a probed joint moves (0.7° over a 60 ms probe) ...
-PROBE_ACCELERATION = 10.0  # rad/s²: ... and accelerates (a frozen one then shakes the arm little)
 JAW_FEEDBACK = 0.5  # fraction of the jaw's speed error corrected in one period
-LEVER_ARM = 0.6  # m: the longest lever from a joint to the hand; how far a joint's uncertainty reaches
-
-
-@dataclass
-class PlanningModel:
-    """What one step plans with: joint angles, locked and probed joints, per-joint uncertainty (rad),
-    the extra detection distance it needs, and the unexplained residual (m) with its flag."""
-
-    q: np.ndarray
-    locked: np.ndarray
-    probing: np.ndarray
-    u: np.ndarray
-    reach: float
-    residual: float
-    hidden: bool
-    unproven: np.ndarray
-    imprecise: bool = False  # an imprecise joint is believed: the model is off by an error it cannot see
-
-
-@dataclass
-class StepProblem:
-    """One step's QP: the dynamics it was built on, the acceleration bounds (with the velocity
-    bounds they came from), the tracking objective, and the torque and margin rows."""
-
-    M: np.ndarray
-    h: np.ndarray
-    observer: DisturbanceObserver | None
-    rows: DistanceRows
-    velocity_cap: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
-    v_lo: np.ndarray
-    v_up: np.ndarray
-    P: np.ndarray
-    cost: np.ndarray
-    G_tau: np.ndarray
-    h_tau: np.ndarray
-    G_d: np.ndarray
-    h_d: np.ndarray
 
 
 class QPController:
@@ -166,6 +130,21 @@ class QPController:
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
         self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
         self.last_result: ControlResult | None = None
+        self.bound_families, self.row_families = self._families()
+
+    def _families(self) -> tuple[list[BoundFamily], list[RowFamily]]:
+        """The QP's constraint families, in the order they apply (bounds) and stack (rows)."""
+        c = self.config
+        bounds: list[BoundFamily] = [
+            JointLimits(self.arm.lower, self.arm.upper, self.a_brake),
+            ProbedJoints(),
+            GentleJoints(c.unproven_acceleration, c.imprecise_acceleration),
+        ]
+        rows: list[RowFamily] = [
+            TorqueLimits(self._tau_max),
+            DistanceMargins(c.damper_time, c.approach_brake, c.separation_speed, c.margin),
+        ]
+        return bounds, rows
 
     # --- public --------------------------------------------------------------------------------
     @classmethod
@@ -218,11 +197,7 @@ class QPController:
     def solve(self, measurement: Measurement, q_target: np.ndarray) -> ControlResult:
         """One inner step: assemble the QP from its constraint families, solve, fall back if need be."""
         t0 = time.perf_counter()
-        if measurement.actuation is not None and measurement.actuation is not self.actuation:
-            raise ValueError(
-                f"this controller is set up for {self.actuation} actuation, the measurement comes from a "
-                f"{measurement.actuation} plant: make it with QPController.for_plant(arm, plant)"
-            )
+        self._check_actuation(measurement)
         q_star = self.arm.check_q(q_target, "q_target")
         if not (np.isfinite(measurement.q).all() and np.isfinite(measurement.dq).all()):
             return self._bad_measurement()
@@ -236,18 +211,10 @@ class QPController:
         solver_error = self.qp.last_error if self.qp.errors > errors_before else None
         timings["solve"] = time.perf_counter() - t
         braking = x is None
-        if self._brake_travel is not None:
-            self._brake_travel += measurement.dq * self.dt
         if x is None:  # the brake; a backend that raised is reported as such, not as infeasibility
-            x = self._brake(problem, measurement.dq, plan.locked)
             status = "brake" if solver_error is None else "solver_error"
-        else:
-            self._since_brake += 1
-            if self._since_brake > self.config.brake_hold_steps:
-                self._brake_travel = None
-        command = self._command(
-            x, problem.M, problem.h, measurement.q, measurement.dq, q_star, braking, problem.velocity_cap
-        )
+        x = self._brake_or_release(problem, x)
+        command = self._command(x, problem.state, q_star, braking)
         if problem.observer is not None:
             problem.observer.record(command.tau)
         self._record_command(command, measurement.dq + x * self.dt, braking, measurement.q)
@@ -256,59 +223,58 @@ class QPController:
         )
         return self.last_result
 
+    def _check_actuation(self, measurement: Measurement) -> None:
+        if measurement.actuation is not None and measurement.actuation is not self.actuation:
+            raise ValueError(
+                f"this controller is set up for {self.actuation} actuation, the measurement comes from a "
+                f"{measurement.actuation} plant: make it with QPController.for_plant(arm, plant)"
+            )
+
     def _assemble(
         self, measurement: Measurement, q_star: np.ndarray, plan: PlanningModel, timings: dict[str, float]
     ) -> StepProblem:
-        """Every constraint family's bounds and rows for this step, from the planning model."""
-        c, dt, dq = self.config, self.dt, measurement.dq
-        q, locked = plan.q, plan.locked
+        """The step's state, then every constraint family's bounds and rows and the objective."""
+        c, dq = self.config, measurement.dq
         t = time.perf_counter()
-        M, h = self._dynamics(q, dq)
+        M, h = self._dynamics(plan.q, dq)
         observer = self._disturbance_observer()
         if observer is not None:  # plan with what the model does not explain (a held object's load)
-            h = h - observer.update(M, h, dq, locked)
+            h = h - observer.update(M, h, dq, plan.locked)
         timings["dynamics"], t = time.perf_counter() - t, time.perf_counter()
-        rows = self.arm.distance_rows(q, c.detection_distance + plan.reach)
+        rows = self.arm.distance_rows(plan.q, c.detection_distance + plan.reach)
         timings["distances"], t = time.perf_counter() - t, time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
-        velocity_cap = self._velocity_limit * speed
-        lb, ub, v_lo, v_up = acceleration_bounds(
-            q, dq, self.arm.lower + plan.u, self.arm.upper - plan.u, velocity_cap, self.a_brake, dt, locked
+        state = StepState(
+            measurement.q, dq, q_star, plan, M, h, rows, margin, self._velocity_limit * speed, self.dt
         )
-        lb, ub = self._probe_bounds(lb, ub, v_lo, v_up, dq, q_star - measurement.q, plan.probing)
-        lb, ub = self._gentle_bounds(lb, ub, plan)
+        bounds: Bounds | None = None
+        for bound_family in self.bound_families:
+            bounds = bound_family.compute(state, bounds)
+        assert bounds is not None
         # the reference from the encoders (what the target is set in), not from the planning model
-        q_ref = reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, locked & ~plan.probing)
+        q_ref = reference_acceleration(
+            measurement.q, dq, q_star, self.kp, self.kd, plan.locked & ~plan.probing
+        )
         P, cost = tracking_objective(q_ref, c.regularization)
-        G_tau, h_tau = torque_rows(M, h, self._tau_max, ~locked | plan.probing)
-        G_d, h_d = damper_rows(
-            rows,
-            dq,
-            margin + np.abs(rows.jacobian) @ plan.u,
-            c.damper_time,
-            c.approach_brake,
-            dt,
-            c.separation_speed,
-            c.margin,
-        )
+        problem = StepProblem(state, observer, P, cost, bounds)
+        for family in self.row_families:
+            problem.inequalities[family.name] = family.compute(state)
+        problem.soft = frozenset(f.name for f in self.row_families if f.soft)
         timings["build"] = time.perf_counter() - t
-        return StepProblem(
-            M=M,
-            h=h,
-            observer=observer,
-            rows=rows,
-            velocity_cap=velocity_cap,
-            lb=lb,
-            ub=ub,
-            v_lo=v_lo,
-            v_up=v_up,
-            P=P,
-            cost=cost,
-            G_tau=G_tau,
-            h_tau=h_tau,
-            G_d=G_d,
-            h_d=h_d,
-        )
+        return problem
+
+    def _brake_or_release(self, problem: StepProblem, x: np.ndarray | None) -> np.ndarray:
+        """The brake's acceleration when the QP gave none; after a solved step, count toward
+        releasing the brake's hold. The hold's travel integrates the measured velocity either way."""
+        dq = problem.state.dq
+        if self._brake_travel is not None:
+            self._brake_travel += dq * self.dt
+        if x is not None:
+            self._since_brake += 1
+            if self._since_brake > self.config.brake_hold_steps:
+                self._brake_travel = None
+            return x
+        return self._brake(problem, dq, problem.state.plan.locked)
 
     def _brake(self, problem: StepProblem, dq: np.ndarray, locked: np.ndarray) -> np.ndarray:
         """The brake QP, pulled back toward where the brake began; if even that fails, the clipped
@@ -317,11 +283,11 @@ class QPController:
             self._brake_travel = np.zeros_like(dq)
         self._since_brake = 0
         hold = self.config.brake_stiffness * self._brake_travel
-        x = brake_solve(
-            self.qp, problem.G_tau, problem.h_tau, problem.lb, problem.ub, dq, locked, self.dt, hold
-        )
+        hard, b = problem.stacked(soft=False), problem.bounds
+        x = brake_solve(self.qp, hard.G, hard.h, b.lb, b.ub, dq, locked, self.dt, hold)
         if x is None:
-            x = brake_acceleration(problem.M, problem.h, dq, locked, self._tau_max, self.dt, hold)
+            s = problem.state
+            x = brake_acceleration(s.M, s.h, dq, locked, self._tau_max, self.dt, hold)
         return x
 
     def _result(
@@ -337,21 +303,21 @@ class QPController:
         timings: dict[str, float],
     ) -> ControlResult:
         """The step's ControlResult: its command, status and which constraints bind."""
-        rows = problem.rows
+        rows, b, margins = problem.state.rows, problem.bounds, problem.stacked(soft=True)
         active = active_sets(
             x,
             braking,
-            problem.lb,
-            problem.ub,
-            problem.v_lo,
-            problem.v_up,
-            problem.velocity_cap,
+            b.lb,
+            b.ub,
+            b.v_lo,
+            b.v_up,
+            problem.state.velocity_cap,
             command.tau,
             self._tau_max,
             plan.locked,
             rows,
-            problem.G_d,
-            problem.h_d,
+            margins.G,
+            margins.h,
             slack,
         )
         return ControlResult(
@@ -411,43 +377,12 @@ class QPController:
     def _planning_model(self, measurement: Measurement) -> PlanningModel:
         """The joint angles the QP plans with, which joints it locks, and how wrong that may be."""
         c, q = self.config, measurement.q
-        nv = len(q)
         if self.estimator is None:  # blind: the encoders as they read, stall detector, mismatch monitor
             locked = self.declared_frozen | (self.stall.observe(q) if c.stall_detection else False)
-            residual = self._blind_residual(measurement, q)
-            none = np.zeros(nv, dtype=bool)
-            return PlanningModel(
-                q=q,
-                locked=locked,
-                probing=none,
-                u=np.zeros(nv),
-                reach=0.0,
-                residual=residual,
-                hidden=residual > c.mismatch_threshold,
-                unproven=none,
-            )
-        self.belief = b = self.estimator.update(measurement, self._last_command)
-        probing = np.zeros(nv, dtype=bool)
-        locked = self.declared_frozen.copy()
-        if c.stall_detection:  # stall evidence may lock joints (declared ones are locked anyway)
-            probing[: len(b.probing)] = b.probing
-            locked[: len(b.locked)] |= b.locked
-        u = b.uncertainty()
-        if probing.any():
-            u[probing] += PROBE_SPEED * self.estimator.probe_duration
-        residual = 0.0 if b.converged else b.unexplained_m
-        unproven = np.zeros(nv, dtype=bool)
-        unproven[: len(b.proven)] = ~b.proven & ~b.locked
-        return PlanningModel(
-            q=q + b.model_offset(),
-            locked=locked,
-            probing=probing & ~self.declared_frozen,
-            u=u,
-            reach=LEVER_ARM * float(u.sum()),
-            residual=residual,
-            hidden=not b.converged,
-            unproven=unproven,
-            imprecise=bool(b.imprecision_rad.any()),
+            return blind_model(q, locked, self._blind_residual(measurement, q), c.mismatch_threshold)
+        self.belief = self.estimator.update(measurement, self._last_command)
+        return believed_model(
+            q, self.belief, self.declared_frozen, c.stall_detection, self.estimator.probe_duration
         )
 
     def _blind_residual(self, measurement: Measurement, q: np.ndarray) -> float:
@@ -457,33 +392,6 @@ class QPController:
         if not np.isfinite(observed).all():  # a camera that cannot see is no evidence of health
             return max(self.config.hidden_fault_margin, 2 * self.config.mismatch_threshold)
         return self.monitor.residual(q, observed)
-
-    def _probe_bounds(self, lb, ub, v_lo, v_up, dq, error, probing):
-        """A probed joint may move toward its target at PROBE_SPEED and PROBE_ACCELERATION at most."""
-        if not probing.any():
-            return lb, ub
-        lb, ub = lb.copy(), ub.copy()
-        v = np.clip(np.sign(error) * PROBE_SPEED, v_lo, v_up)
-        lo, hi = (np.minimum(v, 0.0) - dq) / self.dt, (np.maximum(v, 0.0) - dq) / self.dt
-        lb[probing] = np.clip(-PROBE_ACCELERATION, lo, hi)[probing]
-        ub[probing] = np.clip(PROBE_ACCELERATION, lo, hi)[probing]
-        return lb, ub
-
-    def _gentle_bounds(
-        self, lb: np.ndarray, ub: np.ndarray, plan: PlanningModel
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Unproven joints accelerate at most `unproven_acceleration`; while an imprecise joint is
-        believed, every joint at most `imprecise_acceleration` (within their bounds): its landing
-        error makes M(q) wrong by an angle the QP cannot see, and the torque error grows with the
-        acceleration asked (unbounded, the arm chatters at its speed limits and flings the jaw)."""
-        c = self.config
-        if plan.imprecise:
-            lb, ub = np.clip(-c.imprecise_acceleration, lb, ub), np.clip(c.imprecise_acceleration, lb, ub)
-        if not plan.unproven.any():
-            return lb, ub
-        a = c.unproven_acceleration
-        lo, hi = np.clip(-a, lb, ub), np.clip(a, lb, ub)
-        return np.where(plan.unproven, lo, lb), np.where(plan.unproven, hi, ub)
 
     def _record_command(self, command: Command, v_next: np.ndarray, braking: bool, q: np.ndarray) -> None:
         # the estimator weighs what the QP planned (v⁺, and where it puts the joints one period on):
@@ -497,23 +405,23 @@ class QPController:
             self.stall.commanded(v_next)
 
     def _solve_or_recover(self, problem: StepProblem) -> tuple[np.ndarray | None, np.ndarray, str]:
-        """The hard QP; if infeasible, the recovery QP; (q̈ or None, slack, status)."""
-        p = problem
-        x = self.qp.solve(
-            p.P, p.cost, np.vstack([p.G_tau, p.G_d]), np.concatenate([p.h_tau, p.h_d]), p.lb, p.ub
-        )
-        slack, status = np.zeros(len(p.h_d)), "ok"
-        if x is None and len(p.h_d):
+        """The hard QP; if infeasible, the recovery QP (soft rows violated least); (q̈ or None,
+        slack per soft row, status)."""
+        p, b = problem, problem.bounds
+        every, hard, soft = p.stacked(), p.stacked(soft=False), p.stacked(soft=True)
+        x = self.qp.solve(p.P, p.cost, every.G, every.h, b.lb, b.ub)
+        slack, status = np.zeros(len(soft.h)), "ok"
+        if x is None and len(soft.h):
             recovered = recovery_solve(
                 self.qp,
                 p.P,
                 p.cost,
-                p.G_tau,
-                p.h_tau,
-                p.G_d,
-                p.h_d,
-                p.lb,
-                p.ub,
+                hard.G,
+                hard.h,
+                soft.G,
+                soft.h,
+                b.lb,
+                b.ub,
                 self.config.recovery_tracking_weight,
             )
             if recovered is not None and recovered[1].max() <= self.config.recovery_slack_limit:
@@ -521,17 +429,9 @@ class QPController:
         self.qp.warm_start = x if status == "ok" else None
         return x, slack, status
 
-    def _command(
-        self,
-        x: np.ndarray,
-        M: np.ndarray,
-        h: np.ndarray,
-        q: np.ndarray,
-        dq: np.ndarray,
-        q_star: np.ndarray,
-        braking: bool,
-        velocity_cap: np.ndarray,
-    ) -> Command:
+    def _command(self, x: np.ndarray, state: StepState, q_star: np.ndarray, braking: bool) -> Command:
+        """The plant's command for the acceleration x: torque, set-points and the goal they head to."""
+        M, h, q, dq, velocity_cap = state.M, state.h, state.q_measured, state.dq, state.velocity_cap
         # A locked joint's row is the torque that holds it still: ignored by a really locked joint,
         # and it keeps a wrongly suspected one from dropping under gravity.
         tau = M @ x + h

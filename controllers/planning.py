@@ -1,0 +1,79 @@
+"""The planning model: the joint angles one QP step plans with, which joints it locks or probes, and
+how wrong that may be — from the fault estimator's belief, or blind from the encoders."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bpm_control.estimation.fault_belief import FaultBelief
+
+PROBE_SPEED = 0.2  # rad/s: the most a probed joint moves (0.7° over a 60 ms probe) ...
+LEVER_ARM = 0.6  # m: the longest lever from a joint to the hand; how far a joint's uncertainty reaches
+
+
+@dataclass
+class PlanningModel:
+    """What one step plans with: joint angles, locked and probed joints, per-joint uncertainty (rad),
+    the extra detection distance it needs, and the unexplained residual (m) with its flag."""
+
+    q: np.ndarray
+    locked: np.ndarray
+    probing: np.ndarray
+    u: np.ndarray
+    reach: float
+    residual: float
+    hidden: bool
+    unproven: np.ndarray
+    imprecise: bool = False  # an imprecise joint is believed: the model is off by an error it cannot see
+
+
+def blind_model(q: np.ndarray, locked: np.ndarray, residual: float, threshold: float) -> PlanningModel:
+    """The encoders as they read, with the joints the stall detector (or a declaration) locks; the
+    mismatch monitor's residual above `threshold` (m) flags a hidden fault."""
+    none = np.zeros(len(q), dtype=bool)
+    return PlanningModel(
+        q=q,
+        locked=locked,
+        probing=none,
+        u=np.zeros(len(q)),
+        reach=0.0,
+        residual=residual,
+        hidden=residual > threshold,
+        unproven=none,
+    )
+
+
+def believed_model(
+    q: np.ndarray,
+    belief: FaultBelief,
+    declared_frozen: np.ndarray,
+    stall_detection: bool,
+    probe_duration: float,
+) -> PlanningModel:
+    """The encoders corrected by the belief's offsets, its locked and probed joints (with
+    `stall_detection`; declared joints are locked anyway), and its uncertainty widened by how far a
+    probe may move a joint."""
+    nv = len(q)
+    probing = np.zeros(nv, dtype=bool)
+    locked = declared_frozen.copy()
+    if stall_detection:
+        probing[: len(belief.probing)] = belief.probing
+        locked[: len(belief.locked)] |= belief.locked
+    u = belief.uncertainty()
+    if probing.any():
+        u[probing] += PROBE_SPEED * probe_duration
+    unproven = np.zeros(nv, dtype=bool)
+    unproven[: len(belief.proven)] = ~belief.proven & ~belief.locked
+    return PlanningModel(
+        q=q + belief.model_offset(),
+        locked=locked,
+        probing=probing & ~declared_frozen,
+        u=u,
+        reach=LEVER_ARM * float(u.sum()),
+        residual=0.0 if belief.converged else belief.unexplained_m,
+        hidden=not belief.converged,
+        unproven=unproven,
+        imprecise=bool(belief.imprecision_rad.any()),
+    )
