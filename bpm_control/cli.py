@@ -267,6 +267,31 @@ def _priors(args: argparse.Namespace) -> int:
     return 0
 
 
+def _campaign_library(args: argparse.Namespace, modes: list[str], methods: list[str], library_dir: str):
+    """The prior library's record for the report, built (or resumed) when a method needs it."""
+    from bpm_control.campaign.methods import LIBRARY_METHODS
+
+    if not any(m in LIBRARY_METHODS for m in methods):
+        return None
+    from bpm_control.campaign.library import build_library
+    from bpm_control.learning.bpm.library import single_joint_faults
+
+    built = build_library(
+        library_dir,
+        single_joint_faults(modes, list(range(1, 8))),
+        steps=args.prior_steps,
+        workers=args.workers,
+        progress=not args.json,
+    )
+    return {
+        "directory": library_dir,
+        "priors": len(built),
+        "prior_steps": args.prior_steps,
+        "leave_out": not args.no_leave_out,
+        "pretraining_s": sum(e.wall_s for e in built.entries.values()),
+    }
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
@@ -275,7 +300,6 @@ def _evaluate(args: argparse.Namespace) -> int:
     from bpm_control.campaign.campaign import check_resume
     from bpm_control.campaign.claims import claims_table
     from bpm_control.campaign.figures import write_figures
-    from bpm_control.campaign.methods import LIBRARY_METHODS
     from bpm_control.campaign.report import load_report
     from bpm_control.learning.common.files import atomic_write
 
@@ -301,25 +325,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             spec_config(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes),
         )
     t = time.perf_counter()
-    library = None
-    if any(m in LIBRARY_METHODS for m in methods):  # built on first use, resumed after
-        from bpm_control.campaign.library import build_library
-        from bpm_control.learning.bpm.library import single_joint_faults
-
-        built = build_library(
-            library_dir,
-            single_joint_faults(modes, list(range(1, 8))),
-            steps=args.prior_steps,
-            workers=args.workers,
-            progress=not args.json,
-        )
-        library = {
-            "directory": library_dir,
-            "priors": len(built),
-            "prior_steps": args.prior_steps,
-            "leave_out": not args.no_leave_out,
-            "pretraining_s": sum(e.wall_s for e in built.entries.values()),
-        }
+    library = _campaign_library(args, modes, methods, library_dir)
     config = spec_config(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes, library)
     report = run_campaign(
         out,

@@ -60,17 +60,8 @@ class DartPlant:
         actuation = Actuation.parse(actuation)
         if sim_dt is None:
             sim_dt = SERVO_SIM_DT if actuation is Actuation.SERVO else DEFAULT_SIM_DT
+        _check_settings(dt, sim_dt, encoder_noise, encoder_resolution)
         substeps = dt / sim_dt
-        if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
-            raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
-        if not (
-            isinstance(encoder_noise, (int, float)) and math.isfinite(encoder_noise) and encoder_noise >= 0
-        ):
-            raise ValueError(f"encoder_noise must be a finite std ≥ 0 rad, got {encoder_noise!r}")
-        if encoder_resolution is not None:
-            resolution = np.asarray(encoder_resolution, float)
-            if not (np.isfinite(resolution).all() and (resolution > 0).all()):
-                raise ValueError(f"encoder_resolution must be finite and > 0, got {encoder_resolution!r}")
         self.arm = arm if arm is not None else Arm.default()
         self.dt = float(dt)
         self.substeps = int(round(substeps))
@@ -80,16 +71,7 @@ class DartPlant:
         self.encoder_noise = float(encoder_noise)
         self._rng = np.random.default_rng(seed)
 
-        self.world = dart.simulation.World()
-        self.world.setTimeStep(sim_dt)
-        self.world.setGravity(np.array([0.0, 0.0, -9.81]))
-        self.skeleton = load_arm_skeleton(self.arm)
-        self.table = make_table()
-        self.object = make_object() if with_object else None
-        for skel in (self.skeleton, self.table, self.object):
-            if skel is not None:
-                self.world.addSkeleton(skel)
-        exclude_pairs(self.world, self.skeleton, self.arm)
+        self._build_world(sim_dt, with_object)
         self._ee_body = self.skeleton.getBodyNode(self.arm.ee_frame)
         self._arm_bodies = {
             self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())
@@ -108,6 +90,19 @@ class DartPlant:
                 self.skeleton.getDof(i).setDampingCoefficient(float(b + self._urdf_damping[i]))
         self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
         self.reset()
+
+    def _build_world(self, sim_dt: float, with_object: bool) -> None:
+        """DART's world: the arm, the table and (optionally) the object, the checked pairs only."""
+        self.world = dart.simulation.World()
+        self.world.setTimeStep(sim_dt)
+        self.world.setGravity(np.array([0.0, 0.0, -9.81]))
+        self.skeleton = load_arm_skeleton(self.arm)
+        self.table = make_table()
+        self.object = make_object() if with_object else None
+        for skel in (self.skeleton, self.table, self.object):
+            if skel is not None:
+                self.world.addSkeleton(skel)
+        exclude_pairs(self.world, self.skeleton, self.arm)
 
     # --- Plant protocol ----------------------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None) -> Measurement:
@@ -287,3 +282,18 @@ class DartPlant:
             object_contacts=int(object_contacts),
             actuation=self.actuation,
         )
+
+
+def _check_settings(
+    dt: float, sim_dt: float, encoder_noise: float, encoder_resolution: np.ndarray | None
+) -> None:
+    """One clear error for a plant setting that cannot work."""
+    substeps = dt / sim_dt if sim_dt else math.inf
+    if not (dt > 0 and sim_dt > 0) or abs(substeps - round(substeps)) > 1e-9:
+        raise ValueError(f"dt={dt} must be a positive multiple of sim_dt={sim_dt}")
+    if not (isinstance(encoder_noise, (int, float)) and math.isfinite(encoder_noise) and encoder_noise >= 0):
+        raise ValueError(f"encoder_noise must be a finite std ≥ 0 rad, got {encoder_noise!r}")
+    if encoder_resolution is not None:
+        resolution = np.asarray(encoder_resolution, float)
+        if not (np.isfinite(resolution).all() and (resolution > 0).all()):
+            raise ValueError(f"encoder_resolution must be finite and > 0, got {encoder_resolution!r}")

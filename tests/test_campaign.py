@@ -265,3 +265,18 @@ def test_every_method_is_built_behind_one_protocol():
     assert set(BUILDERS) == set(METHODS)
     source = inspect.getsource(run)
     assert [name for name in METHODS if f'"{name}"' in source] == []
+
+
+def test_every_target_is_judged_by_its_own_rule_from_the_table():
+    from bpm_control.campaign.claims import TARGETS, targets_table
+
+    runs = [_run("bpm", "frozen", 1, seed, 0.8) for seed in range(3)]
+    runs += [_run("oracle", "frozen", 1, seed, 1.0) for seed in range(3)]
+    runs += [_run("bpm", "frozen", 2, seed, 0.0) for seed in range(3)]  # degree 2: not the target's cells
+    runs += [_run("oracle", "frozen", 2, seed, 1.0) for seed in range(3)]
+    row = next(line for line in targets_table({"config": {}, "runs": runs}).splitlines() if "0.9 ×" in line)
+    assert "0.80 vs 0.9 × 1.00 = 0.90, n=3" in row and row.endswith("| missed |"), row
+    runs = [{**r, "eval_success_rate": 0.9} if r["method"] == "bpm" else r for r in runs]
+    row = next(line for line in targets_table({"config": {}, "runs": runs}).splitlines() if "0.9 ×" in line)
+    assert row.endswith("| met |"), row
+    assert {t.rule for t in TARGETS} == {"median_at_least", "ci_above"}

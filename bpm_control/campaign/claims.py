@@ -1,7 +1,10 @@
-"""The paper's claims and the issue's targets, checked against a report (DIR/claims.md): paired
-statistics per (mode, degree, seed) — the same joints for every method — with bootstrap CIs."""
+"""The paper's claims and the must-reach targets (TARGETS, data), checked against a report
+(DIR/claims.md): paired statistics per (mode, degree, seed) — the same joints for every method — with
+bootstrap CIs."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -126,11 +129,8 @@ def _median_success(report: dict, **match) -> float:
     return float(np.median([r["eval_success_rate"] for r in runs])) if runs else float("nan")
 
 
-def claims_table(report: dict) -> str:
-    modes = sorted({r["mode"] for r in report["runs"]})
-    degrees = sorted({r["degree"] for r in report["runs"]})
-    rows = []
-    # 1. BPM learns faster (area under the learning curve) and with lower variance, in every mode
+def _claim_faster(report: dict, modes: list[str], degrees: list[int]) -> tuple[str, str, str]:
+    """1. BPM learns faster (area under the learning curve) and with lower variance, in every mode."""
     parts, ok, complete = [], True, bool(modes)
     for mode in modes:
         p = paired(report, "bpm", BASELINE, "auc", mode=mode)
@@ -144,14 +144,15 @@ def claims_table(report: dict) -> str:
         vb, vd = float(np.std(finals["bpm"])), float(np.std(finals[BASELINE]))
         ok &= clearly_above(p) and vb <= vd
         parts.append(f"{mode}: AUC {_fmt_pair(p, 'bpm', BASELINE)}; final-success std {vb:.2f} vs {vd:.2f}")
-    rows.append(
-        (
-            "1. BPM learns faster (AUC), with lower variance, than DDPG fine-tuning, in every mode",
-            "<br>".join(parts) or NO_DATA,
-            _verdict(ok, complete),
-        )
+    return (
+        "1. BPM learns faster (AUC), with lower variance, than DDPG fine-tuning, in every mode",
+        "<br>".join(parts) or NO_DATA,
+        _verdict(ok, complete),
     )
-    # 2. success drops from 1 to 4 faulty joints
+
+
+def _claim_drops(report: dict, modes: list[str], degrees: list[int]) -> tuple[str, str, str]:
+    """2. Success drops from 1 to 4 faulty joints."""
     parts, ok, seen = [], True, False
     for mode in modes:
         s = [_median_success(report, method="bpm", mode=mode, degree=d) for d in degrees]
@@ -162,36 +163,45 @@ def claims_table(report: dict) -> str:
         if not np.isnan(s[0]) and not np.isnan(s[-1]):
             seen = True
             ok &= s[0] >= s[-1]
-    rows.append(
-        (
-            "2. BPM's success drops as the degree grows",
-            "; ".join(parts) or NO_DATA,
-            _verdict(ok, seen and len(degrees) > 1),
-        )
+    return (
+        "2. BPM's success drops as the degree grows",
+        "; ".join(parts) or NO_DATA,
+        _verdict(ok, seen and len(degrees) > 1),
     )
-    # 3. imprecision is the hardest mode for BPM
+
+
+def _claim_imprecise_hardest(report: dict, modes: list[str], degrees: list[int]) -> tuple[str, str, str]:
+    """3. Imprecision is the hardest mode for BPM."""
     per_mode = {m: _median_success(report, method="bpm", mode=m) for m in modes}
     known = {m: v for m, v in per_mode.items() if not np.isnan(v)}
     ok = "imprecise" in known and known["imprecise"] <= min(known.values())
-    rows.append(
-        (
-            "3. imprecise is BPM's hardest mode",
-            ", ".join(f"{m} {v:.2f}" for m, v in known.items()) or NO_DATA,
-            _verdict(ok, "imprecise" in known and len(known) > 1),
-        )
+    return (
+        "3. imprecise is BPM's hardest mode",
+        ", ".join(f"{m} {v:.2f}" for m, v in known.items()) or NO_DATA,
+        _verdict(ok, "imprecise" in known and len(known) > 1),
     )
-    # 4. BPM ≥ BPM without filter (≥ the baseline)
+
+
+def _claim_filter(report: dict, modes: list[str], degrees: list[int]) -> tuple[str, str, str]:
+    """4. BPM ≥ BPM without filter ≥ the baseline."""
     p1, p2 = paired(report, "bpm", "bpm-nofilter", "final"), paired(report, "bpm-nofilter", BASELINE, "final")
     ok = p1["n"] and p2["n"] and p1["a_median"] >= p1["b_median"] and p2["a_median"] >= p2["b_median"]
-    rows.append(
-        (
-            "4. BPM ≥ BPM without filter ≥ DDPG fine-tuning (paired final success)",
-            f"{_fmt_pair(p1, 'bpm', 'bpm-nofilter')}<br>{_fmt_pair(p2, 'bpm-nofilter', BASELINE)}",
-            _verdict(bool(ok), bool(p1["n"] and p2["n"])),
-        )
+    return (
+        "4. BPM ≥ BPM without filter ≥ DDPG fine-tuning (paired final success)",
+        f"{_fmt_pair(p1, 'bpm', 'bpm-nofilter')}<br>{_fmt_pair(p2, 'bpm-nofilter', BASELINE)}",
+        _verdict(bool(ok), bool(p1["n"] and p2["n"])),
     )
+
+
+CLAIMS = (_claim_faster, _claim_drops, _claim_imprecise_hardest, _claim_filter)  # the paper's, in order
+
+
+def claims_table(report: dict) -> str:
+    """The paper's claims, then the must-reach targets, every method against fine-tuning, the cost."""
+    modes = sorted({r["mode"] for r in report["runs"]})
+    degrees = sorted({r["degree"] for r in report["runs"]})
     lines = ["| claim | our numbers | verdict |", "|---|---|---|"]
-    lines += [f"| {c} | {n} | {v} |" for c, n, v in rows]
+    lines += [f"| {c} | {n} | {v} |" for c, n, v in (claim(report, modes, degrees) for claim in CLAIMS)]
     lines += [
         "",
         targets_table(report),
@@ -203,54 +213,59 @@ def claims_table(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclass(frozen=True)
+class Target:
+    """One must-reach target: method `a` against method `b` on a metric (METRICS), paired per cell.
+
+    rule "median_at_least": median(a) ≥ factor × median(b); "ci_above": the paired difference's 95 %
+    bootstrap interval lies above zero. `per_mode` states it once per fault mode; `degree` restricts
+    it to that many faulty joints."""
+
+    statement: str
+    a: str
+    b: str
+    metric: str
+    rule: str
+    factor: float = 1.0
+    per_mode: bool = False
+    degree: int | None = None
+
+
+TARGETS: tuple[Target, ...] = (
+    Target("degree 1, {mode}: BPM after 10 ≥ 0.9 × oracle", "bpm", "oracle", "after10",
+           "median_at_least", factor=0.9, per_mode=True, degree=1),
+    Target("BPM ≥ ddpg-finetune-library (paired median final success)", "bpm", "ddpg-finetune-library",
+           "final", "median_at_least"),
+    Target("ddpg-finetune-library ≥ ddpg-finetune (paired median final success)", "ddpg-finetune-library",
+           BASELINE, "final", "median_at_least"),
+    Target("{mode}: BPM's AUC above fine-tuning's", "bpm", BASELINE, "auc", "ci_above", per_mode=True),
+    Target("BPM ≥ BPM without filter (paired median final success)", "bpm", "bpm-nofilter", "final",
+           "median_at_least"),
+)  # fmt: skip
+
+
+def _target_row(target: Target, p: dict, mode: str | None) -> tuple[str, str, str]:
+    statement = target.statement.format(mode=mode)
+    if target.rule == "ci_above":
+        lo, hi = p["diff_ci"]
+        numbers = f"diff {p['diff_mean']:+.2f} [95% CI {lo:+.2f}, {hi:+.2f}], n={p['n']}"
+        return statement, numbers, "met" if clearly_above(p) else "missed"
+    bar = target.factor * p["b_median"]
+    scaled = f"{target.factor:g} × {p['b_median']:.2f} = {bar:.2f}" if target.factor != 1 else f"{bar:.2f}"
+    numbers = f"{p['a_median']:.2f} vs {scaled}, n={p['n']}"
+    return statement, numbers, "met" if p["a_median"] >= bar else "missed"
+
+
 def targets_table(report: dict) -> str:
-    """The issue's must-reach targets."""
-    rows = []
+    """The must-reach targets (TARGETS), each on the cells both of its methods ran."""
     modes = sorted({r["mode"] for r in report["runs"]})
-    for mode in modes:  # degree 1: BPM after 10 ≥ 0.9 × oracle (median over seeds)
-        b = [after(r, 10) for r in _runs(report, method="bpm", mode=mode, degree=1)]
-        o = [after(r, 10) for r in _runs(report, method="oracle", mode=mode, degree=1)]
-        if b and o:
-            mb, mo = float(np.median(b)), float(np.median(o))
-            rows.append(
-                (
-                    f"degree 1, {mode}: BPM after 10 ≥ 0.9 × oracle",
-                    f"{mb:.2f} vs 0.9 × {mo:.2f} = {0.9 * mo:.2f}",
-                    "met" if mb >= 0.9 * mo else "missed",
-                )
-            )
-    chain = [
-        paired(report, "bpm", "ddpg-finetune-library", "final"),
-        paired(report, "ddpg-finetune-library", BASELINE, "final"),
-    ]
-    if all(p["n"] for p in chain):
-        ok = chain[0]["a_median"] >= chain[0]["b_median"] and chain[1]["a_median"] >= chain[1]["b_median"]
-        rows.append(
-            (
-                "BPM ≥ ddpg-finetune-library ≥ ddpg-finetune (paired median final success)",
-                f"{chain[0]['a_median']:.2f} ≥ {chain[0]['b_median']:.2f} ≥ {chain[1]['b_median']:.2f}",
-                "met" if ok else "missed",
-            )
-        )
-    for mode in modes:
-        p = paired(report, "bpm", BASELINE, "auc", mode=mode)
-        if p["n"]:
-            rows.append(
-                (
-                    f"{mode}: BPM's AUC above fine-tuning's",
-                    f"diff {p['diff_mean']:+.2f} [95% CI {p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]",
-                    "met" if clearly_above(p) else "missed",
-                )
-            )
-    p = paired(report, "bpm", "bpm-nofilter", "final")
-    if p["n"]:
-        rows.append(
-            (
-                "BPM ≥ BPM without filter (paired median final success)",
-                f"{p['a_median']:.2f} vs {p['b_median']:.2f}",
-                "met" if p["a_median"] >= p["b_median"] else "missed",
-            )
-        )
+    rows = []
+    for target in TARGETS:
+        for mode in modes if target.per_mode else [None]:
+            match = {k: v for k, v in (("mode", mode), ("degree", target.degree)) if v is not None}
+            p = paired(report, target.a, target.b, target.metric, **match)
+            if p["n"]:
+                rows.append(_target_row(target, p, mode))
     lines = ["| target | numbers | |", "|---|---|---|"] + [f"| {t} | {n} | {v} |" for t, n, v in rows]
     return "\n".join(lines) if rows else NO_DATA
 

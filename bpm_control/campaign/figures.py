@@ -148,9 +148,32 @@ def box_data(report: dict) -> dict:
     return out
 
 
+def _box_with_points(ax, values: list[float], x: float, width: float, color: str, rng) -> None:
+    """One box at x (median line, no fliers) with every run as a jittered point."""
+    box = ax.boxplot(
+        [values],
+        positions=[x],
+        widths=width * 0.85,
+        patch_artist=True,
+        manage_ticks=False,
+        showfliers=False,
+        medianprops={"color": "black", "linewidth": 1.8},
+    )
+    box["boxes"][0].set(facecolor=color, alpha=0.35, edgecolor=color)
+    ax.scatter(
+        x + rng.uniform(-0.25, 0.25, len(values)) * width,
+        values,
+        s=9,
+        color=color,
+        edgecolor="black",
+        linewidth=0.3,
+        zorder=3,
+    )
+
+
 def success_boxes(report: dict, path: Path) -> list[Path]:
-    """Fig. 4 style: final success per degree, one box per method (median line, bootstrap-CI notch
-    of the median, every run as a point)."""
+    """Fig. 4 style: final success per degree, one box per method (median line, every run as a
+    point)."""
     plt = _pyplot()
     data = box_data(report)
     modes, methods = sorted(data), _methods(report)
@@ -166,25 +189,7 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
                 if not values:
                     continue
                 x = d + (i - (len(methods) - 1) / 2) * width
-                box = ax.boxplot(
-                    [values],
-                    positions=[x],
-                    widths=width * 0.85,
-                    patch_artist=True,
-                    manage_ticks=False,
-                    showfliers=False,
-                    medianprops={"color": "black", "linewidth": 1.8},
-                )
-                box["boxes"][0].set(facecolor=color, alpha=0.35, edgecolor=color)
-                ax.scatter(
-                    x + rng.uniform(-0.25, 0.25, len(values)) * width,
-                    values,
-                    s=9,
-                    color=color,
-                    edgecolor="black",
-                    linewidth=0.3,
-                    zorder=3,
-                )
+                _box_with_points(ax, values, x, width, color, rng)
         ax.set_xticks(degrees)
         ax.set_title(mode)
         ax.set_xlabel("faulty joints")

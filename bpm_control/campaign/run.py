@@ -71,6 +71,38 @@ def make_adapter(
     return BUILDERS[method](BuildArgs(faults, seed, prior, members, infos, bpm_config)), cost
 
 
+def _run_record(
+    method: str,
+    faults: FaultSet,
+    seed: int,
+    records: list[dict],
+    evals: dict[int, dict],
+    episodes: int,
+    library_cost: float,
+    wall_s: float,
+) -> dict:
+    """The method-independent part of a run's record."""
+    final = evals[episodes]
+    return {
+        "method": method,
+        "mode": fault_key(faults)[0],
+        "degree": len(faults),
+        "joints": faults.joints,
+        "faults": str(faults),
+        "seed": seed,
+        "episodes": summary_records(records),
+        "eval_after": {str(c): e["success_rate"] for c, e in evals.items()},
+        "eval_success_rate": final["success_rate"],
+        "eval_median_position_error_m": final["median_position_error_m"],
+        "eval_self_contacts": sum(e["self_contacts"] for e in evals.values()),
+        "eval_table_contacts": sum(e["table_contacts"] for e in evals.values()),
+        "episodes_to_success": episodes_to_success(records),
+        "prior": "library" if library_cost else "healthy",
+        "wall_s": wall_s,
+        "library_pretraining_s": library_cost,
+    }
+
+
 def run_adaptation(
     method: str,
     faults: FaultSet,
@@ -103,25 +135,7 @@ def run_adaptation(
             evals[c] = next(iter(evals.values()))
         else:
             evals[c] = evaluate(adapter.policy(eval_env), eval_env, eval_episodes, seed=seed)
-    final = evals[episodes]
-    run = {
-        "method": method,
-        "mode": fault_key(faults)[0],
-        "degree": len(faults),
-        "joints": faults.joints,
-        "faults": str(faults),
-        "seed": seed,
-        "episodes": summary_records(records),
-        "eval_after": {str(c): e["success_rate"] for c, e in evals.items()},
-        "eval_success_rate": final["success_rate"],
-        "eval_median_position_error_m": final["median_position_error_m"],
-        "eval_self_contacts": sum(e["self_contacts"] for e in evals.values()),
-        "eval_table_contacts": sum(e["table_contacts"] for e in evals.values()),
-        "episodes_to_success": episodes_to_success(records),
-        "prior": "library" if library_cost else "healthy",
-        "wall_s": time.perf_counter() - t,
-        "library_pretraining_s": library_cost,
-    }
+    run = _run_record(method, faults, seed, records, evals, episodes, library_cost, time.perf_counter() - t)
     run.update(adapter.summary())
     counts = env.solve_counts.merged(eval_env.solve_counts)
     run["controller"] = asdict(counts)

@@ -310,38 +310,12 @@ class BPM:
         """Adapt for `episodes` more episodes on `env` (whatever faults it carries)."""
         c = self.config
         relabel = getattr(env.unwrapped, "relabel", None)
-        if c.model_proposes and (self._model_policy is None or self._model_policy.env is not env.unwrapped):
-            if getattr(env.unwrapped, "controller", None) is None:
-                raise ValueError(
-                    f"BPMConfig.model_proposes needs an env with the QP controller's fault belief "
-                    f"(a ReachEnv); {type(env.unwrapped).__name__} has none"
-                )
-            self._model_policy = belief_reach(env)
+        self._attach_model(env)
         for _ in tqdm(range(episodes), disable=not progress, desc="bpm", unit="ep"):
             episode = len(self.episodes)
             obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
             self.proposer = self.belief.sample(self.rng)
-            transitions, flagged, accepted_flags, rhos, ret, done = [], [], [], [], 0.0, False
-            while not done:
-                if c.thompson == "step":
-                    self.proposer = self.belief.sample(self.rng)
-                action, accepted, rho = self.decide(obs)
-                action = np.clip(action + c.noise_sigma * self.rng.standard_normal(action.shape), -1, 1)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                self.learner.normalizer.update(torch.from_numpy(np.asarray(next_obs)))
-                plain = self.model_proposing or (self.learner_proposing and c.own_episodes_plain)
-                flag = OWN if plain else float(accepted)
-                self.learner.buffer.add(obs, action, reward, next_obs, terminated, flag)
-                transitions.append((obs, action, reward, next_obs, terminated))
-                flagged.append((obs, action, next_obs, flag))
-                accepted_flags.append(accepted)
-                rhos.append(rho)
-                if c.beta_update == "step":
-                    self.fold_evidence(transitions[-1:])
-                obs, ret, done = next_obs, ret + reward, terminated or truncated
-                self.steps += 1
-                if self.steps >= c.learning_starts:
-                    self._update()
+            transitions, flagged, accepted_flags, rhos, ret, info = self._run_episode(env, obs)
             if relabel is not None:
                 self.learner.add_hindsight(flagged, relabel, env.unwrapped.achieved_goal, self.rng)
             if c.beta_update == "episode":
@@ -367,6 +341,47 @@ class BPM:
             if callback is not None:
                 callback(self)
         return self.episodes
+
+    def _attach_model(self, env: gym.Env) -> None:
+        """With `model_proposes`, the model candidate on this env's fault belief (a ReachEnv's)."""
+        if not self.config.model_proposes:
+            return
+        if self._model_policy is not None and self._model_policy.env is env.unwrapped:
+            return
+        if getattr(env.unwrapped, "controller", None) is None:
+            raise ValueError(
+                f"BPMConfig.model_proposes needs an env with the QP controller's fault belief "
+                f"(a ReachEnv); {type(env.unwrapped).__name__} has none"
+            )
+        self._model_policy = belief_reach(env)
+
+    def _run_episode(self, env: gym.Env, obs: np.ndarray) -> tuple[list, list, list, list, float, dict]:
+        """One episode of Algorithm 1's inner loop: propose, filter, explore, store (flagged), learn.
+        Returns its transitions, flagged transitions, acceptance flags, ρ's, return and last info."""
+        c = self.config
+        transitions, flagged, accepted_flags, rhos, ret, done = [], [], [], [], 0.0, False
+        info: dict = {}
+        while not done:
+            if c.thompson == "step":
+                self.proposer = self.belief.sample(self.rng)
+            action, accepted, rho = self.decide(obs)
+            action = np.clip(action + c.noise_sigma * self.rng.standard_normal(action.shape), -1, 1)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            self.learner.normalizer.update(torch.from_numpy(np.asarray(next_obs)))
+            plain = self.model_proposing or (self.learner_proposing and c.own_episodes_plain)
+            flag = OWN if plain else float(accepted)
+            self.learner.buffer.add(obs, action, reward, next_obs, terminated, flag)
+            transitions.append((obs, action, reward, next_obs, terminated))
+            flagged.append((obs, action, next_obs, flag))
+            accepted_flags.append(accepted)
+            rhos.append(rho)
+            if c.beta_update == "step":
+                self.fold_evidence(transitions[-1:])
+            obs, ret, done = next_obs, ret + reward, terminated or truncated
+            self.steps += 1
+            if self.steps >= c.learning_starts:
+                self._update()
+        return transitions, flagged, accepted_flags, rhos, ret, info
 
     # --- persistence ---------------------------------------------------------------------------
     def save(self, path) -> None:

@@ -178,39 +178,7 @@ class DDPG:
             unit="step" if total_steps else "ep",
         )
         while (self.state.steps < total_steps) if total_steps else (len(self.state.episodes) < last_episode):
-            episode = len(self.state.episodes)
-            obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
-            self._ou[:] = 0.0
-            ret, done, length = 0.0, False, 0
-            transitions = []
-            self.last_episode = []
-            while not done:
-                if c.random_warmup and self.state.steps < c.learning_starts:
-                    action = self.rng.uniform(-1.0, 1.0, self.act_dim)
-                else:
-                    action = self.act(obs, explore=True)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                self.normalizer.update(torch.from_numpy(next_obs))
-                self.buffer.add(obs, action, reward, next_obs, terminated)
-                transitions.append((obs, action, next_obs, 0.0))
-                self.last_episode.append((obs, action, reward, next_obs, terminated))
-                obs, ret, length = next_obs, ret + reward, length + 1
-                done = terminated or truncated
-                self.state.steps += 1
-                if total_steps:
-                    bar.update(1)
-                if self.state.steps >= c.learning_starts:
-                    self.update()
-                if (
-                    snapshot_steps
-                    and self.state.steps >= snapshot_steps[0]
-                    and len(self.state.ensemble) < c.ensemble_size
-                ):
-                    self.state.ensemble.append(self._snapshot())
-                    snapshot_steps.pop(0)
-            if relabel is not None:
-                self.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
-            self.state.episodes.append(episode_record(episode, ret, info, steps=length))
+            self._run_episode(env, relabel, snapshot_steps, bar if total_steps else None)
             if not total_steps:
                 bar.update(1)
             recent = self.state.episodes[-50:]
@@ -223,6 +191,43 @@ class DDPG:
                 callback(self)
         bar.close()
         return self.state
+
+    def _run_episode(
+        self, env: gym.Env, relabel: Callable | None, snapshot_steps: list[int], step_bar: tqdm | None
+    ) -> None:
+        """One exploring episode: every step stored and learnt from, the ensemble's snapshots taken
+        when due, hindsight goals added at its end, its record appended."""
+        c = self.config
+        episode = len(self.state.episodes)
+        obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
+        self._ou[:] = 0.0
+        ret, done, length = 0.0, False, 0
+        transitions = []
+        self.last_episode = []
+        while not done:
+            if c.random_warmup and self.state.steps < c.learning_starts:
+                action = self.rng.uniform(-1.0, 1.0, self.act_dim)
+            else:
+                action = self.act(obs, explore=True)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            self.normalizer.update(torch.from_numpy(next_obs))
+            self.buffer.add(obs, action, reward, next_obs, terminated)
+            transitions.append((obs, action, next_obs, 0.0))
+            self.last_episode.append((obs, action, reward, next_obs, terminated))
+            obs, ret, length = next_obs, ret + reward, length + 1
+            done = terminated or truncated
+            self.state.steps += 1
+            if step_bar is not None:
+                step_bar.update(1)
+            if self.state.steps >= c.learning_starts:
+                self.update()
+            due = snapshot_steps and self.state.steps >= snapshot_steps[0]
+            if due and len(self.state.ensemble) < c.ensemble_size:
+                self.state.ensemble.append(self._snapshot())
+                snapshot_steps.pop(0)
+        if relabel is not None:
+            self.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
+        self.state.episodes.append(episode_record(episode, ret, info, steps=length))
 
     def add_hindsight(
         self,

@@ -75,21 +75,7 @@ def pretrain(
     settings = run_settings(seed, faults, init_agent, config, env_kwargs)
     if ckpt.exists() and force_new:
         ckpt.unlink()
-    if ckpt.exists():
-        agent = DDPG.load(ckpt)
-        differing = [k for k in settings if agent.state.settings.get(k) != settings[k]]
-        if differing:
-            was = ", ".join(f"{k}={agent.state.settings.get(k, 'not recorded')!r}" for k in differing)
-            now = ", ".join(f"{k}={settings[k]!r}" for k in differing)
-            raise ValueError(
-                f"{str(ckpt)!r} was started with {was}, not {now}; "
-                "rerun with the same settings to resume, or start over (--force-new)"
-            )
-    elif init_agent is not None:
-        changes = asdict(config) if config is not None else PRIOR_CHANGES
-        agent = DDPG.warm_start(init_agent, seed, **changes)
-    else:
-        agent = DDPG(env.observation_space.shape[0], env.action_space.shape[0], config, seed)
+    agent = _resumed_or_new(ckpt, settings, env, init_agent, config, seed)
     agent.state.settings = settings
 
     def save_periodically(a: DDPG) -> None:
@@ -106,3 +92,30 @@ def pretrain(
     agent.save(ckpt)
     agent.save(out, with_buffer=False)
     return agent
+
+
+def _resumed_or_new(
+    ckpt: Path,
+    settings: dict,
+    env: ReachEnv,
+    init_agent: DDPG | None,
+    config: DDPGConfig | None,
+    seed: int,
+) -> DDPG:
+    """The checkpointed agent (refused, naming the fields, if it was started with other settings),
+    else one warm-started from `init_agent`, else a fresh one."""
+    if ckpt.exists():
+        agent = DDPG.load(ckpt)
+        differing = [k for k in settings if agent.state.settings.get(k) != settings[k]]
+        if differing:
+            was = ", ".join(f"{k}={agent.state.settings.get(k, 'not recorded')!r}" for k in differing)
+            now = ", ".join(f"{k}={settings[k]!r}" for k in differing)
+            raise ValueError(
+                f"{str(ckpt)!r} was started with {was}, not {now}; "
+                "rerun with the same settings to resume, or start over (--force-new)"
+            )
+        return agent
+    if init_agent is not None:
+        changes = asdict(config) if config is not None else PRIOR_CHANGES
+        return DDPG.warm_start(init_agent, seed, **changes)
+    return DDPG(env.observation_space.shape[0], env.action_space.shape[0], config, seed)
