@@ -53,8 +53,9 @@ from bpm_control.controllers.result import ControlResult, active_sets
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
 from bpm_control.controllers.step import BoundFamily, Bounds, RowFamily, StepProblem, StepState
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
+from bpm_control.estimation.camera import Camera, PoseFrame
 from bpm_control.estimation.fault_belief import FaultBelief
-from bpm_control.estimation.fault_estimator import FaultEstimator
+from bpm_control.estimation.fault_estimator import TAKE_FRAME, FaultEstimator, TakeFrame
 from bpm_control.models.arm import Arm
 from bpm_control.models.gripper_servo import GripperServo
 from bpm_control.models.plant import (
@@ -73,9 +74,10 @@ class QPController:
     """Joint-space tracking on Pinocchio dynamics under limits, torque bounds and distance margins.
 
     `config` holds every setting (QPConfig); any QPConfig field may also be given as a keyword.
-    `estimator`: the fault estimator the QP plans with ("default": a FaultEstimator with the default
-    camera; any object with `update(measurement, command) -> FaultBelief`, `reset()`,
-    `declare_frozen(mask)` and `probe_duration`; None: plan blind with the encoders).
+    `estimator`: the fault estimator the QP plans with ("default": a FaultEstimator seeing the hand
+    through `camera`, the default camera if None; any object with `update(measurement, command,
+    frame) -> FaultBelief`, `reset()`, `declare_frozen(mask)` and `probe_duration`; None: plan blind
+    with the encoders).
     """
 
     def __init__(
@@ -86,6 +88,7 @@ class QPController:
         config: QPConfig | None = None,
         frozen_joints: Iterable[int] = (),
         estimator: Any = "default",
+        camera: Camera | None = None,
         **settings: Any,
     ) -> None:
         self.config = c = QPConfig.with_overrides(config, settings)
@@ -101,7 +104,7 @@ class QPController:
         # must know which actuation it watches
         self.actuation = actuation = Actuation.SERVO if c.setpoint == "leading" else Actuation.TORQUE
         self.estimator = (
-            FaultEstimator(arm, self.dt, actuation=actuation)
+            FaultEstimator(arm, self.dt, camera=camera, actuation=actuation)
             if isinstance(estimator, str) and estimator == "default"
             else estimator
         )
@@ -190,19 +193,25 @@ class QPController:
         self.qp.warm_start = None
         self.last_result = None
 
-    def command(self, measurement: Measurement, q_target: np.ndarray) -> Command:
+    def command(
+        self, measurement: Measurement, q_target: np.ndarray, frame: PoseFrame | None | TakeFrame = TAKE_FRAME
+    ) -> Command:
         """The safe command for this inner step (see `solve` for the full result)."""
-        return self.solve(measurement, q_target).command
+        return self.solve(measurement, q_target, frame).command
 
-    def solve(self, measurement: Measurement, q_target: np.ndarray) -> ControlResult:
-        """One inner step: assemble the QP from its constraint families, solve, fall back if need be."""
+    def solve(
+        self, measurement: Measurement, q_target: np.ndarray, frame: PoseFrame | None | TakeFrame = TAKE_FRAME
+    ) -> ControlResult:
+        """One inner step: assemble the QP from its constraint families, solve, fall back if need be.
+        `frame` is the camera's frame at this measurement for the estimator (None: none this
+        period); by default the estimator takes it with its own camera."""
         t0 = time.perf_counter()
         self._check_actuation(measurement)
         q_star = self.arm.check_q(q_target, "q_target")
         if not (np.isfinite(measurement.q).all() and np.isfinite(measurement.dq).all()):
             return self._bad_measurement()
         self._last_good_q = measurement.q.copy()
-        plan = self._planning_model(measurement)
+        plan = self._planning_model(measurement, frame)
         timings = {"estimator": time.perf_counter() - t0}
         problem = self._assemble(measurement, q_star, plan, timings)
         t = time.perf_counter()
@@ -374,13 +383,13 @@ class QPController:
         M[self._lower_triangle] = M.T[self._lower_triangle]  # CRBA fills the upper triangle only
         return M, pin.nonLinearEffects(model, data, q, dq) + self._damping * dq
 
-    def _planning_model(self, measurement: Measurement) -> PlanningModel:
+    def _planning_model(self, measurement: Measurement, frame: PoseFrame | None | TakeFrame) -> PlanningModel:
         """The joint angles the QP plans with, which joints it locks, and how wrong that may be."""
         c, q = self.config, measurement.q
         if self.estimator is None:  # blind: the encoders as they read, stall detector, mismatch monitor
             locked = self.declared_frozen | (self.stall.observe(q) if c.stall_detection else False)
             return blind_model(q, locked, self._blind_residual(measurement, q), c.mismatch_threshold)
-        self.belief = self.estimator.update(measurement, self._last_command)
+        self.belief = self.estimator.update(measurement, self._last_command, frame=frame)
         return believed_model(
             q, self.belief, self.declared_frozen, c.stall_detection, self.estimator.probe_duration
         )

@@ -1,8 +1,9 @@
 """The camera that observes the hand: frames at its own rate, with optional Gaussian noise.
 
 The plant's Measurement carries the true hand pose every control period; a Camera turns that into
-what a real camera gives the fault estimator — a frame every `period` seconds (default the policy
-rate, 20 Hz), its position and orientation perturbed by noise (seeded).
+what a real camera gives — a frame every `period` seconds (default the policy rate, 20 Hz), its
+position and orientation perturbed by noise (seeded). One camera feeds every consumer: the env takes
+each frame once and hands the same frame to the fault estimator and to the policy's observation.
 """
 
 from __future__ import annotations
@@ -14,17 +15,20 @@ import numpy as np
 import pinocchio as pin
 
 from bpm_control.models.plant import DEFAULT_COMMAND_PERIOD, Measurement
+from bpm_control.models.rotations import quaternion_xyzw
 
 TIME_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
 class PoseFrame:
-    """One camera frame: time, hand position (m) and rotation matrix."""
+    """One camera frame: time, hand position (m), rotation matrix and the same rotation as a unit
+    quaternion (x, y, z, w) on the measured quaternion's side of the double cover."""
 
     t: float
     position: np.ndarray
     rotation: np.ndarray
+    quaternion: np.ndarray
 
 
 class Camera:
@@ -68,6 +72,9 @@ class Camera:
         rotation = pin.Quaternion(w, x, y, z).toRotationMatrix()
         if self.position_noise > 0:
             position = position + self._rng.normal(0.0, self.position_noise, 3)
+        observed = np.array(quat, float)
         if self.orientation_noise > 0:
             rotation = rotation @ pin.exp3(self._rng.normal(0.0, self.orientation_noise, 3))
-        return PoseFrame(measurement.t, np.array(position, float), rotation)
+            noisy = quaternion_xyzw(rotation)
+            observed = noisy if noisy @ observed >= 0 else -noisy
+        return PoseFrame(measurement.t, np.array(position, float), rotation, observed)

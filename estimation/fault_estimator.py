@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from bpm_control.estimation.camera import Camera
+from bpm_control.estimation.camera import Camera, PoseFrame
 from bpm_control.estimation.fault_belief import (
     FAULTABLE,
     MAX_IMPRECISION_RAD,
@@ -41,8 +41,19 @@ MIN_DRAWS = 3  # ... and this many of its errors were seen
 MIN_IMPRECISION = math.radians(3.0)  # smaller: what the fit trades between neighbouring wrist joints
 
 
+class TakeFrame:
+    """`update`'s default `frame`: the estimator takes the frame with its own camera."""
+
+
+TAKE_FRAME = TakeFrame()
+
+
 class FaultEstimator:
-    """`update(measurement, command)` once per control period; returns the current FaultBelief."""
+    """`update(measurement, command)` once per control period; returns the current FaultBelief.
+
+    The hand is seen through `camera`: the estimator takes each frame itself, or whoever holds the
+    camera (the env, which also builds the policy's observation from it) hands each frame to
+    `update(..., frame=...)`, None between frames."""
 
     def __init__(
         self,
@@ -91,51 +102,35 @@ class FaultEstimator:
         """Joints the controller was told are frozen (bool mask over joints 1..7)."""
         self.frozen.declare(np.asarray(joints[:FAULTABLE], dtype=bool))
 
-    def update(self, measurement: Measurement, command: Command | None) -> FaultBelief:
-        """Weigh this period's evidence. `command` is what the controller sent one period ago."""
+    def update(
+        self,
+        measurement: Measurement,
+        command: Command | None,
+        frame: PoseFrame | None | TakeFrame = TAKE_FRAME,
+    ) -> FaultBelief:
+        """Weigh this period's evidence. `command` is what the controller sent one period ago;
+        `frame` the camera's frame at this measurement (None: none this period), taken here by
+        default."""
         q, n = measurement.q, FAULTABLE
-        expected = moved_link = None
-        if command is not None and self._last_dq is not None:
-            # over the time that really passed: a bus period is not exactly dt, and at 2 rad/s a
-            # 2 ms jitter is a 0.23° step the motion "cannot explain" (read as an encoder jump)
-            elapsed = measurement.t - self._last_t if self._last_t is not None else self.dt
-            elapsed = elapsed if 0 < elapsed < 10 * self.dt else self.dt
-            # what the command should have moved the joint (the stall evidence): toward the planned
-            # velocity, or, following a servo that lags its plan, the velocity measured now
-            reference = measurement.dq[:n] if self.actuation is Actuation.SERVO else command.dq_des[:n]
-            expected = 0.5 * (self._last_dq[:n] + reference) * elapsed
-            # what the link itself moved, from its measured velocities (a redraw steps the encoder,
-            # not them): the reference for encoder jumps. Not the plan: under a wrong model (45°
-            # offsets on four joints mis-predict gravity) the links miss the plan by more than a
-            # jump every period, and each miss shifted the fit as a "redraw"
-            moved_link = 0.5 * (self._last_dq[:n] + measurement.dq[:n]) * elapsed
-            tolerance = JUMP + PREDICTION_SLACK * np.abs(measurement.dq[:n] - self._last_dq[:n]) * elapsed
+        expected, moved_link, tolerance = self._motion(measurement, command)
         self.frozen.observe(
             q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], expected
         )
         if (
             moved_link is not None
+            and tolerance is not None
             and command is not None
             and self._last_q is not None
             and command.dq_des.any()
         ):
             self._follow_jumps(q[:n] - self._last_q[:n], moved_link, tolerance)
         self._last_q, self._last_dq, self._last_t = q.copy(), measurement.dq.copy(), float(measurement.t)
-        frame = self.camera.observe(measurement)
+        if isinstance(frame, TakeFrame):
+            frame = self.camera.observe(measurement)
         if frame is not None:
             self._new_frame(q, frame)
         self.fit.keep_within_stops(q)
-        stale = np.zeros(FAULTABLE, dtype=bool)
-        if self._q_at_frame is not None:
-            travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])
-            # a joint whose encoder jumps shows its new draws; the others' draws are unseen until a frame.
-            # Behind a servo a seen draw is no help: the next goal moves the link to a new unknown error.
-            unseen = (
-                self._jumps < MIN_JUMPS
-                if self.actuation is Actuation.TORQUE
-                else np.ones(FAULTABLE, dtype=bool)
-            )
-            stale = (travelled > self.deadband) & (self._bound > 0) & unseen
+        stale = self._stale(q)
         fit = self.fit
         unexplained = fit.position_residual
         if measurement.ee_pose is not None and not all(np.isfinite(v).all() for v in measurement.ee_pose):
@@ -153,6 +148,43 @@ class FaultEstimator:
             converged=unexplained <= CONVERGED_RESIDUAL * self._sigma_p,
         )
         return self.belief
+
+    def _motion(
+        self, measurement: Measurement, command: Command | None
+    ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """Since the last period: what the command should have moved each joint (the stall
+        evidence), what its link moved by its measured velocities, and the encoder-jump tolerance;
+        Nones before a command and a velocity to compare with."""
+        if command is None or self._last_dq is None:
+            return None, None, None
+        n = FAULTABLE
+        # over the time that really passed: a bus period is not exactly dt, and at 2 rad/s a
+        # 2 ms jitter is a 0.23° step the motion "cannot explain" (read as an encoder jump)
+        elapsed = measurement.t - self._last_t if self._last_t is not None else self.dt
+        elapsed = elapsed if 0 < elapsed < 10 * self.dt else self.dt
+        # toward the planned velocity, or, following a servo that lags its plan, the velocity
+        # measured now
+        reference = measurement.dq[:n] if self.actuation is Actuation.SERVO else command.dq_des[:n]
+        expected = 0.5 * (self._last_dq[:n] + reference) * elapsed
+        # the reference for encoder jumps is the link's own motion (a redraw steps the encoder, not
+        # its velocity), not the plan: under a wrong model (45° offsets on four joints mis-predict
+        # gravity) the links miss the plan by more than a jump every period, and each miss would
+        # shift the fit as a "redraw"
+        moved_link = 0.5 * (self._last_dq[:n] + measurement.dq[:n]) * elapsed
+        tolerance = JUMP + PREDICTION_SLACK * np.abs(measurement.dq[:n] - self._last_dq[:n]) * elapsed
+        return expected, moved_link, tolerance
+
+    def _stale(self, q: np.ndarray) -> np.ndarray:
+        """Imprecise joints that moved since the last frame without a seen draw: their error is
+        unseen until the next frame. Behind a servo a seen draw is no help: the next goal moves the
+        link to a new unknown error."""
+        if self._q_at_frame is None:
+            return np.zeros(FAULTABLE, dtype=bool)
+        travelled = np.abs(q[:FAULTABLE] - self._q_at_frame[:FAULTABLE])
+        unseen = (
+            self._jumps < MIN_JUMPS if self.actuation is Actuation.TORQUE else np.ones(FAULTABLE, dtype=bool)
+        )
+        return (travelled > self.deadband) & (self._bound > 0) & unseen
 
     def _offset_std(self) -> np.ndarray:
         """The fit's std (at least a jump's for a joint that jumped) or its dense std, the larger."""

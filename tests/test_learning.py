@@ -227,3 +227,38 @@ def test_pretrain_refuses_another_init_policy(tmp_path):
         out, 20, init=tmp_path / "a.pt", config=TINY, env_kwargs=SHORT_EPISODES, progress=False
     )
     assert resumed.state.steps == 20  # the same policy given as a file resumes
+
+
+def test_the_policy_and_the_estimator_see_the_same_camera_frames(arm, monkeypatch):
+    from bpm_control.estimation import Camera
+    from bpm_control.estimation.fault_estimator import FaultEstimator
+    from bpm_control.learning.tasks.layout import OBS
+
+    taken, weighed = [], []
+    observe, update = Camera.observe, FaultEstimator.update
+
+    def recording_observe(self, measurement):
+        frame = observe(self, measurement)
+        taken.append(frame)
+        return frame
+
+    def recording_update(self, measurement, command, frame=None):
+        weighed.append(frame)
+        return update(self, measurement, command, frame=frame)
+
+    monkeypatch.setattr(Camera, "observe", recording_observe)
+    monkeypatch.setattr(FaultEstimator, "update", recording_update)
+    camera = Camera(position_noise=0.002, orientation_noise=0.02, seed=3)
+    env = ReachEnv(arm=arm, faults="offset:3@30", camera=camera)
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros(env.action_space.shape))
+    frames = [f for f in taken if f is not None]
+    # one frame per policy period, each taken once and weighed once by the estimator
+    assert len(taken) == 1 + 3 * env.inner_steps and len(frames) == 4
+    assert [f for f in weighed if f is not None] == frames[:-1]  # the last one is weighed next step
+    # the observation carries the newest frame, noise and all, not the true pose
+    assert np.allclose(OBS.hand_position(obs), frames[-1].position, atol=1e-6)
+    true_position = env.last_measurement.ee_pose[0]
+    assert 1e-5 < np.linalg.norm(OBS.hand_position(obs) - true_position) < 0.02
+    assert np.allclose(OBS.hand_quaternion(obs), frames[-1].quaternion, atol=1e-6)

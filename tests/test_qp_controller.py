@@ -314,7 +314,7 @@ class WrongModel:
 
         self.belief = FaultBelief(offset_rad=np.asarray(offset_rad, float))
 
-    def update(self, measurement, command):
+    def update(self, measurement, command, frame=None):
         return self.belief
 
     def reset(self):

@@ -10,6 +10,8 @@ with the pose it observes (closed loop), which is the best a bounded, redrawn di
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from bpm_control.estimation.fault_belief import FAULTABLE, FaultBelief
@@ -35,7 +37,8 @@ class TrueFaultModel:
     def declare_frozen(self, joints: np.ndarray) -> None:
         pass
 
-    def update(self, measurement: Measurement, command: Command | None) -> FaultBelief:
+    def update(self, measurement: Measurement, command: Command | None, frame: Any = None) -> FaultBelief:
+        """The plant's true faults as a sure belief (the camera's `frame` is not needed)."""
         frozen = self.plant.frozen_mask[:FAULTABLE]
         bound = np.zeros(FAULTABLE)
         for f in self.plant.faults.of_mode("imprecise"):

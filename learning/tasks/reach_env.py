@@ -12,6 +12,7 @@ import numpy as np
 
 from bpm_control.controllers import ControlResult, FaultBelief, QPConfig, QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
+from bpm_control.estimation.camera import Camera, PoseFrame
 from bpm_control.learning.tasks.layout import OBS
 from bpm_control.learning.tasks.success import (
     EPISODE_STEPS,
@@ -48,9 +49,10 @@ class ReachConfig:
 class ReachEnv(gym.Env):
     """Reach a target on the table with the gripper pointing down.
 
-    Observation (21, laid out by `OBS`): encoder angles q (8), observed EE position (3) and quaternion
-    xyzw (4), target position (3), target − EE (3). Action (8) in [-1, 1]: joint-angle increments,
-    q* = q + a·Δq_max.
+    Observation (21, laid out by `OBS`): encoder angles q (8), the camera's latest EE position (3)
+    and quaternion xyzw (4), target position (3), target − EE (3). The same camera frames go to the
+    safety layer's fault estimator (`camera`: the default Camera if None). Action (8) in [-1, 1]:
+    joint-angle increments, q* = q + a·Δq_max.
     Faults: ``reset(options={"faults": "frozen:2"})`` (a FaultSet or a spec string); they persist
     over later resets until other faults are given (``"none"`` heals the arm).
     """
@@ -66,6 +68,7 @@ class ReachEnv(gym.Env):
         plant: str | Plant = "dart",
         render_mode: str | None = None,
         fault_model: Callable[[Plant], Any] | None = None,
+        camera: Camera | None = None,
         **config: Any,
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -91,12 +94,17 @@ class ReachEnv(gym.Env):
         # fault_model(plant): what the safety layer plans with instead of its own fault estimator
         # (the oracle's TrueFaultModel, told the plant's faults); None: the estimator
         self.fault_model = None if fault_model is None else fault_model(self.plant)
+        # the one camera: its frames go to the safety layer's estimator and into the observation
+        self.camera = camera if camera is not None else Camera()
         self.controller = QPController(
             self.arm,
             dt=self.plant.dt,
             config=self.qp_config,
             estimator="default" if self.fault_model is None else self.fault_model,
+            camera=self.camera,
         )
+        self._frame: PoseFrame | None = None  # the camera's latest frame (the observation's hand)
+        self._new_frame: PoseFrame | None = None  # the frame taken at the last measurement, if any
         self._last_result: ControlResult | None = None
         self.faults = _as_faults(faults)
         n = self.arm.nq
@@ -132,8 +140,10 @@ class ReachEnv(gym.Env):
             self.plant.place_object(self.target[:2])
         self.plant.inject(self.faults)
         self.controller.reset()
+        self.camera.reset()
         self._last_result = None
-        self._measurement = self.plant.step()  # faults due at once take effect, the encoders show them
+        self._frame = None
+        self._measure(self.plant.step())  # faults due at once take effect, the encoders show them
         self._t = 0
         return self._observation(), self._info(contacts=(0, 0), fallbacks=0, recoveries=0)
 
@@ -155,9 +165,9 @@ class ReachEnv(gym.Env):
         """One policy period toward a joint target (what `step` does after scaling the action)."""
         self_contacts = table_contacts = fallbacks = recoveries = 0
         for _ in range(self.inner_steps):
-            r = self._last_result = self.controller.solve(self._measurement, q_target)
+            r = self._last_result = self.controller.solve(self._measurement, q_target, self._new_frame)
             self.plant.apply(r.command)
-            self._measurement = self.plant.step()
+            self._measure(self.plant.step())
             self_contacts += self._measurement.self_contacts
             table_contacts += self._measurement.table_contacts
             fallbacks += r.fallback
@@ -210,9 +220,25 @@ class ReachEnv(gym.Env):
         y = self.np_random.uniform(*self.config.workspace_y)
         return np.array([x, y, GRASP_HEIGHT])
 
+    def _measure(self, measurement: Measurement) -> None:
+        """Take the plant's measurement, and the camera's frame when one is due."""
+        self._measurement = measurement
+        self._new_frame = self.camera.observe(measurement)
+        if self._new_frame is not None:
+            self._frame = self._new_frame
+
+    def observed_hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position, quaternion xyzw) as the camera last saw the hand (the observation's, and the
+        same frames the estimator weighs), or FK of the encoders before any frame or without a pose
+        sensor."""
+        if self._frame is not None:
+            return self._frame.position, self._frame.quaternion
+        return self.arm.ee_pose(self._measurement.q)
+
     def hand_pose(self) -> tuple[np.ndarray, np.ndarray, str]:
-        """(position, quaternion xyzw, source): the plant's pose measurement (camera, simulator), or
-        where FK of the encoders puts the hand on a plant without one (blind to hidden offsets)."""
+        """(position, quaternion xyzw, source): the plant's pose measurement (the simulator's truth,
+        the real arm's tracker), what success and reward are judged on; or where FK of the encoders
+        puts the hand on a plant without one (blind to hidden offsets)."""
         if self._measurement.ee_pose is not None:
             p, quat = self._measurement.ee_pose
             return np.asarray(p), np.asarray(quat), "measured"
@@ -220,7 +246,7 @@ class ReachEnv(gym.Env):
         return p, quat, "encoder_fk"
 
     def _observation(self) -> np.ndarray:
-        p, quat, _ = self.hand_pose()
+        p, quat = self.observed_hand_pose()
         return OBS.build(self._measurement.q, p, quat, self.target)
 
     @property
