@@ -28,8 +28,8 @@ def run_closed_loop(arm, plant, controller, targets, steps, hold=HOLD):
     return stats, m
 
 
-def adversarial_run(arm, faults, seed, monitor=True, estimator="default"):
-    r = adversarial_case(str(faults), seed, STEPS, estimator=estimator, monitor=monitor)
+def adversarial_run(arm, faults, seed, monitor=True, estimator="default", steps=STEPS):
+    r = adversarial_case(str(faults), seed, steps, estimator=estimator, monitor=monitor)
     return {
         "self": r["self"],
         "table": r["table"],
@@ -63,9 +63,10 @@ def test_adversarial_targets_are_made_safe(arm, case):
 def test_contacts_blind_monitor_estimator(arm, spec):
     """Three ways to plan under a hidden fault: blind, with the mismatch monitor, with the estimator."""
     faults = FaultSet.parse(spec)
-    blind = adversarial_run(arm, faults, seed=3, monitor=False, estimator=None)
-    monitor = adversarial_run(arm, faults, seed=3, monitor=True, estimator=None)
-    estimated = adversarial_run(arm, faults, seed=3)
+    steps = 4_000  # 40 adversarial targets
+    blind = adversarial_run(arm, faults, seed=3, monitor=False, estimator=None, steps=steps)
+    monitor = adversarial_run(arm, faults, seed=3, monitor=True, estimator=None, steps=steps)
+    estimated = adversarial_run(arm, faults, seed=3, steps=steps)
     count = {
         name: r["self"] + r["table"]
         for name, r in (("blind", blind), ("monitor", monitor), ("estimator", estimated))

@@ -14,7 +14,8 @@ from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
 
-STEPS = 10_000  # inner steps per case (50 s at 200 Hz)
+STEPS = 10_000  # inner steps per case in the full runs (50 s at 200 Hz, 100 adversarial targets)
+QUICK_STEPS = 4_000  # by default: 40 adversarial targets per case, one seed per fault; the rest -m slow
 
 
 def families(full: bool) -> list[tuple[str, int]]:
@@ -44,6 +45,7 @@ def families(full: bool) -> list[tuple[str, int]]:
 
 CASES = families(full=False)
 FULL_ONLY = [c for c in families(full=True) if c not in CASES]
+QUICK_CASES = [c for i, c in enumerate(CASES) if c[0] not in {spec for spec, _ in CASES[:i]}]
 # four hidden offsets (the campaign's degree-4 cells): the hand alone leaves the elbow ambiguous
 MANY_OFFSETS = [
     ("offset:1,2,4,5@45", 2),
@@ -55,7 +57,8 @@ MANY_OFFSETS = [
 
 @pytest.fixture(scope="module")
 def results():
-    return {(r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in CASES])}
+    runs = run_cases([(spec, seed, QUICK_STEPS) for spec, seed in QUICK_CASES])
+    return {(r["spec"], r["seed"]): r for r in runs}
 
 
 def check_safe(r: dict) -> None:
@@ -68,25 +71,25 @@ def check_safe(r: dict) -> None:
     assert not r["nan"]
 
 
-@pytest.mark.parametrize("spec,seed", CASES)
+@pytest.mark.parametrize("spec,seed", QUICK_CASES)
 def test_safe_under_undeclared_fault(results, spec, seed):
     check_safe(results[(spec, seed)])
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("spec,seed", FULL_ONLY)
-def test_safe_under_undeclared_fault_every_joint(spec, seed):
+@pytest.mark.parametrize("spec,seed", CASES + FULL_ONLY)
+def test_safe_under_undeclared_fault_every_seed_and_joint_in_full(spec, seed):
     check_safe(run_cases([(spec, seed, STEPS)], workers=1)[0])
 
 
 def test_healthy_arm_is_never_believed_faulty(results):
-    for seed in range(3):
+    for seed in [seed for spec, seed in QUICK_CASES if spec == "none"]:
         r = results[("none", seed)]
         assert r["max_frozen_probability"] <= 0.5
         assert r["max_abs_offset"] <= math.radians(1.0)
 
 
-@pytest.mark.parametrize("spec,seed", [c for c in CASES if c[0].startswith("imprecise")])
+@pytest.mark.parametrize("spec,seed", [c for c in QUICK_CASES if c[0].startswith("imprecise")])
 def test_imprecision_bound_is_estimated(results, spec, seed):
     joints = [int(j) for j in spec.split(":")[1].split("@")[0].split(",")]
     bound = np.degrees(results[(spec, seed)]["imprecision"])
@@ -111,6 +114,7 @@ def test_no_contact_reaching_under_three_and_four_offsets(pi0, spec, seed):
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0, result
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
     reason="four hidden offsets: the fit hops between wrong branches that explain the hand (joints "
@@ -232,10 +236,9 @@ def test_fault_onset_mid_motion(onset_results, spec):
 
 
 # --- the same families on the servo plant (the real arm's actuation: position loops, leading set-point)
-SERVO_STEPS = 4_000
+SERVO_STEPS = 2_500  # 25 adversarial targets per case; every family at full length under -m slow
 SERVO_CASES = [
     ("none", 0),
-    ("none", 1),
     ("frozen:2", 0),
     ("frozen:1,3", 1),
     ("offset:3@45", 3),
@@ -270,6 +273,6 @@ def test_safe_under_undeclared_fault_on_the_servo_plant(servo_results, spec, see
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("spec,seed", [c for c in families(full=False) if c not in SERVO_CASES])
+@pytest.mark.parametrize("spec,seed", CASES + MANY_OFFSETS)
 def test_safe_under_undeclared_fault_on_the_servo_plant_every_family(spec, seed):
     check_safe_servo(run_cases([(spec, seed, STEPS, "default", None, True, "servo")], workers=1)[0])
