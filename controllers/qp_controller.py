@@ -49,7 +49,7 @@ from bpm_control.controllers.limits import JointLimits, TorqueLimits
 from bpm_control.controllers.margins import DistanceMargins
 from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
 from bpm_control.controllers.planning import PlanningModel, believed_model, blind_model
-from bpm_control.controllers.result import ControlResult, active_sets
+from bpm_control.controllers.result import ActiveSets, ControlResult, active_sets
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
 from bpm_control.controllers.step import BoundFamily, Bounds, RowFamily, StepProblem, StepState
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
@@ -313,32 +313,33 @@ class QPController:
     ) -> ControlResult:
         """The step's ControlResult: its command, status and which constraints bind."""
         rows, b, margins = problem.state.rows, problem.bounds, problem.stacked(soft=True)
-        active = active_sets(
-            x,
-            braking,
-            b.lb,
-            b.ub,
-            b.v_lo,
-            b.v_up,
-            problem.state.velocity_cap,
-            command.tau,
-            self._tau_max,
-            plan.locked,
-            rows,
-            margins.G,
-            margins.h,
-            slack,
-        )
+        tau_max = self._tau_max
+
+        def active() -> ActiveSets:
+            return active_sets(
+                x,
+                braking,
+                b.lb,
+                b.ub,
+                b.v_lo,
+                b.v_up,
+                problem.state.velocity_cap,
+                command.tau,
+                tau_max,
+                plan.locked,
+                rows,
+                margins.G,
+                margins.h,
+                slack,
+            )
+
         return ControlResult(
             command=command,
             qdd=x,
             fallback=braking,
             status=status,
             solver_error=solver_error,
-            active_position=active.position,
-            active_velocity=active.velocity,
-            active_torque=active.torque,
-            active_pairs=active.pairs,
+            active=active,
             frozen=plan.locked,
             min_distance=float(rows.distance.min()) if len(rows.distance) else float("inf"),
             max_slack=float(slack.max()) if len(slack) else 0.0,
@@ -361,10 +362,7 @@ class QPController:
             qdd=np.zeros(nv),
             fallback=True,
             status="bad_measurement",
-            active_position=none,
-            active_velocity=none,
-            active_torque=none.copy(),
-            active_pairs=np.zeros(0, dtype=int),
+            active=ActiveSets(none, none, none.copy(), np.zeros(0, dtype=int)),
             frozen=self.declared_frozen.copy(),
             min_distance=float("inf"),
             max_slack=0.0,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -32,10 +33,7 @@ class ControlResult:
     qdd: np.ndarray
     fallback: bool
     status: str
-    active_position: np.ndarray
-    active_velocity: np.ndarray
-    active_torque: np.ndarray
-    active_pairs: np.ndarray
+    active: ActiveSets | Callable[[], ActiveSets]  # worked out on first read: the env reads few steps'
     frozen: np.ndarray
     min_distance: float
     max_slack: float
@@ -46,6 +44,29 @@ class ControlResult:
     ]  # seconds: estimator, dynamics (CRBA, RNEA), distances (coal + rows), build, solve
     belief: FaultBelief | None = None  # what the step planned with (None: blind)
     solver_error: str | None = None  # the backend's exception in this step, if it raised
+
+    @property
+    def active_sets(self) -> ActiveSets:
+        """Which bounds and rows are tight (worked out from the step's QP the first time it is read)."""
+        if callable(self.active):
+            self.active = self.active()
+        return self.active
+
+    @property
+    def active_position(self) -> np.ndarray:
+        return self.active_sets.position
+
+    @property
+    def active_velocity(self) -> np.ndarray:
+        return self.active_sets.velocity
+
+    @property
+    def active_torque(self) -> np.ndarray:
+        return self.active_sets.torque
+
+    @property
+    def active_pairs(self) -> np.ndarray:
+        return self.active_sets.pairs
 
     @property
     def active_constraints(self) -> list[str]:

@@ -8,6 +8,7 @@ gradients stay smooth where a cylinder's flat end would have had a kink.
 
 from __future__ import annotations
 
+import operator
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -47,6 +48,10 @@ class DistanceRows:
 
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
+_DistanceResult = type(coal.DistanceResult())
+_MIN_DISTANCE = operator.attrgetter("min_distance")
+_NORMAL = operator.attrgetter("normal")
+_POINT_1, _POINT_2 = _DistanceResult.getNearestPoint1, _DistanceResult.getNearestPoint2
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -84,10 +89,13 @@ class Arm:
         self._support_mask = self._joint_support_masks()
         self._results = list(self.geometry_data.distanceResults)  # references, updated in place
         objs = self.geometry.geometryObjects
-        self._pair_joints = np.array(
+        pair_joints = np.array(
             [[objs[p.first].parentJoint, objs[p.second].parentJoint] for p in self.geometry.collisionPairs],
             dtype=int,
         )
+        # per pair, the joints that move its first / second body (the columns its witness points see)
+        self._first_mask = self._support_mask[pair_joints[:, 0]]
+        self._second_mask = self._support_mask[pair_joints[:, 1]]
 
     @classmethod
     def default(cls) -> Arm:
@@ -227,7 +235,7 @@ class Arm:
     def collision_distances(self, q: np.ndarray) -> np.ndarray:
         """Signed distances (m) of every pair in `collision_pairs` (negative = penetration)."""
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self.check_q(q))
-        return np.fromiter((r.min_distance for r in self._results), float, len(self._results))
+        return np.fromiter(map(_MIN_DISTANCE, self._results), float, len(self._results))
 
     def distance_rows(self, q: np.ndarray, detection_distance: float) -> DistanceRows:
         """Distances below `detection_distance` and their gradients: d_dot = row · dq.
@@ -237,32 +245,28 @@ class Arm:
         """
         q = self.check_q(q)
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
-        dist = np.fromiter((r.min_distance for r in self._results), float, len(self._results))
+        dist = np.fromiter(map(_MIN_DISTANCE, self._results), float, len(self._results))
         near = np.flatnonzero(dist < detection_distance)
-        rows = np.zeros((len(near), self.model.nv))
-        if len(near):
+        k = len(near)
+        rows = np.zeros((k, self.model.nv))
+        if k:
             pin.computeJointJacobians(self.model, self.data, q)
             J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
-            res = self._results
-            # one pass over the near pairs' witness points and normals: each Eigen vector costs a
-            # Python call, and np.array over a list of them costs as much again
-            witness = np.fromiter(
-                (
-                    v
-                    for k in near
-                    for v in (res[k].getNearestPoint2(), res[k].getNearestPoint1(), res[k].normal)
-                ),
-                dtype=(float, 3),
-                count=3 * len(near),
-            ).reshape(len(near), 3, 3)
-            p, n = witness[:, :2].transpose(1, 0, 2), witness[:, 2]
-            # weights on (v_O; ω) of each witness body: ±(n, p × n); the first body's enter negatively
-            w = np.concatenate(
-                [np.concatenate([n, _cross(p[0], n)], 1), -np.concatenate([n, _cross(p[1], n)], 1)]
+            # the near pairs' witness points and normals, each Eigen vector one Python call: mapped
+            # unbound getters and one np.array over them cost half of a generator's per-item calls
+            results = [self._results[i] for i in near.tolist()]
+            witness = np.array(
+                [*map(_POINT_2, results), *map(_POINT_1, results), *map(_NORMAL, results)], dtype=float
             )
-            joints = np.concatenate([self._pair_joints[near, 1], self._pair_joints[near, 0]])
-            both = (w @ J) * self._support_mask[joints]
-            rows = both[: len(near)] + both[len(near) :]
+            p2, p1, n = witness[:k], witness[k : 2 * k], witness[2 * k :]
+            # weights on (v_O; ω) of each witness body: (n, p × n); the first body's enter negatively
+            w = np.empty((2 * k, 6))
+            w[:k, :3] = n
+            w[:k, 3:] = _cross(p2, n)
+            w[k:, :3] = n
+            w[k:, 3:] = _cross(p1, n)
+            both = w @ J
+            rows = both[:k] * self._second_mask[near] - both[k:] * self._first_mask[near]
         return DistanceRows(distance=dist[near], jacobian=rows, pair_index=near)
 
     # --- construction helpers --------------------------------------------------------------------
