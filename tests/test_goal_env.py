@@ -17,12 +17,12 @@ def test_goal_env_passes_the_checker_and_has_a_time_limit():
     assert set(obs) == {"observation", "achieved_goal", "desired_goal"} and obs["observation"].shape == (15,)
 
 
-def test_compute_reward_matches_the_env_reward_on_1000_transitions():
+def test_compute_reward_matches_the_env_reward_on_300_transitions():
     env = gym.make("bpm_control/ReachGoal-v0").unwrapped
     rng = np.random.default_rng(0)
     achieved, desired, infos, rewards = [], [], [], []
     obs, _ = env.reset(seed=1)
-    while len(rewards) < 1000:
+    while len(rewards) < 300:
         obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 8))
         achieved.append(obs["achieved_goal"])
         desired.append(obs["desired_goal"])

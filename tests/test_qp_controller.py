@@ -51,7 +51,7 @@ def test_tracks_a_reachable_target_within_a_second(arm):
 @pytest.mark.parametrize("case", ["healthy", "frozen"])
 def test_adversarial_targets_are_made_safe(arm, case):
     faults = FaultSet() if case == "healthy" else FaultSet.sample("frozen", 2, np.random.default_rng(11))
-    stats = adversarial_run(arm, faults, seed=2)
+    stats = adversarial_run(arm, faults, seed=2, steps=4_000)  # the families run 10,000 under slow
     assert stats["self"] == 0
     assert stats["table"] == 0
     assert stats["over"] <= 1e-3
