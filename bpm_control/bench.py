@@ -12,6 +12,7 @@ from qpsolvers import available_solvers
 from bpm_control.controllers import QPController
 from bpm_control.controllers.solver import SolverFailure
 from bpm_control.models import HOME, Arm, FaultSet
+from bpm_control.provenance import now_utc, provenance
 from bpm_control.sim import DartPlant
 
 POLICY_PERIOD = 0.05
@@ -145,9 +146,10 @@ def bench_policy_step(arm: Arm, policy_steps: int) -> dict:
     return out
 
 
-def bench_pink(arm: Arm, steps: int, solver: str = "daqp") -> dict | None:
-    """pink's solve_ik on the same arm and collision pairs: configuration + velocity limits and
-    its self-collision barrier (the peer for one safety-layer step)."""
+def pink_stepper(arm: Arm, solver: str = "daqp") -> tuple[Callable[[np.ndarray], None], str] | None:
+    """One pink `solve_ik` step toward a target (configuration + velocity limits and its
+    self-collision barrier on the same arm and pairs: the peer for one safety-layer step), and
+    pink's version; None when pink is not installed."""
     try:
         import pink
         from pink.barriers import SelfCollisionBarrier
@@ -165,24 +167,47 @@ def bench_pink(arm: Arm, steps: int, solver: str = "daqp") -> dict | None:
     posture.set_target(HOME)
     limits = [ConfigurationLimit(arm.model), VelocityLimit(arm.model)]
     barrier = SelfCollisionBarrier(n_collision_pairs=len(arm.collision_pairs), d_min=0.01)
-    samples, failures = [], 0
-    for _k, target in enumerate(_wandering_targets(arm, steps)):
+
+    def step(target: np.ndarray) -> None:
         p, _ = arm.ee_pose(target)
         task.set_target(pin.SE3(arm.frame_placement(target).rotation, p))
-        t = time.perf_counter()
         try:
             v = pink.solve_ik(config, [task, posture], dt, solver=solver, limits=limits, barriers=[barrier])
         except Exception:  # noqa: BLE001 — pink raises when a limit is already violated
-            failures += 1
             v = np.zeros(arm.nq)
-        samples.append(time.perf_counter() - t)
         config.integrate_inplace(v, dt)
-    out = _stats(samples)
-    out.update(version=pink.__version__, solver=solver, failures=failures)
+
+    return step, pink.__version__
+
+
+def bench_against_pink(arm: Arm, steps: int) -> dict | None:
+    """Our controller step (estimator on, daqp, DART closing the loop) and pink's `solve_ik`
+    interleaved on the same wandering targets, so that both see the same machine state; the ratio
+    of their medians comes from this one run."""
+    peer = pink_stepper(arm)
+    if peer is None:
+        return None
+    pink_step, version = peer
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    controller = QPController(arm, dt=plant.dt)
+    ours, theirs = [], []
+    for target in _wandering_targets(arm, steps):
+        t = time.perf_counter()
+        r = controller.solve(m, target)
+        ours.append(time.perf_counter() - t)
+        plant.apply(r.command)
+        m = plant.step()
+        t = time.perf_counter()
+        pink_step(target)
+        theirs.append(time.perf_counter() - t)
+    out = {"ours": _stats(ours), "pink_solve_ik": {**_stats(theirs), "version": version, "solver": "daqp"}}
+    out["ours_over_pink_median"] = out["ours"]["median_us"] / out["pink_solve_ik"]["median_us"]
     return out
 
 
 def run_all(steps: int = 2000) -> dict:
+    started = now_utc()
     arm = Arm.default()
     report: dict = {
         "machine_note": "medians on this machine vary by about ±30 % run to run",
@@ -199,9 +224,8 @@ def run_all(steps: int = 2000) -> dict:
         spec: bench_controller(arm, "daqp", steps, faults=spec) for spec in ("offset:3@45", "imprecise:2@10")
     }
     report["reach_env"] = bench_env(max(50, steps // 10))
-    pink_stats = bench_pink(arm, steps)
-    if pink_stats is not None:
-        report["pink_solve_ik"] = pink_stats
-        ours = report["controller"]["daqp"]["step"]["median_us"]
-        report["ours_over_pink_median"] = ours / pink_stats["median_us"]
+    against_pink = bench_against_pink(arm, steps)
+    if against_pink is not None:
+        report["against_pink_interleaved"] = against_pink
+    report["provenance"] = provenance(started)
     return report

@@ -154,8 +154,17 @@ def _summary(report: dict) -> str:
             f"p99 {r['step']['p99_us']:.0f} µs"
         )
     lines.append(f"reach env {report['reach_env']['policy_steps_per_s']:.0f} policy steps/s")
-    if "pink_solve_ik" in report:
-        lines.append(f"pink solve_ik median {report['pink_solve_ik']['median_us']:.0f} µs")
+    if "against_pink_interleaved" in report:
+        r = report["against_pink_interleaved"]
+        lines.append(
+            f"interleaved on the same targets: ours {r['ours']['median_us']:.0f} µs, pink solve_ik "
+            f"{r['pink_solve_ik']['median_us']:.0f} µs (ratio {r['ours_over_pink_median']:.3f})"
+        )
+    p = report["provenance"]
+    lines.append(
+        f"commit {(p['commit'] or 'unknown')[:12]}{' (dirty)' if p['dirty'] else ''}, "
+        f"{p['cpu_model']}, {p['cpu_cores']} cores"
+    )
     return "\n".join(lines)
 
 

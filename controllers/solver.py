@@ -20,6 +20,11 @@ SOLVER_OPTIONS = {
 }
 WARM_STARTED = {"osqp", "proxqp"}
 SPARSE_ONLY = {"osqp", "clarabel", "scs", "ecos", "highs", "piqp"}
+# ProxQP's primal-infeasibility test compares ‖Gᵀy‖ with an absolute threshold, and the margin rows
+# (J_d·dt) have entries of 1e-5: it declared steps infeasible that DAQP solves. The same rows scaled
+# to a largest entry of 1 are the same constraints
+ROW_SCALED = {"proxqp"}
+ROW_SCALE_FLOOR = 1e-12  # a row no joint can change is left as it is
 
 
 class SolverFailure(RuntimeError):
@@ -84,6 +89,10 @@ class QPSolver:
         kwargs: dict[str, Any] = dict(SOLVER_OPTIONS.get(self.name, {}))
         if self.name in WARM_STARTED and self.warm_start is not None and len(self.warm_start) == len(c):
             kwargs["initvals"] = self.warm_start
+        if self.name in ROW_SCALED and len(h):
+            largest = np.abs(G).max(axis=1)
+            scale = np.where(largest > ROW_SCALE_FLOOR, largest, 1.0)
+            G, h = G / scale[:, None], h / scale
         if self.name in SPARSE_ONLY:
             P, G = sparse.csc_matrix(P), sparse.csc_matrix(G)
         try:

@@ -182,7 +182,7 @@ def test_mismatch_monitor_flags_a_hidden_offset(arm):
     assert r.hidden_fault and r.residual > 0.05
 
 
-@pytest.mark.parametrize("solver", ["osqp", "quadprog"])
+@pytest.mark.parametrize("solver", ["osqp", "quadprog", "proxqp"])
 def test_backends_agree_with_daqp(arm, solver):
     plant = DartPlant(arm, with_object=False)
     m = plant.reset()
