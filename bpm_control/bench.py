@@ -112,18 +112,28 @@ def bench_controller(
 
 
 def bench_env(policy_steps: int) -> dict:
-    """Policy steps per second of the reach env (random actions, the QP layer with its estimator)."""
+    """Policy steps per second of the reach env with π0 acting (inference with no autograd, torch
+    on one thread): 10 controller steps with the estimator, DART, the observation, the policy."""
+    import torch
+
+    from bpm_control.learning.ddpg.shipped import load_pretrained
     from bpm_control.learning.tasks.reach_env import ReachEnv
 
-    env = ReachEnv(seed=0)
-    rng = np.random.default_rng(0)
-    env.reset(seed=0)
-    t = time.perf_counter()
-    for _ in range(policy_steps):
-        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
-        if terminated or truncated:
-            env.reset()
-    return {"policy_steps_per_s": policy_steps / (time.perf_counter() - t), "policy_steps": policy_steps}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        pi0 = load_pretrained()
+        env = ReachEnv(seed=0)
+        obs, _ = env.reset(seed=0)
+        t = time.perf_counter()
+        for _ in range(policy_steps):
+            obs, _, terminated, truncated, _ = env.step(pi0.act(obs))
+            if terminated or truncated:
+                obs, _ = env.reset()
+        elapsed = time.perf_counter() - t
+    finally:
+        torch.set_num_threads(threads)
+    return {"policy_steps_per_s": policy_steps / elapsed, "policy_steps": policy_steps, "policy": "pi0"}
 
 
 def bench_policy_step(arm: Arm, policy_steps: int) -> dict:
