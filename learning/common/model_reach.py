@@ -6,11 +6,13 @@ The fault model says which joints are frozen (and where) and how far each link s
 (the offsets); the oracle is told the injected faults, BPM's model candidate asks the safety layer's
 fault estimator (`FaultBelief`: from encoders and the camera, never the injected faults).
 
-The goal pose is the nearest (in joint space) of the IK solutions — orientation-weighted and
-tilt-bounded, from the current posture and HOME, then seeded random starts — that puts the hand on
-the target within the success tilt with every link `CLEARANCE_SLACK_M` beyond the QP's margin; an IK
-pose inside the margin is first slid along the hand's null space out of it. A goal inside the margin
-is one the safety layer never lets the arm reach (the arm stops short of the target).
+The goal pose puts the hand on the target within the success tilt with every link
+`CLEARANCE_SLACK_M` beyond the QP's margin; a pose inside the margin is first slid along the hand's
+null space out of it. A goal inside the margin is one the safety layer never lets the arm reach (the
+arm stops short of the target). It is searched first by damped least squares on Pinocchio from the
+current posture and from HOME (tens of milliseconds), and only when that fails by IPOPT: the nearest
+(in joint space) of the orientation-weighted and tilt-bounded IK solutions from the current posture
+and HOME, then from seeded random starts.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 from bpm_control.controllers.ik import FaultAwareIK
 from bpm_control.learning.tasks.layout import OBS
 from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
-from bpm_control.models import NQ, Fault, FaultSet
+from bpm_control.models import HOME, NQ, Fault, FaultSet
 
 IK_RANDOM_STARTS = 24  # seeded starts tried after the current posture and HOME
 IK_START_SEED = 0
@@ -31,6 +33,9 @@ CLEARANCE_SLACK_M = (
     0.003  # a goal pose this far beyond the QP's margin, so the dampers let the arm settle there
 )
 CLEARING_STEPS, CLEARING_GAIN = 40, 2.0
+DLS_ITERATIONS = 60  # damped least-squares steps from a start before IPOPT is asked
+DLS_STEP_M = 0.05  # the most one step asks the hand to move (the linearisation holds that far)
+POSTURE_GAIN = 0.1  # the pull toward HOME in the hand's null space, per step
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
@@ -102,8 +107,16 @@ class ModelReach:
         """Servo angles to go to for `target` (see the module's docstring); the best found when none
         is on target and clear: on target first, then the clearest."""
         arm, faults = self.env.arm, model.fault_set()
-        rng = np.random.default_rng(IK_START_SEED)
         best, best_key = None, None
+        for start in (q, HOME):
+            near = self._least_squares_pose(target, model, start)
+            for c in (near, self._clear(near, model, target)):
+                key = self._score(c, model.offsets, target)
+                if key[0] and key[1] >= self.clearance:
+                    return c
+                if best_key is None or key > best_key:
+                    best, best_key = c, key
+        rng = np.random.default_rng(IK_START_SEED)
         for starts in ((), tuple(rng.uniform(arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)))):
             found = [
                 c
@@ -120,6 +133,29 @@ class ModelReach:
                     if best_key is None or key > best_key:
                         best, best_key = c, key
         return best if best is not None else q.copy()
+
+    def _least_squares_pose(self, target: np.ndarray, model: FaultModel, start: np.ndarray) -> np.ndarray:
+        """Servo angles from `start` by damped least squares on the model's links: the hand onto the
+        target with its approach axis turned down, and in what that leaves free, every link pushed
+        beyond the margin and the posture drawn toward HOME (away from the joints' extremes, where
+        links fold onto the base); frozen joints held where the model holds them; within the servo
+        and link limits."""
+        arm, delta, locked = self.env.arm, model.offsets, sorted(model.frozen_at)
+        held = [j - 1 for j in locked]
+        lo, hi = np.maximum(arm.lower, arm.lower - delta), np.minimum(arm.upper, arm.upper - delta)
+        q = np.clip(start, lo, hi)
+        for joint, angle in model.frozen_at.items():
+            q[joint - 1] = angle
+        for _ in range(DLS_ITERATIONS):
+            links = q + delta
+            error = target - arm.frame_placement(links).translation
+            step = error * min(1.0, DLS_STEP_M / max(float(np.linalg.norm(error)), 1e-12))
+            prefer = arm.clearance_step(links, self.clearance + CLEARANCE_SLACK_M, gain=CLEARING_GAIN)
+            prefer += POSTURE_GAIN * (HOME - q)
+            moved = np.clip(q + arm.hand_step(links, step, locked, align=(2, DOWN), preferred=prefer), lo, hi)
+            moved[held] = q[held]
+            q = moved
+        return q
 
     def _score(self, q: np.ndarray, delta: np.ndarray, target: np.ndarray) -> tuple[bool, float, float]:
         """(hand on target within the success tilt, clearance capped at the wanted one, −error)."""
