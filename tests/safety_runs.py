@@ -13,6 +13,7 @@ from bpm_control.controllers import QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
 from bpm_control.models import FaultSet
 from bpm_control.sim import DartPlant
+from bpm_control.sim.safety_meter import SafetyMeter
 
 HOLD = 100  # inner steps per adversarial target
 
@@ -38,50 +39,47 @@ def adversarial_case(
     servo = SERVO_SETTINGS if actuation == "servo" else {}
     controller = QPController(arm, dt=plant.dt, estimator=estimator, mismatch_monitor=monitor, **servo)
     targets = adversarial_targets(arm, rng, steps // HOLD + 1)
+    meter = SafetyMeter(arm)
     out = {
         "spec": spec,
         "seed": seed,
         "actuation": actuation,
-        "self": 0,
-        "table": 0,
         "window": 0,
         "after_window": 0,
-        "over_limit": 0.0,
-        "speed_ratio": 0.0,
-        "gripper_speed_ratio": 0.0,
-        "tau_ratio": 0.0,
-        "nan": False,
-        "brakes": 0,
         "max_frozen_probability": 0.0,
         "max_abs_offset": 0.0,
     }
     m = plant.step()
-    vmax = arm.velocity_limit
     for k in range(steps):
         r = controller.solve(m, targets[k // HOLD])
         plant.apply(r.command)
         m = plant.step()
+        meter.record(plant, m, r.command.tau, r.fallback)
         contacts = m.self_contacts + m.table_contacts
-        out["self"] += m.self_contacts
-        out["table"] += m.table_contacts
         if window is not None:
             if window[0] <= m.t < window[1]:
                 out["window"] += contacts
             elif m.t >= window[1]:
                 out["after_window"] += contacts
-        q, v = plant.link_positions, plant.skeleton.getVelocities()
-        out["over_limit"] = max(out["over_limit"], float(np.max(q - arm.upper)), float(np.max(arm.lower - q)))
-        out["speed_ratio"] = max(out["speed_ratio"], float(np.max(np.abs(v[:7]) / vmax[:7])))
-        out["gripper_speed_ratio"] = max(out["gripper_speed_ratio"], float(abs(v[7]) / vmax[7]))
-        out["tau_ratio"] = max(out["tau_ratio"], float(np.max(np.abs(r.command.tau) / arm.effort_limit)))
-        out["nan"] |= not (np.isfinite(q).all() and np.isfinite(r.command.tau).all())
-        out["brakes"] += r.fallback
         if controller.belief is not None:
             b = controller.belief
             out["max_frozen_probability"] = max(
                 out["max_frozen_probability"], float(b.frozen_probability.max())
             )
             out["max_abs_offset"] = max(out["max_abs_offset"], float(np.abs(b.offset_rad).max()))
+    measured = meter.result
+    out.update(
+        {
+            "self": measured.self_contacts,
+            "table": measured.table_contacts,
+            "over_limit": measured.over_limit_rad,
+            "speed_ratio": measured.arm_speed_ratio,
+            "gripper_speed_ratio": measured.gripper_speed_ratio,
+            "tau_ratio": measured.tau_ratio,
+            "nan": measured.nan,
+            "brakes": measured.brakes,
+        }
+    )
     if controller.belief is not None:
         out["imprecision"] = controller.belief.imprecision_rad.tolist()
         out["frozen_probability"] = controller.belief.frozen_probability.tolist()

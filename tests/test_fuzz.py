@@ -1,0 +1,38 @@
+"""The safety fuzzer (scripts/fuzz_safety.py): seeded cases that reproduce, figures DART measured."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "fuzz_safety.py"
+
+
+def _fuzz(*args):
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), *args, "--json"], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode in (0, 1), done.stderr  # 1: some case failed, which is a finding, not an error
+    return json.loads(done.stdout)
+
+
+def test_the_fuzzer_reproduces_a_case_by_its_index_and_seed():
+    every = _fuzz("--cases", "3", "--seed", "5", "--steps", "150", "--workers", "2")
+    again = _fuzz("--case", "2", "--seed", "5", "--steps", "150", "--workers", "1")
+    assert every["summary"]["cases"] == 3 and len({r["faults"] for r in every["results"]}) == 3
+    assert again["results"][0] == every["results"][2]  # the same faults, targets and figures
+    for r in every["results"]:
+        assert r["steps"] == 150 and len(r["speed_ratio"]) == 8
+        assert r["passed"] == (
+            r["self_contacts"] + r["table_contacts"] == 0
+            and r["over_limit_rad"] <= 1e-3
+            and max(r["speed_ratio"]) <= 1.05
+            and not r["nan"]
+        )
+
+
+def test_bad_fuzzer_settings_are_refused_naming_them():
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--cases", "0"], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 2 and "--cases must be ≥ 1, got 0" in done.stderr
