@@ -74,7 +74,7 @@ def test_bad_mode_in_sample():
 
 
 def test_parse_and_inject_accept_the_same_set(arm):
-    """What parses injects: the frozen-angle check no longer waits for a plant."""
+    """What parses injects: every set `FaultSet.parse` accepts, a plant accepts too."""
     from bpm_control.sim import DartPlant
 
     plant = DartPlant(arm, with_object=False)

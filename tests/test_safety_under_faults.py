@@ -122,13 +122,12 @@ def test_no_contact_reaching_under_three_and_four_offsets(pi0, spec, seed):
     "and the QP plans on them: 8 table-contact steps in 20 evaluation episodes",
 )
 def test_a_policy_fine_tuned_under_four_offsets_keeps_the_jaw_off_the_table():
-    """The campaign's fine-tuning cell offset:2,3,4,6@45 seed 4: after 10 episodes its policy pressed
-    the jaw onto the table in the evaluations (440 contact steps). The fit's wrong branch mispredicts
-    the gravity, the jaw sags below the base margin, and the dampers there only stopped the approach;
-    now such a pair is asked to separate (QPConfig.separation_speed). Since (docs/experiments.md): a
-    Gauss–Newton step that overshot into a branch 41 cm off the hand was fixed (52 table-contact
-    steps before); joints chattering between brake and QP steps are still read as encoder jumps,
-    each restarting the fit on one frame (8 table-contact steps), a known gap."""
+    """The campaign's fine-tuning cell offset:2,3,4,6@45 seed 4: after 10 episodes of fine-tuning, its
+    policy's evaluations must keep the jaw off the table and every link off the others. Under a
+    wrong four-offset fit the model mispredicts gravity; a pair below the base margin is asked to
+    separate (QPConfig.separation_speed), and a Gauss–Newton step never ends worse than it began.
+    The known gap (docs/experiments.md): joints chattering between brake and QP steps are read as
+    encoder jumps, each restarting the fit on one frame."""
     from bpm_control.campaign.run import run_adaptation
 
     r = run_adaptation(
@@ -158,9 +157,8 @@ def test_no_contact_and_no_stop_under_four_offsets(many_offset_results, spec, se
 
 
 # Known gap, torque plant only: with a wrong fit of four offsets, computed torque mis-predicts the
-# light wrist's gravity and it outruns its plan (1.18× its speed limit; the servo plant, the real
-# arm's actuation, stays within 1.001× on the same families, above). offset:2,3,4,6@45 seed 4 was
-# 1.32× before pairs below the base margin were asked to separate; now within 1.05×
+# light wrist's gravity and it outruns its plan (the servo plant, the real arm's actuation, stays
+# within its limits on the same families, above); docs/experiments.md has the figures
 OVERSPEED = {("offset:1,2,4,5@45", 2)}
 
 
@@ -180,8 +178,9 @@ def test_speed_within_limits_under_four_offsets(many_offset_results, spec, seed)
 
 
 def test_the_dense_std_leaves_imprecise_joints_free_to_reach(pi0):
-    """Three imprecise joints: each draw restarts the fit's window, and a dense std counted from its
-    few frames had kept the margins wide for good (π0 0.0 of 10 here, 1.0 before the dense std)."""
+    """Three imprecise joints: each draw restarts the fit's window; the dense std (counted only once
+    the fit needs two offsets of 20° or more) must not keep the margins wide from those few frames,
+    or π0 cannot reach."""
     result = evaluate(pi0.act, ReachEnv(), 10, seed=0, faults="imprecise:1,3,6@10")
     assert result["success_rate"] >= 0.9, result["success_rate"]
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0
