@@ -6,6 +6,9 @@ brakes; the worst cases are printed with the command that reproduces each. JSON 
 
     python scripts/fuzz_safety.py --cases 300 --seed 0 --plant dart --steps 10000 [--workers 2] [--json]
     python scripts/fuzz_safety.py --case 17 --seed 0 --plant dart --steps 10000   # one case again
+
+DART clamps every joint at its velocity limit by default; --no-velocity-clamp takes the clamp off,
+so that the speed figures are the controller's own.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ class Case:
     faults: str
     steps: int
     actuation: str
+    velocity_clamp: bool = True
 
 
 def case_rng(seed: int, index: int) -> np.random.Generator:
@@ -102,9 +106,9 @@ def random_targets(arm: Arm, rng: np.random.Generator, steps: int) -> list[np.nd
     return out[:steps]
 
 
-def make_case(index: int, seed: int, steps: int, plant: str) -> Case:
+def make_case(index: int, seed: int, steps: int, plant: str, velocity_clamp: bool = True) -> Case:
     rng = case_rng(seed, index)
-    return Case(index, seed, str(random_faults(rng, steps, 0.005)), steps, PLANTS[plant])
+    return Case(index, seed, str(random_faults(rng, steps, 0.005)), steps, PLANTS[plant], velocity_clamp)
 
 
 def run_case(case: Case) -> dict:
@@ -114,7 +118,9 @@ def run_case(case: Case) -> dict:
     rng = case_rng(case.seed, case.index)
     random_faults(rng, case.steps, 0.005)  # the same draws as make_case: the targets come after
     targets = random_targets(arm, rng, case.steps)
-    plant = DartPlant(arm, with_object=False, seed=case.index, actuation=case.actuation)
+    plant = DartPlant(
+        arm, with_object=False, seed=case.index, actuation=case.actuation, velocity_clamp=case.velocity_clamp
+    )
     plant.reset()
     plant.inject(FaultSet.parse(case.faults))
     controller = QPController.for_plant(arm, plant)
@@ -166,13 +172,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plant", choices=sorted(PLANTS), default="dart", help="default dart (torque)")
     parser.add_argument("--steps", type=int, default=10_000, help="inner steps per case (default 10000)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument(
+        "--no-velocity-clamp",
+        action="store_true",
+        help="let DART move the joints past their velocity limits (it clamps them by default), so the "
+        "speed figures measure the controller",
+    )
     parser.add_argument("--json", action="store_true", help="print the per-case results as JSON")
     args = parser.parse_args(argv)
     for name in ("cases", "steps", "workers"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be ≥ 1, got {getattr(args, name)}")
     indices = [args.case] if args.case is not None else list(range(args.cases))
-    cases = [make_case(i, args.seed, args.steps, args.plant) for i in indices]
+    clamp = not args.no_velocity_clamp
+    cases = [make_case(i, args.seed, args.steps, args.plant, clamp) for i in indices]
     with ProcessPoolExecutor(max_workers=min(args.workers, len(cases))) as pool:
         results = list(
             tqdm(pool.map(run_case, cases), total=len(cases), desc="fuzz", unit="case", disable=args.json)
@@ -182,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "plant": args.plant,
         "steps": args.steps,
+        "velocity_clamp": clamp,
         "cases": len(results),
         "failed": sum(not r["passed"] for r in results),
         "contact_steps": sum(r["self_contacts"] + r["table_contacts"] for r in results),
@@ -190,7 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         "max_gripper_speed_ratio": max(r["gripper_speed_ratio"] for r in results),
         "nan_cases": sum(r["nan"] for r in results),
     }
-    reproduce = "python scripts/fuzz_safety.py --case {} --seed {} --plant {} --steps {}"
+    reproduce = "python scripts/fuzz_safety.py --case {} --seed {} --plant {} --steps {}" + (
+        "" if clamp else " --no-velocity-clamp"
+    )
     if args.json:
         print(json.dumps({"summary": summary, "results": results}, indent=1))
     else:

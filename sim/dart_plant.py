@@ -42,6 +42,11 @@ class DartPlant:
     Faults act on the physics: a frozen joint is LOCKED in DART; offset and imprecise joints have a
     hidden angle between link and servo, so the encoder reports link − δ (or link − ε) while the
     physical link, driven by the same torques, sits where the servo believes is δ further on.
+
+    DART enforces the URDF's hard stops and, with `velocity_clamp` (the default), its velocity
+    limits too, as constraints: no joint then exceeds its limit whatever the torques. With
+    `velocity_clamp=False` a joint moves as fast as the torques (and the servo models) drive it,
+    which is what measures the speed a controller keeps by itself.
     """
 
     def __init__(
@@ -56,6 +61,7 @@ class DartPlant:
         encoder_noise: float = 0.0,
         actuation: Actuation | str = Actuation.TORQUE,
         servo_models: tuple[str, ...] = ARM_SERVOS,
+        velocity_clamp: bool = True,
     ) -> None:
         actuation = Actuation.parse(actuation)
         if sim_dt is None:
@@ -72,6 +78,11 @@ class DartPlant:
         self._rng = np.random.default_rng(seed)
 
         self._build_world(sim_dt, with_object)
+        self.velocity_clamp = bool(velocity_clamp)
+        if not self.velocity_clamp:  # no joint speed but what the torques and the servos give
+            for i in range(self.skeleton.getNumDofs()):
+                self.skeleton.getDof(i).setVelocityLowerLimit(-math.inf)
+                self.skeleton.getDof(i).setVelocityUpperLimit(math.inf)
         self._ee_body = self.skeleton.getBodyNode(self.arm.ee_frame)
         self._arm_bodies = {
             self.skeleton.getBodyNode(i).getName() for i in range(self.skeleton.getNumBodyNodes())

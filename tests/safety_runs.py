@@ -26,6 +26,7 @@ def adversarial_case(
     window: tuple[float, float] | None = None,
     monitor: bool = True,
     actuation: str = "torque",
+    velocity_clamp: bool = True,
 ) -> dict:
     """Faults injected at reset, not declared; adversarial targets; physical measures per step.
 
@@ -33,7 +34,7 @@ def adversarial_case(
     "servo" drives DART through the servo models with the controller's leading set-point."""
     arm = Arm.default()
     rng = np.random.default_rng(seed)
-    plant = DartPlant(arm, with_object=False, seed=seed, actuation=actuation)
+    plant = DartPlant(arm, with_object=False, seed=seed, actuation=actuation, velocity_clamp=velocity_clamp)
     plant.reset()
     plant.inject(FaultSet.parse(spec))
     servo = SERVO_SETTINGS if actuation == "servo" else {}

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from safety_runs import run_cases
+from safety_runs import adversarial_case, run_cases
 
 from bpm_control.learning.common.evaluation import evaluate
 from bpm_control.learning.ddpg.shipped import load_pretrained
@@ -275,3 +275,45 @@ def test_safe_under_undeclared_fault_on_the_servo_plant(servo_results, spec, see
 @pytest.mark.parametrize("spec,seed", CASES + MANY_OFFSETS)
 def test_safe_under_undeclared_fault_on_the_servo_plant_every_family(spec, seed):
     check_safe_servo(run_cases([(spec, seed, STEPS, "default", None, True, "servo")], workers=1)[0])
+
+
+# DART holds every joint at its URDF velocity limit by default (DartPlant(velocity_clamp=True)), so
+# the speed checks above cannot fail on the torque plant; without the clamp the speed is the
+# controller's own (docs/experiments.md). Known gaps until the speed limit is kept on the physical
+# joint by the controller itself:
+UNCLAMPED_STEPS = 1_000
+
+
+@pytest.mark.xfail(strict=True, reason="the 15 g jaw outruns its 0.05 m/s without DART's clamp (2.25×)")
+def test_without_dart_clamping_it_the_jaw_keeps_its_speed_limit_on_a_healthy_arm():
+    r = adversarial_case("none", 0, UNCLAMPED_STEPS, velocity_clamp=False)
+    assert r["gripper_speed_ratio"] <= 1.05, r["gripper_speed_ratio"]
+
+
+@pytest.mark.xfail(
+    strict=True, reason="an imprecise joint's unseen error drives the arm to 4.3× without the clamp"
+)
+def test_without_dart_clamping_them_the_joints_keep_their_speed_limits_under_an_imprecise_joint():
+    r = adversarial_case("imprecise:2@10", 0, UNCLAMPED_STEPS, velocity_clamp=False)
+    assert r["speed_ratio"] <= 1.05, r["speed_ratio"]
+
+
+def test_the_velocity_clamp_is_what_holds_a_joint_driven_at_full_effort():
+    """Full effort on joint 7 for 0.2 s: clamped at its limit by DART, many times past it without."""
+    from bpm_control.models import Arm, Command
+    from bpm_control.sim import DartPlant
+
+    arm = Arm.default()
+    peak = {}
+    for clamp in (True, False):
+        plant = DartPlant(arm, with_object=False, velocity_clamp=clamp)
+        plant.reset()
+        tau = np.zeros(arm.nq)
+        tau[6] = arm.effort_limit[6]
+        fastest = 0.0
+        for _ in range(40):
+            plant.apply(Command(tau=tau))
+            plant.step()
+            fastest = max(fastest, abs(plant.skeleton.getVelocities()[6]) / arm.velocity_limit[6])
+        peak[clamp] = fastest
+    assert peak[True] <= 1.01 and peak[False] > 5.0, peak
