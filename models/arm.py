@@ -252,8 +252,8 @@ class Arm:
         if k:
             pin.computeJointJacobians(self.model, self.data, q)
             J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
-            # the near pairs' witness points and normals, each Eigen vector one Python call: mapped
-            # unbound getters and one np.array over them cost half of a generator's per-item calls
+            # the near pairs' witness points and normals: each Eigen vector is one Python call, so
+            # they are fetched by mapped unbound getters into one array, with no per-item generator
             results = [self._results[i] for i in near.tolist()]
             witness = np.array(
                 [*map(_POINT_2, results), *map(_POINT_1, results), *map(_NORMAL, results)], dtype=float

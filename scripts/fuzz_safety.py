@@ -24,7 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from bpm_control.controllers import QPController
-from bpm_control.models import Arm, FaultSet
+from bpm_control.models import DEFAULT_DT, Arm, FaultSet
 from bpm_control.sim import DartPlant
 from bpm_control.sim.safety_meter import SafetyMeter
 
@@ -108,7 +108,7 @@ def random_targets(arm: Arm, rng: np.random.Generator, steps: int) -> list[np.nd
 
 def make_case(index: int, seed: int, steps: int, plant: str, velocity_clamp: bool = True) -> Case:
     rng = case_rng(seed, index)
-    return Case(index, seed, str(random_faults(rng, steps, 0.005)), steps, PLANTS[plant], velocity_clamp)
+    return Case(index, seed, str(random_faults(rng, steps, DEFAULT_DT)), steps, PLANTS[plant], velocity_clamp)
 
 
 def run_case(case: Case) -> dict:
@@ -116,7 +116,7 @@ def run_case(case: Case) -> dict:
     its target sequence; the physical figures."""
     arm = Arm.default()
     rng = case_rng(case.seed, case.index)
-    random_faults(rng, case.steps, 0.005)  # the same draws as make_case: the targets come after
+    random_faults(rng, case.steps, DEFAULT_DT)  # the same draws as make_case: the targets come after
     targets = random_targets(arm, rng, case.steps)
     plant = DartPlant(
         arm, with_object=False, seed=case.index, actuation=case.actuation, velocity_clamp=case.velocity_clamp

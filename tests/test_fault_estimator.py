@@ -23,8 +23,9 @@ def wandering(arm, rng, steps, every=40, spread=0.25):
 
 
 def drive(arm, spec, seconds, camera=None, seed=0, settled=False, watch=None):
-    """Wandering targets under `spec` for `seconds`. `settled`: the faults show in the first reading
-    (as in ReachEnv); otherwise the encoders step at the first one; `watch(m, controller)` each step."""
+    """Wandering targets under `spec` for `seconds`. `settled`: the plant steps once after the
+    injection (as ReachEnv does), so the controller's first measurement already shows the faults;
+    otherwise they appear at its second. `watch(m, controller)` is called each step."""
     plant = DartPlant(arm, with_object=False, seed=seed)
     m = plant.reset()
     plant.inject(FaultSet.parse(spec))

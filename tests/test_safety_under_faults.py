@@ -284,14 +284,14 @@ def test_safe_under_undeclared_fault_on_the_servo_plant_every_family(spec, seed)
 UNCLAMPED_STEPS = 1_000
 
 
-@pytest.mark.xfail(strict=True, reason="the 15 g jaw outruns its 0.05 m/s without DART's clamp (2.25×)")
+@pytest.mark.xfail(strict=True, reason="the 15 g jaw outruns its 0.05 m/s without DART's clamp")
 def test_without_dart_clamping_it_the_jaw_keeps_its_speed_limit_on_a_healthy_arm():
     r = adversarial_case("none", 0, UNCLAMPED_STEPS, velocity_clamp=False)
     assert r["gripper_speed_ratio"] <= 1.05, r["gripper_speed_ratio"]
 
 
 @pytest.mark.xfail(
-    strict=True, reason="an imprecise joint's unseen error drives the arm to 4.3× without the clamp"
+    strict=True, reason="an imprecise joint's unseen error drives the arm past its limits without the clamp"
 )
 def test_without_dart_clamping_them_the_joints_keep_their_speed_limits_under_an_imprecise_joint():
     r = adversarial_case("imprecise:2@10", 0, UNCLAMPED_STEPS, velocity_clamp=False)

@@ -10,14 +10,14 @@ The goal pose puts the hand on the target within the success tilt with every lin
 `CLEARANCE_SLACK_M` beyond the QP's margin; a pose inside the margin is first slid along the hand's
 null space out of it. A goal inside the margin is one the safety layer never lets the arm reach (the
 arm stops short of the target). It is searched first by damped least squares on Pinocchio from the
-current posture and from HOME (tens of milliseconds), and only when that fails by IPOPT: the nearest
+current posture and from HOME, and only when that fails by IPOPT: the nearest
 (in joint space) of the orientation-weighted and tilt-bounded IK solutions from the current posture
 and HOME, then from seeded random starts.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -104,18 +104,27 @@ class ModelReach:
         return float(np.max(np.abs(model.offsets - self._model.offsets))) > self.replan_tolerance
 
     def goal_pose(self, target: np.ndarray, model: FaultModel, q: np.ndarray) -> np.ndarray:
-        """Servo angles to go to for `target` (see the module's docstring); the best found when none
-        is on target and clear: on target first, then the clearest."""
-        arm, faults = self.env.arm, model.fault_set()
+        """Servo angles to go to for `target` (see the module's docstring): the first candidate on
+        target and clear; the best found when none is: on target first, then the clearest."""
         best, best_key = None, None
+        for c in self._candidate_poses(target, model, q):
+            key = self._score(c, model.offsets, target)
+            if key[0] and key[1] >= self.clearance:
+                return c
+            if best_key is None or key > best_key:
+                best, best_key = c, key
+        return best if best is not None else q.copy()
+
+    def _candidate_poses(self, target: np.ndarray, model: FaultModel, q: np.ndarray) -> Iterator[np.ndarray]:
+        """Goal-pose candidates in the order they are tried, each followed by the same slid clear (with
+        few free joints the slide can cost the tilt): least squares from `q` and from HOME, then IPOPT's
+        solutions nearest `q` first, from `q` and HOME, then from seeded random starts. A generator:
+        the IPOPT solves run only if no earlier candidate is taken."""
+        arm, faults = self.env.arm, model.fault_set()
         for start in (q, HOME):
             near = self._least_squares_pose(target, model, start)
-            for c in (near, self._clear(near, model, target)):
-                key = self._score(c, model.offsets, target)
-                if key[0] and key[1] >= self.clearance:
-                    return c
-                if best_key is None or key > best_key:
-                    best, best_key = c, key
+            yield near
+            yield self._clear(near, model, target)
         rng = np.random.default_rng(IK_START_SEED)
         for starts in ((), tuple(rng.uniform(arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)))):
             found = [
@@ -125,14 +134,8 @@ class ModelReach:
                 if np.isfinite(e)
             ]
             for ik_pose in sorted(found, key=lambda c: float(np.linalg.norm(c - q))):
-                # the IK pose, then the same slid clear (with few free joints the slide can cost the tilt)
-                for c in (ik_pose, self._clear(ik_pose, model, target)):
-                    key = self._score(c, model.offsets, target)
-                    if key[0] and key[1] >= self.clearance:
-                        return c
-                    if best_key is None or key > best_key:
-                        best, best_key = c, key
-        return best if best is not None else q.copy()
+                yield ik_pose
+                yield self._clear(ik_pose, model, target)
 
     def _least_squares_pose(self, target: np.ndarray, model: FaultModel, start: np.ndarray) -> np.ndarray:
         """Servo angles from `start` by damped least squares on the model's links: the hand onto the
