@@ -21,7 +21,7 @@ SOLVER_OPTIONS = {
 WARM_STARTED = {"osqp", "proxqp"}
 SPARSE_ONLY = {"osqp", "clarabel", "scs", "ecos", "highs", "piqp"}
 # ProxQP's primal-infeasibility test compares ‖Gᵀy‖ with an absolute threshold, and the margin rows
-# (J_d·dt) have entries of 1e-5: it declared steps infeasible that DAQP solves. The same rows scaled
+# (J_d·dt) have entries of 1e-5: it declares steps infeasible that DAQP solves. The same rows scaled
 # to a largest entry of 1 are the same constraints
 ROW_SCALED = {"proxqp"}
 ROW_SCALE_FLOOR = 1e-12  # a row no joint can change is left as it is
