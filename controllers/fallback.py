@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from bpm_control.controllers.solver import QPSolver
+from bpm_control.models.linalg import solve
 
 BRAKE_PERIODS = 5.0  # the brake asks to stop within this many control periods (torque permitting)
 
@@ -85,5 +86,5 @@ def brake_acceleration(
     free = ~locked
     xf = np.zeros_like(x)
     if free.any():
-        xf[free] = np.linalg.solve(M[np.ix_(free, free)], (tau - h)[free])
+        xf[free] = solve(M[np.ix_(free, free)], (tau - h)[free])
     return xf

@@ -8,6 +8,7 @@ import numpy as np
 
 from bpm_control.controllers.planning import PROBE_SPEED
 from bpm_control.controllers.step import Bounds, StepState
+from bpm_control.models.linalg import clamp
 
 PROBE_ACCELERATION = (
     10.0  # rad/s²: the most a probed joint accelerates (a frozen one then shakes the arm little)
@@ -26,10 +27,10 @@ class ProbedJoints:
             return bounds
         lb, ub = bounds.lb.copy(), bounds.ub.copy()
         error = step.q_target - step.q_measured
-        v = np.clip(np.sign(error) * PROBE_SPEED, bounds.v_lo, bounds.v_up)
+        v = clamp(np.sign(error) * PROBE_SPEED, bounds.v_lo, bounds.v_up)
         lo, hi = (np.minimum(v, 0.0) - step.dq) / step.dt, (np.maximum(v, 0.0) - step.dq) / step.dt
-        lb[probing] = np.clip(-PROBE_ACCELERATION, lo, hi)[probing]
-        ub[probing] = np.clip(PROBE_ACCELERATION, lo, hi)[probing]
+        lb[probing] = clamp(-PROBE_ACCELERATION, lo, hi)[probing]
+        ub[probing] = clamp(PROBE_ACCELERATION, lo, hi)[probing]
         return Bounds(lb, ub, bounds.v_lo, bounds.v_up)
 
 
@@ -48,9 +49,9 @@ class GentleJoints:
         assert bounds is not None, "the joint limits come first"
         plan, lb, ub = step.plan, bounds.lb, bounds.ub
         if plan.imprecise:
-            lb, ub = np.clip(-self.imprecise, lb, ub), np.clip(self.imprecise, lb, ub)
+            lb, ub = clamp(-self.imprecise, lb, ub), clamp(self.imprecise, lb, ub)
         if plan.unproven.any():
             a = self.unproven
-            lo, hi = np.clip(-a, lb, ub), np.clip(a, lb, ub)
+            lo, hi = clamp(-a, lb, ub), clamp(a, lb, ub)
             lb, ub = np.where(plan.unproven, lo, lb), np.where(plan.unproven, hi, ub)
         return Bounds(lb, ub, bounds.v_lo, bounds.v_up)

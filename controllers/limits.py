@@ -25,8 +25,8 @@ def next_velocity_bounds(
     """(v_lo, v_up) with v_lo ≤ 0 ≤ v_up for the next-step joint velocity."""
     room_up = np.maximum(upper - q, 0.0)
     room_lo = np.maximum(q - lower, 0.0)
-    v_up = np.minimum.reduce([velocity_limit, np.sqrt(2.0 * a_brake * room_up), room_up / dt])
-    v_lo = -np.minimum.reduce([velocity_limit, np.sqrt(2.0 * a_brake * room_lo), room_lo / dt])
+    v_up = np.minimum(np.minimum(velocity_limit, np.sqrt(2.0 * a_brake * room_up)), room_up / dt)
+    v_lo = -np.minimum(np.minimum(velocity_limit, np.sqrt(2.0 * a_brake * room_lo)), room_lo / dt)
     return v_lo, v_up
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from bpm_control.controllers.step import Inequalities, StepState
 from bpm_control.models.arm import DistanceRows
+from bpm_control.models.linalg import clamp
 
 DOUBT_FULL_M = (
     1e-3  # a margin widened by this much or more (the model in doubt) gets the full separation speed
@@ -48,7 +49,7 @@ def damper_rows(
     J = rows.jacobian
     gap = rows.distance - margin
     braking = np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0))
-    doubt = np.clip((margin - separate_below) / DOUBT_FULL_M, 0.0, 1.0)
+    doubt = clamp((margin - separate_below) / DOUBT_FULL_M, 0.0, 1.0)
     separation = np.minimum((separate_below - rows.distance) / damper_time, max_separation_speed * doubt)
     allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time), -np.maximum(separation, 0.0))
     return -J * dt, J @ dq + allowed_approach

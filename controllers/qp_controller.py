@@ -59,6 +59,7 @@ from bpm_control.estimation.fault_belief import FaultBelief
 from bpm_control.estimation.fault_estimator import TAKE_FRAME, FaultEstimator, TakeFrame
 from bpm_control.models.arm import Arm
 from bpm_control.models.gripper_servo import GripperServo
+from bpm_control.models.linalg import clamp
 from bpm_control.models.plant import (
     DEFAULT_DT,
     GRIPPER,
@@ -124,6 +125,7 @@ class QPController:
         self._velocity_limit = arm.velocity_limit.copy()  # × speed scale: what the QP plans with
         self._velocity_limit[GRIPPER] *= c.gripper_speed_scale / c.speed_scale
         self._damping = arm.model.damping.copy()
+        self._lower, self._upper = arm.lower, arm.upper
         self._lower_triangle = np.tril_indices(nv, -1)
         self._last_command: Command | None = None
         self._last_good_q: np.ndarray | None = None
@@ -322,10 +324,11 @@ class QPController:
         timings: dict[str, float],
     ) -> ControlResult:
         """The step's ControlResult: its command, status and which constraints bind."""
-        rows, b, margins = problem.state.rows, problem.bounds, problem.stacked(soft=True)
+        rows, b = problem.state.rows, problem.bounds
         tau_max = self._tau_max
 
         def active() -> ActiveSets:
+            margins = problem.stacked(soft=True)
             return active_sets(
                 x,
                 braking,
@@ -425,7 +428,7 @@ class QPController:
         planned = (
             command.q_des if self.config.setpoint == "one_step" else (q if braking else q + v_next * self.dt)
         )
-        self._last_command = Command(q_des=planned, dq_des=v_next, tau=command.tau)
+        self._last_command = Command.unchecked(planned, v_next, command.tau)
         if self.estimator is None and self.config.stall_detection:
             self.stall.commanded(v_next)
 
@@ -433,10 +436,12 @@ class QPController:
         """The hard QP; if infeasible, the recovery QP (soft rows violated least); (q̈ or None,
         slack per soft row, status)."""
         p, b = problem, problem.bounds
-        every, hard, soft = p.stacked(), p.stacked(soft=False), p.stacked(soft=True)
+        every = p.stacked()
         x = self.qp.solve(p.P, p.cost, every.G, every.h, b.lb, b.ub)
+        soft = p.stacked(soft=True)
         slack, status = np.zeros(len(soft.h)), "ok"
         if x is None and len(soft.h):
+            hard = p.stacked(soft=False)
             recovered = recovery_solve(
                 self.qp,
                 p.P,
@@ -467,7 +472,7 @@ class QPController:
             # speed error it shows keeps it near the speed it was planned to have.
             tau[g] += JAW_FEEDBACK * M[g, g] / self.dt * (self._planned_jaw_speed - dq[g])
         self._planned_jaw_speed = dq[g] + x[g] * self.dt
-        tau = np.clip(tau, -self._tau_max, self._tau_max)
+        tau = clamp(tau, -self._tau_max, self._tau_max)
         if c.gripper_servo:
             # the gripper servo's own loop (blocked by an object it squeezes, which computed torque
             # on a 15 g jaw never does), on a goal profiled at the jaw's speed: an unprofiled goal
@@ -476,10 +481,10 @@ class QPController:
         else:
             self._gripper.reset()
         v_next = dq + x * self.dt
-        goal = np.clip(q_star, self.arm.lower, self.arm.upper)  # where these set-points are heading
+        goal = clamp(q_star, self._lower, self._upper)  # where these set-points are heading
         if c.setpoint == "leading":  # position servos: the set-point leads, the speed register caps
             feedforward = (
-                tau if c.setpoint_feedforward == "planned" else np.clip(h, -self._tau_max, self._tau_max)
+                tau if c.setpoint_feedforward == "planned" else clamp(h, -self._tau_max, self._tau_max)
             )
             return Command(
                 q_des=self._leading_setpoint(q, v_next, feedforward, braking),
@@ -513,7 +518,7 @@ class QPController:
         an unclamped integral would keep it going after the plan stops."""
         lead = self.config.setpoint_lead
         start = q if (self._setpoint is None or braking) else self._setpoint
-        self._setpoint = q + np.clip(start + v_next * self.dt - q, -lead, lead)
+        self._setpoint = q + clamp(start + v_next * self.dt - q, -lead, lead)
         n = len(self._servo_stiffness)
         setpoint = self._setpoint.copy()
         setpoint[:n] += (tau[:n] + self._servo_damping * v_next[:n]) / self._servo_stiffness

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from bpm_control.estimation.camera import PoseFrame
 from bpm_control.models.arm import Arm
+from bpm_control.models.linalg import clamp, solve
 
 MAX_STEP = 0.5  # rad: one Gauss–Newton step moves an offset at most this far
 DAMPING = 1e-9  # Levenberg–Marquardt damping of the normal equations
@@ -49,7 +50,9 @@ class OffsetFit:
         self.data = arm.model.createData()  # its own: the controller's data holds the step's kinematics
         self.frame = arm.model.getFrameId(arm.ee_frame)
         self.n = arm.nq - 1
+        self._lower, self._upper = arm.lower[: self.n], arm.upper[: self.n]
         self.sigma = np.r_[np.full(3, position_sigma), np.full(3, orientation_sigma)]
+        self._sigma_p, self._sigma_o = self.sigma[:3].copy(), self.sigma[3:].copy()
         self.window, self.max_faults, self.iterations = window, max_faults, iterations
         self.add_threshold, self.drop_threshold = add_threshold, drop_threshold
         self.change_threshold = change_threshold
@@ -69,19 +72,24 @@ class OffsetFit:
     # --- residuals ---------------------------------------------------------------------------------
     def _linearize(self, samples: list, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whitened residuals r (6N) and their Jacobian J (6N × n) with respect to δ."""
+        n, model, data, frame = self.n, self.model, self.data, self.frame
+        sigma_p, sigma_o = self._sigma_p, self._sigma_o
         r = np.empty(6 * len(samples))
-        J = np.empty((6 * len(samples), self.n))
+        J = np.empty((6 * len(samples), n))
+        qm = np.empty(model.nq)
         for k, (q, p_obs, R_obs) in enumerate(samples):
-            qm = q.copy()
-            qm[: self.n] += delta
-            pin.computeJointJacobians(self.model, self.data, qm)  # forward kinematics too
-            M = pin.updateFramePlacement(self.model, self.data, self.frame)
-            Jf = pin.getFrameJacobian(self.model, self.data, self.frame, pin.LOCAL)
-            R_err = R_obs.T @ M.rotation
-            rows = slice(6 * k, 6 * k + 6)
-            r[rows] = np.r_[M.translation - p_obs, pin.log3(R_err)] / self.sigma
-            J[6 * k : 6 * k + 3] = M.rotation @ Jf[:3, : self.n] / self.sigma[:3, None]
-            J[6 * k + 3 : 6 * k + 6] = pin.Jlog3(R_err) @ Jf[3:, : self.n] / self.sigma[3:, None]
+            qm[:] = q
+            qm[:n] += delta
+            pin.computeJointJacobians(model, data, qm)  # forward kinematics too
+            M = pin.updateFramePlacement(model, data, frame)
+            Jf = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+            R = M.rotation
+            R_err = R_obs.T @ R
+            o = 6 * k
+            r[o : o + 3] = (M.translation - p_obs) / sigma_p
+            r[o + 3 : o + 6] = pin.log3(R_err) / sigma_o
+            J[o : o + 3] = R @ Jf[:3, :n] / sigma_p[:, None]
+            J[o + 3 : o + 6] = pin.Jlog3(R_err) @ Jf[3:, :n] / sigma_o[:, None]
         return r, J
 
     def _gauss_newton(
@@ -90,20 +98,20 @@ class OffsetFit:
         """Fit δ on `active` (others fixed at 0) from `delta`: (δ, cost, r, J) at the result."""
         low, high = self._bounds
         delta = delta.copy()
-        delta[active] = np.clip(delta[active], low[active], high[active])  # the window's stops move
+        delta[active] = clamp(delta[active], low[active], high[active])  # the window's stops move
         r, J = self._linearize(self.samples, delta)
         cost = float(r @ r)
         for _ in range(self.iterations if active else 0):
             JA = J[:, active]
-            step = -np.linalg.solve(JA.T @ JA + DAMPING * np.eye(len(active)), JA.T @ r)
-            step = np.clip(step, -MAX_STEP, MAX_STEP)
+            step = -solve(JA.T @ JA + DAMPING * np.eye(len(active)), JA.T @ r)
+            step = clamp(step, -MAX_STEP, MAX_STEP)
             # backtracking: a step is taken only if it lowers the cost. A full Gauss–Newton step on
             # a far-off branch (large offsets, one frame after a window restart) can overshoot into
             # another basin that explains the hand far worse than where it started
             for _ in range(BACKTRACKS):
                 trial = delta.copy()
                 trial[active] = np.angle(np.exp(1j * (delta[active] + step)))  # wrapped to (−π, π]
-                trial[active] = np.clip(trial[active], low[active], high[active])
+                trial[active] = clamp(trial[active], low[active], high[active])
                 r_trial, J_trial = self._linearize(self.samples, trial)
                 if float(r_trial @ r_trial) <= cost:
                     break
@@ -120,8 +128,8 @@ class OffsetFit:
         sit past its stop: a fit that puts it there is another arm's, e.g. an elbow-flipped branch)."""
         q = np.array([s[0][: self.n] for s in self.samples])
         return (
-            self.arm.lower[: self.n] - q.min(axis=0) - LIMIT_SLACK,
-            self.arm.upper[: self.n] - q.max(axis=0) + LIMIT_SLACK,
+            self._lower - q.min(axis=0) - LIMIT_SLACK,
+            self._upper - q.max(axis=0) + LIMIT_SLACK,
         )
 
     def keep_within_stops(self, q: np.ndarray) -> None:
@@ -129,9 +137,9 @@ class OffsetFit:
         stops: a link cannot be past its stop at any reading, between frames too (the arm moves on
         from the last frame, and a fit pinned at a stop would put the link beyond it)."""
         n = self.n
-        low = self.arm.lower[:n] - q[:n] - LIMIT_SLACK
-        high = self.arm.upper[:n] - q[:n] + LIMIT_SLACK
-        self.delta = np.clip(self.delta, np.minimum(low, 0.0), np.maximum(high, 0.0))
+        low = self._lower - q[:n] - LIMIT_SLACK
+        high = self._upper - q[:n] + LIMIT_SLACK
+        self.delta = clamp(self.delta, np.minimum(low, 0.0), np.maximum(high, 0.0))
 
     def shift(self, joint: int, change: float) -> None:
         """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer

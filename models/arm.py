@@ -48,16 +48,10 @@ class DistanceRows:
     pair_index: np.ndarray
 
 
-_I1, _I2 = [1, 2, 0], [2, 0, 1]
 _DistanceResult = type(coal.DistanceResult())
 _MIN_DISTANCE = operator.attrgetter("min_distance")
 _NORMAL = operator.attrgetter("normal")
 _POINT_1 = _DistanceResult.getNearestPoint1
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (k, 3) arrays (np.cross costs ~20 µs a call at this size)."""
-    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
 
 
 class Arm:
@@ -100,9 +94,9 @@ class Arm:
             [[objs[p.first].parentJoint, objs[p.second].parentJoint] for p in self.geometry.collisionPairs],
             dtype=int,
         )
-        # per pair, the joints that move its first / second body (the columns its witness points see)
-        self._first_mask = self._support_mask[pair_joints[:, 0]]
-        self._second_mask = self._support_mask[pair_joints[:, 1]]
+        # per pair, the columns its witness points see: +1 for the joints that move only its second
+        # body, −1 for those that move only its first
+        self._pair_columns = self._support_mask[pair_joints[:, 1]] - self._support_mask[pair_joints[:, 0]]
 
     @classmethod
     def default(cls) -> Arm:
@@ -259,24 +253,26 @@ class Arm:
         q = self.check_q(q)
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
         dist = np.fromiter(map(_MIN_DISTANCE, self._results), float, len(self._results))
-        near = np.flatnonzero(dist < detection_distance)
+        near = (dist < detection_distance).nonzero()[0]
         k = len(near)
-        rows = np.zeros((k, self.model.nv))
-        if k:
-            pin.computeJointJacobians(self.model, self.data, q)
-            J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
-            # the near pairs' first witness points and normals: each Eigen vector is one Python
-            # call, so they are fetched by mapped unbound getters into one array
-            results = [self._results[i] for i in near.tolist()]
-            witness = np.array([*map(_POINT_1, results), *map(_NORMAL, results)], dtype=float)
-            p1, n = witness[:k], witness[k:]
-            # weights on (v_O; ω) of a witness body: (n, p × n). The second witness point is
-            # p1 + d·n (coal's convention, to 1e-16), and (p1 + d·n) × n = p1 × n: both bodies'
-            # weights are the same, and the first body's enter negatively
-            w = np.empty((k, 6))
-            w[:, :3] = n
-            w[:, 3:] = _cross(p1, n)
-            rows = (w @ J) * (self._second_mask[near] - self._first_mask[near])
+        if not k:
+            return DistanceRows(distance=dist[near], jacobian=np.zeros((0, self.model.nv)), pair_index=near)
+        pin.computeJointJacobians(self.model, self.data, q)
+        J = self.data.J  # WORLD frame: linear part = velocity of the body point at the world origin
+        # the near pairs' first witness points and normals: each Eigen vector is one Python call, so
+        # they are fetched by mapped unbound getters into one array, its columns repeated (x y z x y z)
+        # so that the cross product's cyclic shifts are slices
+        results = [self._results[i] for i in near.tolist()]
+        witness = np.concatenate([*map(_POINT_1, results), *map(_NORMAL, results)]).reshape(2 * k, 3)
+        cyclic = np.concatenate((witness, witness), axis=1)
+        p1, n = cyclic[:k], cyclic[k:]
+        # weights on (v_O; ω) of a witness body: (n, p × n). The second witness point is p1 + d·n
+        # (coal's convention, to 1e-16), and (p1 + d·n) × n = p1 × n: both bodies' weights are the
+        # same, and the first body's enter negatively
+        w = np.empty((k, 6))
+        w[:, :3] = witness[k:]
+        w[:, 3:] = p1[:, 1:4] * n[:, 2:5] - p1[:, 2:5] * n[:, 1:4]
+        rows = (w @ J) * self._pair_columns[near]
         return DistanceRows(distance=dist[near], jacobian=rows, pair_index=near)
 
     # --- construction helpers --------------------------------------------------------------------

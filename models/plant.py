@@ -68,6 +68,17 @@ class Command:
         if self.goal is not None:
             object.__setattr__(self, "goal", _vector(self.goal, "goal", "Command"))
 
+    @classmethod
+    def unchecked(
+        cls, q_des: np.ndarray, dq_des: np.ndarray, tau: np.ndarray, goal: np.ndarray | None = None
+    ) -> Command:
+        """A Command from vectors already known to be finite and of NQ entries (the controller's own
+        record of what it planned), without the copies and checks a command from outside gets."""
+        command = object.__new__(cls)
+        for name, value in (("q_des", q_des), ("dq_des", dq_des), ("tau", tau), ("goal", goal)):
+            object.__setattr__(command, name, value)
+        return command
+
     @property
     def landing_goal(self) -> np.ndarray:
         """The goal a servo lands on: `goal`, or q_des when none was given."""

@@ -12,6 +12,7 @@ from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import Fault, FaultSet
 from bpm_control.models.gripper_servo import GripperServo
+from bpm_control.models.linalg import clamp, solve
 from bpm_control.models.plant import (
     DEFAULT_DT,
     GRIPPER,
@@ -183,7 +184,7 @@ class DartPlant:
             if self._schedule.busy:
                 self._update_faults()
             # actuators saturate at their stall torque; a LOCKED joint ignores commands
-            tau = np.clip(self._command.tau, -self._effort, self._effort)
+            tau = clamp(self._command.tau, -self._effort, self._effort)
             if self.servos is not None:
                 links = self.skeleton.getPositions()
                 tau[: len(self.servos.models)] = self._drive_servos(links)
@@ -279,10 +280,10 @@ class DartPlant:
                 self._restore(start)
             rhs = tau + assumed + passive
             if free is None:
-                acceleration = np.linalg.solve(A, rhs)
+                acceleration = solve(A, rhs)
             else:
                 acceleration = np.zeros_like(tau)
-                acceleration[free] = np.linalg.solve(A, rhs[free])
+                acceleration[free] = solve(A, rhs[free])
             applied = tau - self._armature * acceleration
             self.skeleton.setForces(applied)
             self.world.step()
