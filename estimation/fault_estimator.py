@@ -206,6 +206,8 @@ class FaultEstimator:
         """Encoder = link − ε: a step the link cannot have made is −Δε; the link stays where it was."""
         surprise = moved - predicted
         jumped = (np.abs(surprise) > tolerance) & (np.abs(moved) > JUMP) & ~self.frozen.locked
+        if not jumped.any():
+            return
         for j in np.flatnonzero(jumped):
             if self.fit.delta[j] != 0.0:
                 self._draws.add(int(j), self.fit.delta[j])
@@ -213,8 +215,7 @@ class FaultEstimator:
             self._shifted[j] -= surprise[j]
             self._draws.add(int(j), self.fit.delta[j])
             self._jumps[j] += 1
-        if jumped.any():
-            self._bound = self._imprecision()
+        self._bound = self._imprecision()
 
     def _with_shifts(self, q: np.ndarray) -> np.ndarray:
         out = np.array(q, float)

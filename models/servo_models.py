@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bpm_control.models.linalg import clamp
+
 DUTY_FULL_SCALE = 1023.0  # the PWM register's full scale (protocol 1.0)
 
 
@@ -145,16 +147,16 @@ class ServoBank:
             if moving_speed is None
             else np.where(
                 np.abs(moving_speed) > 0,
-                np.clip(np.abs(moving_speed), self.min_speed, self.no_load_speed),
+                clamp(np.abs(moving_speed), self.min_speed, self.no_load_speed),
                 self.no_load_speed,
             )
         )
-        self.reference = self.reference + np.clip(goal - self.reference, -speed * dt, speed * dt)
+        self.reference = self.reference + clamp(goal - self.reference, -speed * dt, speed * dt)
         e = (self.reference - encoder) / self.rad_per_tick  # ticks
         ts, limit = self.stall_torque, self.torque_limit
         # MX: PID in register units (the integral is explicit and bounded)
         self.integral = np.where(
-            self.pid, np.clip(self.integral + e * dt, -DUTY_FULL_SCALE, DUTY_FULL_SCALE), 0.0
+            self.pid, clamp(self.integral + e * dt, -DUTY_FULL_SCALE, DUTY_FULL_SCALE), 0.0
         )
         i_duty = self.ki * self.integral / DUTY_FULL_SCALE
         pid_duty = self.kp * e / DUTY_FULL_SCALE + i_duty

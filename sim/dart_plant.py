@@ -104,10 +104,12 @@ class DartPlant:
         self._damping = np.array(
             [self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)]
         )
+        self._dofs = [self.skeleton.getDof(i) for i in range(self.arm.nq)]
         self._spring = np.zeros(self.arm.nq)  # the servo loops' joint springs (stiffness, rest on the link)
         self._spring_rest = np.zeros(self.arm.nq)
         self._armature = self.arm.armature
-        self._diagonal = np.diag_indices(self.arm.nq)
+        self._has_armature = bool(self._armature.any())
+        self._diagonal = slice(None, None, self.arm.nq + 1)  # a square matrix's diagonal in .flat
         self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
         self.reset()
 
@@ -259,7 +261,7 @@ class DartPlant:
         it is read back from the step's own velocity change, and a step whose f_c differs from the
         one assumed is taken again from the same state with it, up to `ARMATURE_ITERATIONS` times
         (a lasting contact converges in one or two). Locked joints do not accelerate."""
-        if not self._armature.any():
+        if not self._has_armature:
             self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
             return
@@ -267,9 +269,9 @@ class DartPlant:
         q, v = self.skeleton.getPositions(), self.skeleton.getVelocities()
         passive = -D * v - K * (q + h * v - self._spring_rest) - self.skeleton.getCoriolisAndGravityForces()
         implicit = self.skeleton.getMassMatrix()
-        implicit[self._diagonal] += h * D + h * h * K
+        implicit.flat[self._diagonal] += h * D + h * h * K
         A = implicit.copy()
-        A[self._diagonal] += self._armature
+        A.flat[self._diagonal] += self._armature
         frozen = self._schedule.frozen
         free = None if not frozen.any() else ~frozen
         if free is not None:
@@ -289,7 +291,7 @@ class DartPlant:
             self.world.step()
             found = implicit @ ((self.skeleton.getVelocities() - v) / h) - (applied + passive)
             change = np.abs(found - assumed)
-            if (change if free is None else change[free]).max() <= CONSTRAINT_FORCE_TOLERANCE:
+            if np.maximum.reduce(change if free is None else change[free]) <= CONSTRAINT_FORCE_TOLERANCE:
                 break
             assumed = found
         self._constraint_force = found
@@ -321,12 +323,14 @@ class DartPlant:
         drive = self.servos.drive(
             np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self.world.getTimeStep()
         )
+        rest = drive.rest + hidden  # the spring acts on the link angle
         for i in range(n):
-            dof = self.skeleton.getDof(i)
-            dof.setSpringStiffness(float(drive.stiffness[i]))
-            dof.setRestPosition(float(drive.rest[i] + hidden[i]))  # the spring acts on the link angle
+            dof = self._dofs[i]
+            if drive.stiffness[i] != self._spring[i]:  # a loop leaves or enters its linear region
+                dof.setSpringStiffness(float(drive.stiffness[i]))
+            dof.setRestPosition(float(rest[i]))
         self._spring[:n] = drive.stiffness
-        self._spring_rest[:n] = drive.rest + hidden
+        self._spring_rest[:n] = rest
         return drive.torque
 
     def _count_contacts(self) -> np.ndarray:

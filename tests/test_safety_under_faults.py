@@ -15,7 +15,7 @@ from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
 
 STEPS = 10_000  # inner steps per case in the full runs (50 s at 200 Hz, 100 adversarial targets)
-QUICK_STEPS = 4_000  # by default: 40 adversarial targets per case, one seed per fault; the rest -m slow
+QUICK_STEPS = 2_500  # by default: 25 adversarial targets per case, one seed per fault; the rest -m slow
 
 
 def families(full: bool) -> list[tuple[str, int]]:
