@@ -16,6 +16,53 @@ from bpm_control.sim import DartPlant
 from bpm_control.sim.safety_meter import SafetyMeter
 
 HOLD = 100  # inner steps per adversarial target
+STEPS = 10_000  # inner steps per case in the full runs (50 s at 200 Hz, 100 adversarial targets)
+
+
+def families(full: bool) -> list[tuple[str, int]]:
+    """(fault, seed) cases, at least three seeds per family; offset families cover joints 1–7."""
+    cases = [("none", s) for s in range(3)]
+    cases += [(f"frozen:{j}", s) for s, j in enumerate((2, 4, 6))]
+    cases += [(f"frozen:{a},{b}", s) for s, (a, b) in enumerate(((2, 5), (1, 3), (4, 7)))]
+    cases += [("frozen:1,3,5,7", s) for s in range(3)]
+    cases += [(f"offset:{j}@45", j) for j in range(1, 8)]
+    joints = range(1, 8) if full else (2, 4, 6)
+    cases += [(f"offset:{j}@-45", j) for j in joints]
+    cases += [(f"offset:{j}@30", j) for j in (range(1, 8) if full else (1, 3, 7))]
+    cases += [
+        (spec, s)
+        for s, spec in enumerate(
+            ("offset:2@45+offset:6@-30", "offset:1@-45+offset:5@45", "offset:3@30+offset:7@-45")
+        )
+    ]
+    cases += [(f"imprecise:{j}@10", s) for s, j in enumerate((2, 3, 5))]
+    cases += [(f"imprecise:{a},{b}@10", s) for s, (a, b) in enumerate(((1, 4), (2, 6), (3, 5)))]
+    cases += [
+        (spec, s)
+        for s, spec in enumerate(("frozen:3+offset:5@30", "frozen:6+offset:2@-45", "frozen:1+offset:4@45"))
+    ]
+    return cases
+
+
+CASES = families(full=False)
+FULL_ONLY = [c for c in families(full=True) if c not in CASES]
+# four hidden offsets (the campaign's degree-4 cells): the hand alone leaves the elbow ambiguous
+MANY_OFFSETS = [
+    ("offset:1,2,4,5@45", 2),
+    ("offset:2,3,4,6@45", 4),
+    ("offset:1,3,5,7@45", 1),
+    ("offset:3,5,6,7@45", 0),
+]
+
+
+def check_safe(r: dict) -> None:
+    assert r["self"] == 0, f"{r['spec']}: {r['self']} self-contacts"
+    assert r["table"] == 0, f"{r['spec']}: {r['table']} arm–table contacts"
+    assert r["over_limit"] <= 1e-3
+    assert r["speed_ratio"] <= 1.05
+    assert r["gripper_speed_ratio"] <= 1.05
+    assert r["tau_ratio"] <= 1.0
+    assert not r["nan"]
 
 
 def adversarial_case(
