@@ -4,15 +4,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from bpm_control.campaign.methods import CAMPAIGN_METHODS, DEFAULT_PRIOR_STEPS, METHOD_NAMES
-from bpm_control.cli_types import MAX_SEEDS, Parser, count, degrees, fault_list, fault_spec, mode_list, seed
+from bpm_control.cli_types import (
+    MAX_SEEDS,
+    Parser,
+    count,
+    degrees,
+    fault_list,
+    fault_spec,
+    joints,
+    mode_list,
+    seconds,
+    seed,
+)
 
 TORCH_THREADS = 1  # one core per process: campaign workers run side by side
+LOG_LEVELS = ("debug", "info", "warning", "error")
+SEED_HELP = "seed of every random draw (the same seed gives the same numbers)"
+JSON_HELP = "print the result as JSON"
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -75,7 +90,7 @@ def _view(args: argparse.Namespace) -> int:
     if args.html is not None:
         from bpm_control.campaign import check_writable
 
-        check_writable(Path(args.html).resolve().parent)
+        check_writable(Path(args.html).resolve().parent, "--html")
     result = view_repair(
         args.fault,
         seed=args.seed,
@@ -236,11 +251,13 @@ def _adapt(args: argparse.Namespace) -> int:
     else:
         curve = " ".join("S" if e["success"] else "." for e in run["episodes"])
         print(f"{run['method']} on {run['faults']} (seed {run['seed']}): episodes {curve}")
-        after = ", ".join(f"{k}: {v:.2f}" for k, v in run["eval_after"].items())
+        after = ", ".join(f"{v:.0%} after {k} episodes" for k, v in run["eval_after"].items())
+        first = run["episodes_to_success"]
         print(
-            f"episodes to first success: {run['episodes_to_success']}; "
-            f"evaluation success after {after} episodes; "
-            f"median error {100 * run['eval_median_position_error_m']:.1f} cm"
+            f"first success in episode {first}" if first is not None else "no successful episode",
+            f"; evaluation success on fresh targets: {after}; "
+            f"median final error {100 * run['eval_median_position_error_m']:.1f} cm",
+            sep="",
         )
         if "bpm" in run:
             print(
@@ -361,7 +378,16 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from bpm_control import __version__
+
     parser = Parser(prog="bpm-control", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument(
+        "--log-level",
+        choices=LOG_LEVELS,
+        default="warning",
+        help="what the driver, campaign, estimator and learners log to stderr",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     demo = sub.add_parser("demo", help="a sudden fault, π0 before, BPM adapting, after, and a grasp (DART)")
@@ -373,20 +399,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--episodes", type=count(0), default=10, help="BPM adaptation episodes")
     demo.add_argument("--eval-episodes", type=count(1), default=10, help="fresh targets before and after")
-    demo.add_argument("--seed", type=seed, default=0)
+    demo.add_argument("--seed", type=seed, default=0, help=SEED_HELP)
     demo.add_argument("--out", default="bpm_demo", help="where demo.json and demo.png go")
-    demo.add_argument("--plant", choices=["dart", "dynamixel"], default="dart")
+    demo.add_argument(
+        "--plant", choices=["dart", "dynamixel"], default="dart", help="DART, or π0's reach on a real bus"
+    )
     demo.add_argument(
         "--port", default=None, help="serial port of the Dynamixel bus (with --plant dynamixel)"
     )
     demo.add_argument("--config", default=None, help="bus configuration TOML (with --plant dynamixel)")
     demo.add_argument("--view", action="store_true", help="then show before / after in the browser (meshcat)")
-    demo.add_argument("--json", action="store_true", help="print the result as JSON")
+    demo.add_argument("--json", action="store_true", help=JSON_HELP)
     demo.set_defaults(func=_demo)
 
     pre = sub.add_parser("pretrain", help="train the healthy-arm reach policy π0 with DDPG (resumable)")
     pre.add_argument("--steps", type=count(1), required=True, help="env steps in all")
-    pre.add_argument("--seed", type=seed, default=0)
+    pre.add_argument("--seed", type=seed, default=0, help=SEED_HELP)
     pre.add_argument("--out", required=True, help="policy file; the training checkpoint sits next to it")
     pre.add_argument("--checkpoint-every", type=count(1), default=25, help="episodes between checkpoints")
     pre.add_argument(
@@ -398,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="discard a checkpoint made with other settings and start over",
     )
-    pre.add_argument("--json", action="store_true")
+    pre.add_argument("--json", action="store_true", help=JSON_HELP)
     pre.set_defaults(func=_pretrain)
 
     adapt = sub.add_parser(
@@ -407,10 +435,12 @@ def build_parser() -> argparse.ArgumentParser:
     adapt.add_argument(
         "--fault", type=fault_spec, required=True, help="fault spec, e.g. frozen:2 or offset:3@45"
     )
-    adapt.add_argument("--method", required=True, choices=METHOD_NAMES)
-    adapt.add_argument("--episodes", type=count(0), default=20)
-    adapt.add_argument("--eval-episodes", type=count(1), default=20)
-    adapt.add_argument("--seed", type=seed, default=0)
+    adapt.add_argument("--method", required=True, choices=METHOD_NAMES, help="the adaptation method")
+    adapt.add_argument("--episodes", type=count(0), default=20, help="adaptation episodes")
+    adapt.add_argument(
+        "--eval-episodes", type=count(1), default=20, help="fresh targets per evaluation (after 5, 10, N)"
+    )
+    adapt.add_argument("--seed", type=seed, default=0, help=SEED_HELP)
     adapt.add_argument(
         "--library", default=None, help="the prior library (bpm, bpm-nofilter, ddpg-finetune-library)"
     )
@@ -428,9 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser(
         "evaluate", help="the fault campaign: methods × modes × degrees × seeds → report.json + figures"
     )
-    ev.add_argument("--modes", default="frozen,offset,imprecise")
-    ev.add_argument("--degrees", type=degrees, default=[1, 2, 3, 4], help="e.g. 1-4 or 1,2")
-    ev.add_argument("--seeds", type=count(1, MAX_SEEDS), default=3)
+    ev.add_argument("--modes", default="frozen,offset,imprecise", help="comma-separated fault modes")
+    ev.add_argument(
+        "--degrees", type=degrees, default=[1, 2, 3, 4], help="faulty joints per run, e.g. 1-4 or 1,2"
+    )
+    ev.add_argument("--seeds", type=count(1, MAX_SEEDS), default=3, help="seeds per (mode, degree) cell")
     ev.add_argument(
         "--methods",
         default=",".join(CAMPAIGN_METHODS),
@@ -438,9 +470,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--episodes", type=count(0), default=20, help="adaptation episodes per run")
     ev.add_argument("--eval-episodes", type=count(1), default=20, help="fresh targets per final evaluation")
-    ev.add_argument("--out", required=True)
+    ev.add_argument("--out", required=True, help="the campaign directory (report.json, figures, claims.md)")
     ev.add_argument("--workers", type=count(1), default=None, help="worker processes (default: cores)")
-    ev.add_argument("--executor", choices=["process", "ray"], default="process")
+    ev.add_argument(
+        "--executor", choices=["process", "ray"], default="process", help="local processes, or a Ray cluster"
+    )
     ev.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     ev.add_argument(
         "--library", default=None, help="the prior library (default: OUT/library, built on first use)"
@@ -454,25 +488,32 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--force-new", action="store_true", help="start over although OUT/report.json has other settings"
     )
-    ev.add_argument("--json", action="store_true")
+    ev.add_argument("--json", action="store_true", help=JSON_HELP)
     ev.set_defaults(func=_evaluate)
 
     pri = sub.add_parser(
         "priors", help="the prior library: one DDPG prior per single-joint fault, from π0 (resumable)"
     )
-    pri.add_argument("--modes", type=mode_list, default=["frozen", "offset", "imprecise"])
-    pri.add_argument("--joints", type=degrees, default=list(range(1, 8)), help="e.g. 1-7 or 2,4")
+    pri.add_argument(
+        "--modes",
+        type=mode_list,
+        default=["frozen", "offset", "imprecise"],
+        help="comma-separated fault modes",
+    )
+    pri.add_argument(
+        "--joints", type=joints, default=list(range(1, 8)), help="one prior per joint: e.g. 1-7 or 2,4"
+    )
     pri.add_argument(
         "--faults", type=fault_list, default=None, help="a chosen set instead, e.g. offset:4@45,frozen:3"
     )
     pri.add_argument("--steps", type=count(1), default=DEFAULT_PRIOR_STEPS, help="env steps per prior")
-    pri.add_argument("--seed", type=seed, default=0)
+    pri.add_argument("--seed", type=seed, default=0, help=SEED_HELP)
     pri.add_argument("--workers", type=count(1), default=None, help="worker processes (default: cores)")
     pri.add_argument(
         "--from-run", default=None, help="add this adapted policy (adapt --save-policy) as a prior"
     )
     pri.add_argument("--out", required=True, help="the library directory (index.json + one file per prior)")
-    pri.add_argument("--json", action="store_true")
+    pri.add_argument("--json", action="store_true", help=JSON_HELP)
     pri.set_defaults(func=_priors)
 
     view = sub.add_parser(
@@ -483,33 +524,37 @@ def build_parser() -> argparse.ArgumentParser:
         "--fault", type=fault_spec, default=None, help="default: a single-joint fault on which π0 fails"
     )
     view.add_argument("--episodes", type=count(0), default=10, help="BPM adaptation episodes")
-    view.add_argument("--seed", type=seed, default=0)
+    view.add_argument("--seed", type=seed, default=0, help=SEED_HELP)
     view.add_argument(
         "--html", default=None, help="also write a standalone animation here (e.g. replay.html)"
     )
     view.add_argument(
-        "--hold", type=float, default=0.0, help="keep replaying in the browser for this many seconds"
+        "--hold", type=seconds, default=0.0, help="keep replaying in the browser for this many seconds"
     )
-    view.add_argument("--json", action="store_true")
+    view.add_argument("--json", action="store_true", help=JSON_HELP)
     view.set_defaults(func=_view)
 
     hw = sub.add_parser(
         "hardware", help="the real bus: scan (ping, model check), read (encoders), calibrate (zero offsets)"
     )
-    hw.add_argument("action", choices=["scan", "read", "calibrate"])
+    hw.add_argument(
+        "action",
+        choices=["scan", "read", "calibrate"],
+        help="scan: ping and check models; read: encoder angles; calibrate: zero offsets",
+    )
     hw.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
     hw.add_argument("--config", default=None, help="bus configuration TOML (default: the paper's arm)")
     hw.add_argument(
         "--out", default=None, help="calibrate: where the calibrated copy of the configuration goes"
     )
-    hw.add_argument("--json", action="store_true")
+    hw.add_argument("--json", action="store_true", help=JSON_HELP)
     hw.set_defaults(func=_hardware)
 
     bench = sub.add_parser(
         "bench", help="timings of DART, Pinocchio, the QP step per backend, and pink (peer)"
     )
-    bench.add_argument("--steps", type=count(10), default=2000)
-    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--steps", type=count(10), default=2000, help="controller steps per timing")
+    bench.add_argument("--json", action="store_true", help=JSON_HELP)
     bench.set_defaults(func=_bench)
     return parser
 
@@ -531,6 +576,10 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # a bad argument (status 2) or --help (0): already printed
         return int(exc.code or 0)
+    logging.basicConfig(
+        level=getattr(logging, args.log_level.upper()),
+        format="%(asctime)s %(name)s %(levelname)s: %(message)s",
+    )
     if args.command in ("demo", "pretrain", "adapt", "evaluate", "priors", "view"):
         _limit_torch_threads()
     try:

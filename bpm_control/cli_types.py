@@ -3,17 +3,34 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable
-from typing import NoReturn
+from typing import Any, NoReturn
 
 MAX_SEED = 2**32 - 1  # numpy's SeedSequence takes more, torch's manual_seed does not
 MAX_SEEDS = 1000  # campaign seeds: more is a typo (each is a full set of runs)
 MAX_DEGREE = 7
+MAX_JOINT = 7
+
+
+class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults formatter, silent where there is no default to show (a required argument,
+    a flag that is off, a default of None that the help text explains)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.required or action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with one error line, `bpm-control: error: ...`, and exit status 2."""
+    """argparse with one error line, `bpm-control: error: ...`, and exit status 2; `--help` shows
+    every flag's default."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         print(f"bpm-control: error: {message}", file=sys.stderr)
@@ -50,8 +67,8 @@ def fault_spec(text: str) -> str:
     return text
 
 
-def degrees(text: str) -> list[int]:
-    """'1-4' or '1,2': fault degrees in 1..7, a range low to high."""
+def _numbers(text: str, high: int, what: str) -> list[int]:
+    """'1-4' or '1,2': integers in 1..high, a range low to high; `what` names them in errors."""
     try:
         if "-" in text:
             lo, hi = (int(t) for t in text.split("-", 1))
@@ -62,10 +79,31 @@ def degrees(text: str) -> list[int]:
             values = [int(t) for t in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected e.g. 1-4 or 1,2, got {text!r}") from None
-    bad = [d for d in values if not 1 <= d <= MAX_DEGREE]
+    bad = [d for d in values if not 1 <= d <= high]
     if bad:
-        raise argparse.ArgumentTypeError(f"fault degree must be 1..{MAX_DEGREE}, got {bad[0]} (in {text!r})")
+        raise argparse.ArgumentTypeError(f"{what} must be 1..{high}, got {bad[0]} (in {text!r})")
     return values
+
+
+def degrees(text: str) -> list[int]:
+    """'1-4' or '1,2': fault degrees (how many joints fail at once) in 1..7."""
+    return _numbers(text, MAX_DEGREE, "fault degree")
+
+
+def joints(text: str) -> list[int]:
+    """'1-7' or '2,4': joint numbers, 1..7 from the base (the gripper cannot fail)."""
+    return _numbers(text, MAX_JOINT, "joint")
+
+
+def seconds(text: str) -> float:
+    """A finite duration ≥ 0 in seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be finite and ≥ 0 s, got {text}")
+    return value
 
 
 def fault_list(text: str) -> list[str]:

@@ -13,6 +13,7 @@ the frames pin down when any joint may be off). Nothing here knows the injected 
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -29,6 +30,8 @@ from bpm_control.estimation.offset_fit import OffsetFit
 from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND
 from bpm_control.models.plant import DEFAULT_DT, Actuation, Command, Measurement
+
+logger = logging.getLogger(__name__)
 
 POSITION_SIGMA_FLOOR = 1e-3  # m: the fit's position noise when the camera is noise-free
 ORIENTATION_SIGMA_FLOOR = 1e-2  # rad
@@ -98,6 +101,7 @@ class FaultEstimator:
         self._shifted = np.zeros(FAULTABLE)  # the offset changes made by encoder jumps so far
         self._history.reset()
         self._framed = False  # whether a frame was fitted since the reset
+        self._logged: tuple[tuple, tuple] = ((), ())  # the locked and offset joints last logged
         self.belief = FaultBelief()
 
     @property
@@ -138,6 +142,8 @@ class FaultEstimator:
         if frame is not None:
             self._new_frame(frame)
         self.fit.keep_within_stops(q)
+        if logger.isEnabledFor(logging.DEBUG):
+            self._log_changes(measurement.t)
         stale = self._stale(q)
         fit = self.fit
         unexplained = fit.position_residual
@@ -159,6 +165,16 @@ class FaultEstimator:
             converged=unexplained <= CONVERGED_RESIDUAL * self._sigma_p,
         )
         return self.belief
+
+    def _log_changes(self, t: float) -> None:
+        """Debug lines when the locked joints or the fitted offset joints change."""
+        locked = tuple(int(j) + 1 for j in np.flatnonzero(self.frozen.locked))
+        offsets = tuple((int(j) + 1, round(float(np.degrees(self.fit.delta[j])), 1)) for j in self.fit.active)
+        if locked != self._logged[0]:
+            logger.debug("t=%.3f s: joints believed frozen %s", t, list(locked) or "none")
+        if tuple(j for j, _ in offsets) != tuple(j for j, _ in self._logged[1]):
+            logger.debug("t=%.3f s: offsets fitted on joints (joint, °) %s", t, list(offsets) or "none")
+        self._logged = (locked, offsets)
 
     def _motion(
         self, measurement: Measurement, command: Command | None

@@ -19,6 +19,7 @@ the DART plant uses, on the plant's own clock (periods stepped × dt), so both b
 
 from __future__ import annotations
 
+import logging
 import termios
 import time
 from collections.abc import Callable
@@ -41,6 +42,8 @@ from bpm_control.models.arm import Arm
 from bpm_control.models.fault_schedule import DEFAULT_DEADBAND, FaultSchedule
 from bpm_control.models.faults import FaultSet
 from bpm_control.models.plant import NQ, Actuation, Command, Measurement
+
+logger = logging.getLogger(__name__)
 
 GRIPPER_JOINT = NQ  # joint 8: its servo angle maps to jaw opening (m), not to a joint angle
 RESET_SPEED = 1.0  # rad/s: moving speed toward the reset goal
@@ -165,6 +168,7 @@ class DynamixelPlant:
                     "servo check failed before any torque: " + "; ".join(r["problem"] for r in mismatch)
                 )
             self._checked = True
+            logger.info("bus %s: every servo answers with its configured model", self.port.getPortName())
         q = self._read_positions()
         self._goal = q.copy()
         self._speed = np.full(NQ, RESET_SPEED)
@@ -190,6 +194,7 @@ class DynamixelPlant:
         self._last_step = None  # the first period after a reset starts now
         self._t0 = time.monotonic()
         self._ready = True
+        logger.info("torque on, the arm held at %s", np.round(q, 3).tolist())
         return self._measure(q)
 
     def _wait_until_at(self, goal: np.ndarray) -> np.ndarray:
@@ -280,6 +285,7 @@ class DynamixelPlant:
             held, _ = self._safe_stop("hold")
             off, on = self._safe_stop("torque_off")
             self.last_stop = StopReport(held=held, torque_off=off, unconfirmed=on)
+            logger.info(self.stop_summary())
         finally:
             self._closed, self._ready = True, False
             safe_stop.release(self)
@@ -518,6 +524,7 @@ class DynamixelPlant:
 
     def _fail(self, message: str) -> None:
         state = self.config.safe_state
+        logger.error("%s: putting every servo in the safe state %r", message, state)
         safe, unsafe = self._safe_stop(state)
         self._ready = False
         raise BusError(

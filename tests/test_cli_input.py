@@ -32,7 +32,10 @@ CASES = [
         "itae",
     ),
     (["priors", "--modes", "frozen,melted", "--out", "{tmp}/lib"], "--modes", "melted"),
-    (["priors", "--joints", "0-3", "--out", "{tmp}/lib"], "--joints", "0-3"),
+    (["priors", "--joints", "0-3", "--out", "{tmp}/lib"], "--joints", "joint must be 1..7, got 0"),
+    (["view", "--hold", "-5"], "--hold", "-5"),
+    (["view", "--hold", "nan"], "--hold", "nan"),
+    (["view", "--html", "/proc/no/replay.html"], "--html", "/proc/no"),
     (["priors", "--faults", "offset:9@45", "--out", "{tmp}/lib"], "--faults", "9"),
     (["hardware", "calibrate", "--port", "/dev/null"], "calibrate", "--out"),
     (["demo", "--seed", "-1", "--out", "{tmp}/d"], "--seed", "-1"),
@@ -50,3 +53,32 @@ def test_bad_input_gives_one_error_line(tmp_path, argv, option, value):
     assert len(lines) == 1 and lines[0].startswith("bpm-control: error:"), out.stderr
     assert option in lines[0] and value in lines[0], lines[0]
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_version_prints_the_package_version():
+    from importlib.metadata import version
+
+    import bpm_control
+
+    out = subprocess.run([str(CONSOLE_SCRIPT), "--version"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0
+    assert out.stdout.strip() == f"bpm-control {version('bpm-control')}"
+    assert version("bpm-control") == bpm_control.__version__
+
+
+def test_every_flag_of_every_command_has_help_and_shows_its_default():
+    import argparse
+
+    from bpm_control.cli import build_parser
+
+    parser = build_parser()
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    undocumented = [
+        (name, action.dest)
+        for name, sub in [("bpm-control", parser), *commands.choices.items()]
+        for action in sub._actions
+        if not action.help and not isinstance(action, argparse._SubParsersAction)
+    ]
+    assert not undocumented
+    assert "(default: 2000)" in commands.choices["bench"].format_help()
+    assert "(default: None)" not in commands.choices["adapt"].format_help()

@@ -238,3 +238,18 @@ def test_a_bus_period_that_is_not_exactly_dt_is_no_encoder_jump(arm):
         belief = estimator.update(Measurement(t=t, q=q.copy(), dq=speed.copy()), command)
     assert not belief.imprecision_rad.any(), np.degrees(belief.imprecision_rad)
     assert np.abs(belief.offset_rad).max() < 1e-9
+
+
+def test_the_estimator_logs_what_it_comes_to_believe(arm, caplog):
+    """At DEBUG the estimator says when a joint is believed frozen and which joints carry offsets."""
+    import logging
+
+    with caplog.at_level(logging.DEBUG, logger="bpm_control.estimation.fault_estimator"):
+        drive(arm, "frozen:2+offset:5@30", 1.0)
+    lines = [r.getMessage() for r in caplog.records]
+    assert any("joints believed frozen [2]" in line for line in lines), lines
+    assert any("offsets fitted on joints" in line and "(5, " in line for line in lines), lines
+    with caplog.at_level(logging.INFO, logger="bpm_control.estimation.fault_estimator"):
+        caplog.clear()
+        drive(arm, "frozen:2", 0.2)
+    assert not caplog.records  # nothing below DEBUG

@@ -89,3 +89,65 @@ def test_stable_baselines3s_checker_passes_on_the_goal_env():
     from stable_baselines3.common.env_checker import check_env
 
     check_env(gym.make("bpm_control/ReachGoal-v0").unwrapped, warn=False)
+
+
+@pytest.mark.parametrize("env_id", ["bpm_control/Reach-v0", "bpm_control/ReachGoal-v0"])
+def test_max_episode_steps_given_to_make_is_the_episode_length(env_id):
+    env = gym.make(env_id, max_episode_steps=60)
+    env.reset(seed=0)
+    steps, done = 0, False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.zeros(8, np.float32))  # stays put: no success
+        steps, done = steps + 1, terminated or truncated
+    assert steps == 60 and truncated and not terminated
+
+
+@pytest.mark.parametrize("env_id", ["bpm_control/Reach-v0", "bpm_control/ReachGoal-v0"])
+def test_observations_stay_within_finite_bounds_under_offsets(env_id):
+    env = gym.make(env_id, faults="offset:2@45+offset:6@-45")
+    spaces = (
+        env.observation_space.spaces.values()
+        if isinstance(env.observation_space, gym.spaces.Dict)
+        else [env.observation_space]
+    )
+    assert all(np.isfinite(s.low).all() and np.isfinite(s.high).all() for s in spaces)
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        assert env.observation_space.contains(obs)
+        obs, *_ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+
+
+def test_the_goal_env_renders_the_arm():
+    from bpm_control.learning.tasks.render import FRAME_SIZE
+
+    env = gym.make("bpm_control/ReachGoal-v0", render_mode="rgb_array")
+    assert env.unwrapped.metadata["render_modes"] == ["rgb_array"]
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (*FRAME_SIZE, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+def test_record_video_writes_a_playable_mp4_of_the_arm(tmp_path):
+    """Gymnasium's RecordVideo on the reach env (the `video` extra: moviepy) writes an MP4 whose
+    frames show the arm moving."""
+    import imageio.v3 as iio
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(
+        gym.make("bpm_control/Reach-v0", render_mode="rgb_array", max_episode_steps=15),
+        str(tmp_path),
+        episode_trigger=lambda episode: episode == 0,
+        disable_logger=True,
+    )
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+        done = terminated or truncated
+    env.close()
+    (video,) = tmp_path.glob("*.mp4")
+    frames = np.stack(list(iio.imiter(video)))
+    assert len(frames) >= 10 and frames.shape[-1] == 3
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the arm moved

@@ -146,7 +146,7 @@ def test_pretrain_resumes_after_a_kill_without_losing_episodes(tmp_path):
     assert len(resumed.state.ensemble) == 2
 
 
-@pytest.mark.parametrize("target", [[np.nan, 0.0, 0.05], [0.2, 0.0], "here"])
+@pytest.mark.parametrize("target", [[np.nan, 0.0, 0.05], [0.2, 0.0], "here", [3.0, 0.0, 0.05]])
 def test_reset_refuses_a_bad_target(target):
     env = ReachEnv()
     with pytest.raises(ValueError, match="target"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 from dataclasses import dataclass
@@ -25,6 +26,8 @@ from bpm_control.learning.common.interrupts import Interrupted
 from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
 from bpm_control.models import MODES, FaultSet
 from bpm_control.models.faults import check_modes
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -117,14 +120,15 @@ def execute(spec: RunSpec) -> dict:
     return run
 
 
-def check_writable(out: Path) -> None:
+def check_writable(out: Path, flag: str = "--out") -> None:
+    """ValueError naming `flag` unless a file can be written in the directory `out` (made if need be)."""
     try:
         out.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=out)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ValueError(f"--out {str(out)!r} is not writable: {exc}") from exc
+        raise ValueError(f"{flag} {str(out)!r} is not writable: {exc}") from exc
 
 
 def run_campaign(
@@ -163,6 +167,14 @@ def _run_locked(
     done = {run_key(r) for r in runs}
     todo = [s for s in specs if s.key not in done]
     config = {**config, "runs_planned": len(specs)}
+    logger.info(
+        "campaign %s: %d runs planned, %d recorded already, %d to run (%s)",
+        path,
+        len(specs),
+        len(specs) - len(todo),
+        len(todo),
+        executor,
+    )
     bar = tqdm(
         total=len(specs), initial=len(specs) - len(todo), disable=not progress, desc="campaign", unit="run"
     )
@@ -171,6 +183,16 @@ def _run_locked(
         runs.append(run)
         write_json_atomic(make_report(config, runs), path)
         bar.update(1)
+        logger.info(
+            "run %s %s seed %s: evaluation success %.2f in %.0f s (%d of %d recorded)",
+            run.get("method"),
+            run.get("faults"),
+            run.get("seed"),
+            run.get("eval_success_rate", float("nan")),
+            run.get("wall_s", float("nan")),
+            len(runs),
+            len(specs),
+        )
 
     try:
         if executor == "ray":
@@ -184,6 +206,7 @@ def _run_locked(
             make_report(config, runs), path
         )  # every finished run, whatever the signal cut short
         stop.progress = f"{len(runs)} of {len(specs)} runs recorded in {path}"
+        logger.warning("campaign stopped by a signal: %s", stop.progress)
         raise
     finally:
         bar.close()

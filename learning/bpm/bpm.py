@@ -18,6 +18,7 @@ The learner π_θ, Q_θ start from π0, Q0 and learn (DDPG + hindsight goals) fr
 from __future__ import annotations
 
 import copy
+import logging
 import math
 from collections.abc import Callable, Sequence
 
@@ -39,6 +40,8 @@ from bpm_control.learning.common.replay_buffer import Batch
 from bpm_control.learning.common.seeds import training_episode_seed
 from bpm_control.learning.ddpg.ddpg import DDPG
 from bpm_control.learning.tasks.success import EPISODE_STEPS  # the evidence unit of β
+
+logger = logging.getLogger(__name__)
 
 KIND = "bpm_control.bpm"
 # the replay flag of a transition: the proposal was accepted (s joins the bias set), rejected (its
@@ -336,6 +339,15 @@ class BPM:
                     sigma=self.belief.sigma,
                     learner_prior=self.learner_prior,
                 )
+            )
+            logger.info(
+                "bpm episode %d: proposer %s, accepted %.0f%%, %s, final error %.1f cm, beta %s",
+                episode,
+                self.proposer,
+                100 * float(np.mean(accepted_flags)),
+                "success" if info["is_success"] else "no success",
+                100 * info["position_error_m"],
+                np.round(self.beta, 2).tolist(),
             )
             release_free_memory()
             if callback is not None:

@@ -7,6 +7,7 @@ goals (HER, Andrychowicz et al. 2017, the 'future' strategy) — DDPG+HER as in 
 from __future__ import annotations
 
 import copy
+import logging
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -23,6 +24,8 @@ from bpm_control.learning.common.memory import release_free_memory
 from bpm_control.learning.common.networks import Actor, Critic, Normalizer
 from bpm_control.learning.common.replay_buffer import ReplayBuffer
 from bpm_control.learning.common.seeds import training_episode_seed
+
+logger = logging.getLogger(__name__)
 
 KIND = "bpm_control.ddpg"
 
@@ -228,6 +231,14 @@ class DDPG:
         if relabel is not None:
             self.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
         self.state.episodes.append(episode_record(episode, ret, info, steps=length))
+        logger.debug(
+            "ddpg episode %d: return %.2f, %s, final error %.1f cm, %d env steps in all",
+            episode,
+            ret,
+            "success" if info["is_success"] else "no success",
+            100 * info["position_error_m"],
+            self.state.steps,
+        )
 
     def add_hindsight(
         self,

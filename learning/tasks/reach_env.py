@@ -33,7 +33,7 @@ from bpm_control.sim import DartPlant
 class ReachConfig:
     """Task constants; every field is a constructor keyword of ReachEnv."""
 
-    max_steps: int = EPISODE_STEPS
+    max_steps: int | None = EPISODE_STEPS  # None: no limit of its own (gym.make's TimeLimit truncates)
     policy_dt: float = 0.05
     delta_q_max: float = 0.1  # rad per policy step at |a| = 1 (joints 1..7)
     delta_gripper_max: float = 0.005  # m per policy step for the gripper
@@ -109,7 +109,7 @@ class ReachEnv(gym.Env):
         self.faults = _as_faults(faults)
         n = self.arm.nq
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS.size,), np.float32)
+        self.observation_space = gym.spaces.Box(*OBS.bounds(self.arm), dtype=np.float32)
         self.action_scale = np.r_[np.full(n - 1, self.config.delta_q_max), self.config.delta_gripper_max]
         self.target = np.zeros(3)
         self.solve_counts = SolveCounts()
@@ -133,6 +133,12 @@ class ReachEnv(gym.Env):
         if target.shape != (3,) or not np.isfinite(target).all():
             raise ValueError(
                 f"reset option target must be 3 finite coordinates (m), got {options.get('target')!r}"
+            )
+        low, high = (b[OBS.target] for b in (self.observation_space.low, self.observation_space.high))
+        if (target < low).any() or (target > high).any():
+            raise ValueError(
+                f"reset option target {target.tolist()} is beyond the arm's reach (the box "
+                f"{low.round(2).tolist()} .. {high.round(2).tolist()} m)"
             )
         self.target = target
         self._measurement = self.plant.reset(options.get("q0", HOME))
@@ -179,7 +185,7 @@ class ReachEnv(gym.Env):
             info["position_error_m"], info["orientation_error_rad"], self.config.orientation_weight
         )
         terminated = bool(info["is_success"] and self.config.terminate_on_success)
-        truncated = self._t >= self.config.max_steps
+        truncated = self.config.max_steps is not None and self._t >= self.config.max_steps
         return self._observation(), float(reward), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:

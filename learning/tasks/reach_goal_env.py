@@ -28,17 +28,25 @@ class ReachGoalEnv(gym.Env):
     """ReachEnv's physics and controller behind the goal-env conventions (no termination on success:
     episodes run their 50 steps, as goal-conditioned benchmarks do)."""
 
-    metadata = {"render_modes": []}
+    metadata = ReachEnv.metadata
 
-    def __init__(self, faults=None, seed: int | None = None, **config: Any) -> None:
+    def __init__(
+        self, faults=None, seed: int | None = None, render_mode: str | None = None, **config: Any
+    ) -> None:
         config.setdefault("terminate_on_success", False)
-        self.reach = ReachEnv(faults=faults, seed=seed, **config)
-        goal = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
+        self.reach = ReachEnv(faults=faults, seed=seed, render_mode=render_mode, **config)
+        self.render_mode = render_mode
+        low, high = self.reach.observation_space.low, self.reach.observation_space.high
+        parts = (OBS.q, OBS.hand, OBS.quaternion)
+        box = lambda lo, hi: gym.spaces.Box(np.asarray(lo), np.asarray(hi), dtype=np.float32)  # noqa: E731
+        tilt = (0.0, np.pi)  # the approach axis's angle from straight down
         self.observation_space = gym.spaces.Dict(
             {
-                "observation": gym.spaces.Box(-np.inf, np.inf, (OBS.nq + 7,), np.float32),
-                "achieved_goal": goal,
-                "desired_goal": goal,
+                "observation": box(
+                    np.concatenate([low[p] for p in parts]), np.concatenate([high[p] for p in parts])
+                ),
+                "achieved_goal": box(np.r_[low[OBS.hand], tilt[0]], np.r_[high[OBS.hand], tilt[1]]),
+                "desired_goal": box(np.r_[low[OBS.target], tilt[0]], np.r_[high[OBS.target], tilt[1]]),
             }
         )
         self.action_space = self.reach.action_space
@@ -73,6 +81,10 @@ class ReachGoalEnv(gym.Env):
         tilt = np.abs(achieved[..., 3] - desired[..., 3])
         reward = reach_reward(distance, tilt, self.reach.config.orientation_weight)
         return float(reward) if np.ndim(reward) == 0 else reward.astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        """render_mode="rgb_array": ReachEnv's picture of the arm, the target and the object."""
+        return self.reach.render()
 
     def close(self) -> None:
         self.reach.close()

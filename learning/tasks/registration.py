@@ -15,7 +15,14 @@ ENVS = {
 
 
 def register_envs() -> None:
-    """Register every id not registered yet (idempotent)."""
+    """Register every id not registered yet (idempotent). The episode limit has one source: the
+    spec's `max_episode_steps` (`gym.make(..., max_episode_steps=N)` overrides it) through
+    Gymnasium's TimeLimit; the env made this way keeps no limit of its own (`max_steps=None`)."""
     for env_id, entry_point in ENVS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=EPISODE_STEPS)
+            gym.register(
+                id=env_id,
+                entry_point=entry_point,
+                max_episode_steps=EPISODE_STEPS,
+                kwargs={"max_steps": None},
+            )
