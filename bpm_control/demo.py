@@ -99,15 +99,16 @@ def record_before_after(
 ) -> Path:
     """One reach toward the same fresh target under `faults`: π0 on the left, the adapted policy (or
     what an agent deploys) on the right, side by side in a GIF (the env's offscreen rgb_array
-    frames, written with imageio)."""
+    frames, each labelled with its policy and the fault, written with imageio)."""
     import imageio.v3 as iio
 
     from bpm_control.learning import ReachEnv
     from bpm_control.learning.common.files import atomic_write
 
     halves, frame_ms = [], 0
-    for shown in (before, after):
+    for shown, label in ((before, "π0"), (after, "after BPM")):
         env = ReachEnv(faults=faults, render_mode="rgb_array")
+        env.render_caption = f"{label} · {faults}"
         policy = policy_on(shown, env)
         frame_ms = int(1000 * env.config.policy_dt * ANIMATION_EVERY)
         obs, _ = env.reset(seed=seed)

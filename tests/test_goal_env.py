@@ -151,3 +151,17 @@ def test_record_video_writes_a_playable_mp4_of_the_arm(tmp_path):
     frames = np.stack(list(iio.imiter(video)))
     assert len(frames) >= 10 and frames.shape[-1] == 3
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the arm moved
+
+
+def test_a_render_caption_is_written_on_the_frame():
+    from bpm_control.learning.tasks.reach_env import ReachEnv
+
+    env = ReachEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    plain = env.render()
+    env.render_caption = "π0 · offset:5@45"
+    captioned = env.render()
+    top_left = (slice(0, 40), slice(0, 240))
+    assert np.abs(captioned[top_left].astype(int) - plain[top_left].astype(int)).sum() > 1000
+    rest = (slice(60, None), slice(None))
+    assert np.array_equal(captioned[rest], plain[rest])  # the arm's picture itself is unchanged

@@ -76,6 +76,7 @@ class ReachEnv(gym.Env):
                 f"render_mode={render_mode!r}; expected one of {self.metadata['render_modes']} or None"
             )
         self.render_mode = render_mode
+        self.render_caption: str | None = None  # written on every rendered frame (e.g. "π0, offset:5@45")
         self.config = ReachConfig(**config)
         self.arm = arm if arm is not None else Arm.default()
         self.plant, servo = make_plant(plant, self.arm, with_object, 0 if seed is None else seed)
@@ -213,7 +214,7 @@ class ReachEnv(gym.Env):
             if getattr(self.plant, "object", None) is not None
             else None
         )
-        return render_frame(points, self.target, obj, faulty)
+        return render_frame(points, self.target, obj, faulty, caption=self.render_caption)
 
     @property
     def _render_frames(self) -> list[str]:

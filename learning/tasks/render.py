@@ -17,10 +17,11 @@ def render_frame(
     object_position: np.ndarray | None = None,
     faulty: np.ndarray | None = None,
     size: tuple[int, int] = FRAME_SIZE,
+    caption: str | None = None,
 ) -> np.ndarray:
     """An RGB image (uint8, size + (3,)) of the arm as the polyline through `points` (joint origins
     from the base to the hand, world frame), the table's workspace, the target and the object;
-    the link a joint in `faulty` (bool per joint) moves is drawn red."""
+    the link a joint in `faulty` (bool per joint) moves is drawn red; `caption` written at the top."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -45,6 +46,8 @@ def render_frame(
     ax.set_box_aspect((x1 - x0, y1 - y0, 0.6))
     ax.view_init(elev=20, azim=-60)
     ax.set_axis_off()
+    if caption:
+        fig.text(0.03, 0.97, caption, fontsize=13, va="top", ha="left")
     canvas.draw()
     image = np.asarray(canvas.buffer_rgba())[..., :3].copy()
     return image
