@@ -134,7 +134,7 @@ def _plot(report: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = plt.subplots(figsize=(6, 4))
     b, a = np.array(report["before"]["errors_m"]) * 100, np.array(report["after"]["errors_m"]) * 100
     x = np.arange(len(b))
     ax.bar(x - 0.2, b, 0.4, label=f"π0 before ({report['before']['success_rate']:.0%} success)")
@@ -149,7 +149,9 @@ def _plot(report: dict, path: Path) -> None:
     ax.set_xlabel("fresh target")
     ax.set_ylabel("final position error [cm]")
     ax.set_title(f"{report['faults']}: {report['adaptation_episodes']} adaptation episodes")
-    ax.legend(fontsize=8)
+    ax.set_xticks(x)
+    # below the axes, where no bar can be
+    ax.legend(fontsize=9, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -3,6 +3,7 @@ own joint angles and velocities (never the model the QP plans with)."""
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -135,7 +136,10 @@ def adversarial_case(
 
 
 def run_cases(cases: list[tuple], workers: int = 2) -> list[dict]:
-    """Run (spec, seed[, steps, estimator, window]) cases in worker processes, in order."""
+    """Run (spec, seed[, steps, estimator, window]) cases in worker processes, in order; in one
+    process where pytest-xdist already runs a worker per core (more would only contend)."""
+    if int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")) >= (os.cpu_count() or 1):
+        return [_run(case) for case in cases]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(_run, cases))
 

@@ -10,6 +10,8 @@ from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
 
+QUICK_STEPS = 5_000  # by default the first half of each full run (the same targets); all 10,000 -m slow
+
 
 @pytest.fixture(scope="module")
 def pi0():
@@ -58,8 +60,22 @@ def test_a_policy_fine_tuned_under_four_offsets_keeps_the_jaw_off_the_table():
 @pytest.fixture(scope="module")
 def many_offset_results():
     return {
-        (r["spec"], r["seed"]): r for r in run_cases([(spec, seed, STEPS) for spec, seed in MANY_OFFSETS])
+        (r["spec"], r["seed"]): r
+        for r in run_cases([(spec, seed, QUICK_STEPS) for spec, seed in MANY_OFFSETS])
     }
+
+
+def check_four_offsets(r: dict) -> None:
+    spec = r["spec"]
+    assert r["self"] == 0 and r["table"] == 0, f"{spec}: {r['self']} self, {r['table']} table contacts"
+    assert r["over_limit"] <= 1e-3 and r["tau_ratio"] <= 1.0 and not r["nan"]
+    assert r["speed_ratio"] <= 1.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec,seed", MANY_OFFSETS)
+def test_four_offsets_at_full_length(spec, seed):
+    check_four_offsets(run_cases([(spec, seed, STEPS)], workers=1)[0])
 
 
 @pytest.mark.parametrize("spec,seed", MANY_OFFSETS)
