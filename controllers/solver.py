@@ -1,4 +1,6 @@
-"""One QP solve through qpsolvers: the backend's options, warm start, and failure as None.
+"""One QP solve: DAQP directly, OSQP through one persistent warm-started problem
+(`osqp_problem.py`), any other backend through qpsolvers; the backend's options, warm start, and
+failure as None.
 
 Infeasibility and a backend exception both give None (the controller then recovers or brakes),
 but they are told apart: an exception is counted and its first text kept, so that a broken install
@@ -13,13 +15,15 @@ import numpy as np
 from qpsolvers import available_solvers, solve_qp
 from scipy import sparse
 
+from bpm_control.controllers.osqp_problem import WarmOSQP
+
 DEFAULT_SOLVER = "daqp"  # chosen by measurement (`bpm-control bench`)
 SOLVER_OPTIONS = {
     "osqp": dict(eps_abs=1e-6, eps_rel=1e-6, polishing=False, max_iter=4000),
     "proxqp": dict(eps_abs=1e-6, eps_rel=1e-9, max_iter=10_000),
 }
-WARM_STARTED = {"osqp", "proxqp"}
-SPARSE_ONLY = {"osqp", "clarabel", "scs", "ecos", "highs", "piqp"}
+WARM_STARTED = {"proxqp"}  # through qpsolvers' initvals (OSQP's own problem starts from its last solution)
+SPARSE_ONLY = {"clarabel", "scs", "ecos", "highs", "piqp"}
 # ProxQP's primal-infeasibility test compares ‖Gᵀy‖ with an absolute threshold, and the margin rows
 # (J_d·dt) have entries of 1e-5: it declares steps infeasible that DAQP solves. The same rows scaled
 # to a largest entry of 1 are the same constraints
@@ -41,9 +45,12 @@ PROBE_TOLERANCE = 1e-4
 def backend_solve(
     name: str, P: Any, c: np.ndarray, G: Any, h: np.ndarray, lb: np.ndarray, ub: np.ndarray, **options: Any
 ) -> np.ndarray | None:
-    """One call of backend `name`: DAQP directly, any other through qpsolvers. DAQP gets the problem
-    laid out as qpsolvers lays it out (the simple bounds first, then the rows), so its result is the
-    same bit for bit without qpsolvers' problem checks and copies (a third of a step's solve time)."""
+    """One call of backend `name`: DAQP directly, OSQP through its persistent problem (`problem`, a
+    WarmOSQP), any other through qpsolvers. DAQP gets the problem laid out as qpsolvers lays it out
+    (the simple bounds first, then the rows), so its result is the same bit for bit without
+    qpsolvers' problem checks and copies (a third of a step's solve time)."""
+    if name == "osqp" and "problem" in options:
+        return options["problem"].solve(P, c, G, h, lb, ub)
     if name != "daqp":
         return solve_qp(P, c, G, h, lb=lb, ub=ub, solver=name, **options)
     n, m = len(c), len(h)
@@ -65,6 +72,7 @@ class QPSolver:
                 f"QP solver {solver!r} is not installed; available: {', '.join(available_solvers)}"
             )
         self.name = solver
+        self.osqp = WarmOSQP(**SOLVER_OPTIONS["osqp"]) if solver == "osqp" else None
         self.warm_start: np.ndarray | None = None
         self.errors = 0
         self.first_error: str | None = None
@@ -86,7 +94,9 @@ class QPSolver:
         self, P: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray
     ) -> np.ndarray | None:
         """The minimiser, or None when the backend raises (counted) or reports infeasibility."""
-        kwargs: dict[str, Any] = dict(SOLVER_OPTIONS.get(self.name, {}))
+        kwargs: dict[str, Any] = (
+            {"problem": self.osqp} if self.osqp is not None else dict(SOLVER_OPTIONS.get(self.name, {}))
+        )
         if self.name in WARM_STARTED and self.warm_start is not None and len(self.warm_start) == len(c):
             kwargs["initvals"] = self.warm_start
         if self.name in ROW_SCALED and len(h):

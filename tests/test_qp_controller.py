@@ -203,6 +203,8 @@ def test_backends_agree_with_daqp(arm, solver):
         plant.apply(a.command)
         m = plant.step()
     assert reference.last_result.active_constraints  # the comparison did involve bounds
+    if solver == "osqp":  # one OSQP problem, set up once and updated every step since
+        assert other.qp.osqp.setups[arm.nq] == 1
 
 
 def test_bad_target(arm):
