@@ -66,6 +66,9 @@ class ArmViewer:
         table.set_transform(_translation([(x0 + x1) / 2, (y0 + y1) / 2, -0.005]))
         self.viz.viewer["scene/target"].set_object(g.Sphere(0.01), g.MeshLambertMaterial(color=TARGET_RGBA))
         self.viz.viewer["/Cameras/default/rotated/<object>"].set_property("position", CAMERA_POSITION)
+        # meshcat's own grid and axes sit at its origin, not at the table: the table is the floor here
+        self.viz.viewer["/Grid"].set_property("visible", False)
+        self.viz.viewer["/Axes"].set_property("visible", False)
         self._pin = pin
 
     @property

@@ -21,42 +21,49 @@
     <inertial><origin xyz="0.0000 0.0000 0.0350"/><mass value="0.1900"/><inertia ixx="6.8083e-05" ixy="0" ixz="0" iyy="6.8083e-05" iyz="0" izz="8.5500e-05"/></inertial>
     <visual><origin xyz="0 0 0.0285"/><geometry><cylinder radius="0.0300" length="0.0330"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.0285"/><geometry><cylinder radius="0.0300" length="0.0330"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0275"/><geometry><cylinder radius="0.0080" length="0.0550"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
   </link>
   <joint name="joint2" type="revolute"><parent link="link1"/><child link="link2"/><origin xyz="0.0000 0.0000 0.0550"/><axis xyz="0 1 0"/><limit lower="-3.054326" upper="3.054326" effort="8.4" velocity="4.712389"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link2">
     <inertial><origin xyz="0.0000 0.0000 0.1300"/><mass value="0.2000"/><inertia ixx="2.3547e-04" ixy="0" ixz="0" iyy="2.3547e-04" iyz="0" izz="6.7600e-05"/></inertial>
     <visual><origin xyz="0 0 0.1150"/><geometry><cylinder radius="0.0260" length="0.1100"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.1150"/><geometry><cylinder radius="0.0260" length="0.1100"/></geometry></collision>
+    <visual><origin xyz="0 0 0.1000"/><geometry><cylinder radius="0.0080" length="0.2000"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
   </link>
   <joint name="joint3" type="revolute"><parent link="link2"/><child link="link3"/><origin xyz="0.0000 0.0000 0.2000"/><axis xyz="0 1 0"/><limit lower="-3.054326" upper="3.054326" effort="8.4" velocity="4.712389"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link3">
     <inertial><origin xyz="0.0000 0.0000 0.0700"/><mass value="0.0900"/><inertia ixx="2.6077e-05" ixy="0" ixz="0" iyy="2.6077e-05" iyz="0" izz="2.1780e-05"/></inertial>
     <visual><origin xyz="0 0 0.0525"/><geometry><cylinder radius="0.0220" length="0.0450"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.0525"/><geometry><cylinder radius="0.0220" length="0.0450"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0500"/><geometry><cylinder radius="0.0080" length="0.1000"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
   </link>
   <joint name="joint4" type="revolute"><parent link="link3"/><child link="link4"/><origin xyz="0.0000 0.0000 0.1000"/><axis xyz="0 0 1"/><limit lower="-2.617994" upper="2.617994" effort="1.5" velocity="6.178466"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link4">
     <inertial><origin xyz="0.0000 0.0000 0.0500"/><mass value="0.0750"/><inertia ixx="1.7500e-05" ixy="0" ixz="0" iyy="1.7500e-05" iyz="0" izz="1.5000e-05"/></inertial>
     <visual><origin xyz="0 0 0.0400"/><geometry><cylinder radius="0.0200" length="0.0400"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.0400"/><geometry><cylinder radius="0.0200" length="0.0400"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0400"/><geometry><cylinder radius="0.0080" length="0.0800"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
   </link>
   <joint name="joint5" type="revolute"><parent link="link4"/><child link="link5"/><origin xyz="0.0000 0.0000 0.0800"/><axis xyz="0 1 0"/><limit lower="-2.617994" upper="2.617994" effort="1.5" velocity="6.178466"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link5">
     <inertial><origin xyz="0.0000 0.0000 0.0350"/><mass value="0.0700"/><inertia ixx="1.5003e-05" ixy="0" ixz="0" iyy="1.5003e-05" iyz="0" izz="1.1340e-05"/></inertial>
     <visual><origin xyz="0 0 0.0310"/><geometry><cylinder radius="0.0180" length="0.0180"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.0310"/><geometry><cylinder radius="0.0180" length="0.0180"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0275"/><geometry><cylinder radius="0.0080" length="0.0550"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
   </link>
   <joint name="joint6" type="revolute"><parent link="link5"/><child link="link6"/><origin xyz="0.0000 0.0000 0.0550"/><axis xyz="0 0 1"/><limit lower="-2.617994" upper="2.617994" effort="1.5" velocity="6.178466"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link6">
     <inertial><origin xyz="0.0000 0.0000 0.0350"/><mass value="0.0700"/><inertia ixx="1.5003e-05" ixy="0" ixz="0" iyy="1.5003e-05" iyz="0" izz="1.1340e-05"/></inertial>
     <visual><origin xyz="0 0 0.0250"/><geometry><cylinder radius="0.0180" length="0.0180"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.0250"/><geometry><cylinder radius="0.0180" length="0.0180"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0250"/><geometry><cylinder radius="0.0080" length="0.0500"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
   </link>
   <joint name="joint7" type="revolute"><parent link="link6"/><child link="link7"/><origin xyz="0.0000 0.0000 0.0500"/><axis xyz="0 1 0"/><limit lower="-2.617994" upper="2.617994" effort="1.5" velocity="6.178466"/><dynamics damping="0.01" friction="0"/></joint>
   <link name="link7">
     <inertial><origin xyz="0.0000 0.0000 0.0300"/><mass value="0.0950"/><inertia ixx="2.2167e-05" ixy="0" ixz="0" iyy="2.2167e-05" iyz="0" izz="1.9000e-05"/></inertial>
     <visual><origin xyz="0 0 0.0290"/><geometry><cylinder radius="0.0200" length="0.0180"/></geometry><material name="servo"><color rgba="0.15 0.15 0.17 1"/></material></visual>
     <collision><origin xyz="0 0 0.0290"/><geometry><cylinder radius="0.0200" length="0.0180"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.0080" length="0.0450"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
     <visual><origin xyz="0.0000 0.0000 0.0450"/><geometry><box size="0.0600 0.0360 0.0120"/></geometry><material name="bracket"><color rgba="0.75 0.77 0.80 1"/></material></visual>
     <collision><origin xyz="0.0000 0.0000 0.0450"/><geometry><box size="0.0600 0.0360 0.0120"/></geometry></collision>
     <visual><origin xyz="-0.0240 0.0000 0.0800"/><geometry><box size="0.0080 0.0200 0.0600"/></geometry><material name="jaw"><color rgba="0.95 0.55 0.10 1"/></material></visual>

@@ -28,6 +28,7 @@ CHAIN = [
     ("joint7", "link6", "link7", (0, 0, 0.050), (0, 1, 0), AX12A, 0.095, 0.030, (0.020, 0.020, 0.038)),
 ]
 GRIPPER_STROKE = 0.035  # jaw opening, m
+TUBE_RADIUS = 0.008  # m: the visual tubes between the servos
 JAW = dict(size=(0.008, 0.020, 0.060), z=0.080)  # jaw boxes hang from the palm; z = jaw centre in link7
 
 
@@ -63,6 +64,16 @@ def _shape(origin: str, geometry: str, material: str) -> str:
         f'    <visual>{origin}{geometry}<material name="{material}">'
         f'<color rgba="{COLOURS[material]}"/></material>'
         f"</visual>\n    <collision>{origin}{geometry}</collision>\n"
+    )
+
+
+def _tube(z0: float, z1: float, r: float = TUBE_RADIUS) -> str:
+    """Visual only: the aluminium tube or bracket that joins a link's servo to the next joint (the
+    collision shapes are the servos' own cylinders; the viewer would show them floating apart)."""
+    return (
+        f'    <visual><origin xyz="0 0 {(z0 + z1) / 2:.4f}"/><geometry><cylinder radius="{r:.4f}" '
+        f'length="{z1 - z0:.4f}"/></geometry><material name="bracket">'
+        f'<color rgba="{COLOURS["bracket"]}"/></material></visual>\n'
     )
 
 
@@ -120,6 +131,8 @@ def make_urdf() -> str:
             f'  <link name="{child}">\n' + _inertial(m, (0, 0, comz), _cyl_inertia(m, r, max(z1 - z0, 0.04)))
         )
         out.append(_cylinder(r, z0, z1))
+        following = [c for c in CHAIN if c[1] == child]
+        out.append(_tube(0.0, following[0][3][2] if following else 0.045))  # to the next joint / the palm
         if child == "link7":  # palm plate and the fixed jaw
             out.append(_box((0, 0, 0.045), (0.060, 0.036, 0.012)))
             out.append(_box((-0.024, 0, JAW["z"]), JAW["size"], "jaw"))

@@ -57,6 +57,18 @@ def test_the_arm_is_drawn_in_the_browser_and_follows_its_pose(tmp_path):
     empty = screenshot(viewer.url, tmp_path / "empty.png")
     assert changed(moved, empty) > 1500  # the arm's pixels are there ...
     assert changed(home, moved) > 1000  # ... and they move with its joints
+    assert largest_region_share(home, empty) >= 0.97  # ... and they draw one connected arm
+
+
+def largest_region_share(shown: np.ndarray, empty: np.ndarray) -> float:
+    """The share of the arm's pixels (where the picture differs from the scene without the arm) in
+    their largest 8-connected region: servos drawn apart from each other make several regions."""
+    from scipy import ndimage
+
+    arm = np.abs(shown - empty).sum(axis=-1) > 0.05
+    labels, count = ndimage.label(arm, structure=np.ones((3, 3)))
+    sizes = np.bincount(labels.ravel())[1:]
+    return float(sizes.max() / sizes.sum()) if count else 0.0
 
 
 def test_the_animation_file_holds_the_trajectories(tmp_path):
