@@ -55,6 +55,8 @@ def test_tiny_campaign_end_to_end(tmp_path):
     assert len(joints) == 2
     for path in write_figures(report, tmp_path):
         assert path.stat().st_size > (5000 if path.suffix in (".png", ".svg") else 100)
+    curves = json.loads((tmp_path / "figures.json").read_text())["learning_curves"]["frozen"]["oracle"]
+    assert all(lo <= m <= hi for lo, m, hi in zip(curves["q25"], curves["median"], curves["q75"]))
     assert "| 4. BPM" in claims_table(report)
 
 
@@ -65,7 +67,7 @@ def test_shipped_figures_are_a_regeneration_of_the_shipped_report(tmp_path):
     shipped = Path(__file__).resolve().parents[1] / "docs" / "campaign"
     report = json.loads((shipped / "report.json").read_text())
     write_figures(report, tmp_path)
-    for name in ("learning_curves.png", "success_boxes.png"):
+    for name in ("learning_curves.png", "learning_curves_more.png", "success_boxes.png"):
         new, old = mpimg.imread(tmp_path / name), mpimg.imread(shipped / name)
         assert new.shape == old.shape, name
         assert np.abs(new - old).mean() < 2e-3, name  # the same picture (fonts may differ by a pixel)
@@ -280,3 +282,13 @@ def test_every_target_is_judged_by_its_own_rule_from_the_table():
     row = next(line for line in targets_table({"config": {}, "runs": runs}).splitlines() if "0.9 ×" in line)
     assert row.endswith("| met |"), row
     assert {t.rule for t in TARGETS} == {"median_at_least", "ci_above"}
+
+
+def test_learning_curve_figures_hold_at_most_four_methods_each():
+    from bpm_control.campaign.figures import CURVES_PER_PANEL, curve_groups
+    from bpm_control.campaign.methods import METHOD_NAMES
+
+    groups = curve_groups(list(METHOD_NAMES))
+    assert all(1 <= len(g) <= CURVES_PER_PANEL for g in groups)
+    assert sorted(m for g in groups for m in g) == sorted(METHOD_NAMES)
+    assert groups[0][:3] == ["bpm", "bpm-nofilter", "ddpg-finetune"]

@@ -1,5 +1,10 @@
 """The paper's figures from a report: success learning curves (Fig. 3) and success box plots by
-degree (Fig. 4), each as PNG (150 dpi) and SVG, with the plotted numbers in figures.json."""
+degree (Fig. 4), each as PNG (150 dpi) and SVG, with the plotted numbers in figures.json.
+
+Sized for a page (7 in wide) with 8-pt text, so they read printed as they are; the learning curves
+show at most `CURVES_PER_PANEL` methods in a panel (the learners against the references in
+`learning_curves`, the other methods in `learning_curves_more`), each its median over runs with
+the interquartile band: seven overlapping bands read as none."""
 
 from __future__ import annotations
 
@@ -24,6 +29,11 @@ STYLE = {
 }
 DASHES = {"oracle": "--", "pi0": ":"}  # the references, not learners
 WINDOW = 3  # episodes in each run's running mean before the curves are averaged
+PAGE_WIDTH_IN = 7.0
+PANEL_HEIGHT_IN = 2.4
+FONT_PT = 8
+CURVES_PER_PANEL = 4
+MAIN_CURVES = ("bpm", "bpm-nofilter", "ddpg-finetune", "oracle")  # the first figure's methods
 
 
 def _pyplot():
@@ -32,6 +42,7 @@ def _pyplot():
 
     matplotlib.use("Agg")
     matplotlib.rcParams["svg.hashsalt"] = "bpm_control"  # the same report gives the same SVG
+    matplotlib.rcParams["font.size"] = FONT_PT
     import matplotlib.pyplot as plt
 
     return plt
@@ -53,8 +64,9 @@ def _save(fig, path: Path) -> list[Path]:
 
 
 def curve_data(report: dict, window: int = WINDOW) -> dict:
-    """Per mode and method: mean over runs of each run's success (running mean over `window`
-    episodes, ending at the episode plotted), its 95 % bootstrap band, n runs."""
+    """Per mode and method: each run's success as a running mean over `window` episodes (ending at
+    the episode plotted); over runs its median and quartiles (what the figure draws), its mean with
+    a 95 % bootstrap band, n runs."""
     out: dict = {}
     for mode in sorted({r["mode"] for r in report["runs"]}):
         for method in _methods(report):
@@ -74,6 +86,9 @@ def curve_data(report: dict, window: int = WINDOW) -> dict:
             out.setdefault(mode, {})[method] = {
                 "n": len(curves),
                 "first_episode": w,
+                "median": np.median(data, axis=0).tolist(),
+                "q25": np.quantile(data, 0.25, axis=0).tolist(),
+                "q75": np.quantile(data, 0.75, axis=0).tolist(),
                 "mean": data.mean(axis=0).tolist(),
                 "ci_low": band[:, 0].tolist(),
                 "ci_high": band[:, 1].tolist(),
@@ -81,51 +96,76 @@ def curve_data(report: dict, window: int = WINDOW) -> dict:
     return out
 
 
-def learning_curves(report: dict, path: Path) -> list[Path]:
-    """Success per adaptation episode, mean over runs with a 95 % bootstrap band, one panel per mode."""
-    from matplotlib.ticker import MaxNLocator
+def curve_groups(methods: list[str]) -> list[list[str]]:
+    """The methods of each learning-curve figure, at most `CURVES_PER_PANEL` in one: the main
+    learners and the oracle first, then the others."""
+    main = [m for m in MAIN_CURVES if m in methods]
+    rest = [m for m in methods if m not in main]
+    groups = [main] if main else []
+    groups += [rest[i : i + CURVES_PER_PANEL] for i in range(0, len(rest), CURVES_PER_PANEL)]
+    return groups
 
+
+def learning_curves(report: dict, path: Path) -> list[Path]:
+    """Success per adaptation episode, median over runs with the interquartile band, one panel per
+    mode; one figure per group of methods (`curve_groups`): `path`, then `path`_more, ..."""
     plt = _pyplot()
     data = curve_data(report)
     modes = sorted(data)
     if not modes:  # no adaptation episodes in the report: say so rather than draw nothing
-        fig, ax = plt.subplots(figsize=(4.2, 3.4))
+        fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN / 2, PANEL_HEIGHT_IN))
         ax.text(0.5, 0.5, "no adaptation episodes in this report", ha="center", va="center")
         ax.set_axis_off()
         paths = _save(fig, path)
         plt.close(fig)
         return paths
-    fig, axes = plt.subplots(1, len(modes), figsize=(4.2 * len(modes), 3.4), squeeze=False, sharey=True)
+    present = [m for m in _methods(report) if any(m in data[mode] for mode in modes)]
+    paths: list[Path] = []
+    for k, group in enumerate(curve_groups(present)):
+        target = path if k == 0 else path.with_name(path.name + ("_more" if k == 1 else f"_more{k}"))
+        paths += _curve_figure(plt, data, modes, group, target)
+    return paths
+
+
+def _curve_figure(plt, data: dict, modes: list[str], methods: list[str], path: Path) -> list[Path]:
+    from matplotlib.ticker import MaxNLocator
+
+    fig, axes = plt.subplots(
+        1, len(modes), figsize=(PAGE_WIDTH_IN, PANEL_HEIGHT_IN), squeeze=False, sharey=True
+    )
     for ax, mode in zip(axes[0], modes):
-        for method, d in data[mode].items():
-            x = np.arange(d["first_episode"], d["first_episode"] + len(d["mean"]))
+        for method in methods:
+            d = data[mode].get(method)
+            if d is None:
+                continue
+            x = np.arange(d["first_episode"], d["first_episode"] + len(d["median"]))
             color = STYLE.get(method, "k")
             ax.plot(
-                x,
-                d["mean"],
-                color=color,
-                linestyle=DASHES.get(method, "-"),
-                label=f"{method} (n={d['n']})",
-                linewidth=1.6,
+                x, d["median"], color=color, linestyle=DASHES.get(method, "-"), label=method, linewidth=1.4
             )
             if method not in DASHES:
-                ax.fill_between(x, d["ci_low"], d["ci_high"], color=color, alpha=0.10, linewidth=0)
+                ax.fill_between(x, d["q25"], d["q75"], color=color, alpha=0.15, linewidth=0)
         ax.set_title(mode)
         ax.set_xlabel("adaptation episode")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel(f"success ({WINDOW}-episode mean; runs' mean, 95 % CI)")
-    handles, labels = axes[0][-1].get_legend_handles_labels()
+    axes[0][0].set_ylabel(f"success ({WINDOW}-ep. mean)")
+    handles, labels = [], []
+    for ax in axes[0]:  # every method drawn in some panel, once
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    shown = {mode: data[mode] for mode in modes}
     fig.legend(
         handles,
-        [lab.split(" (n=")[0] for lab in labels],
-        loc="center left",
-        bbox_to_anchor=(1.0, 0.5),
-        fontsize=8,
+        labels,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=len(labels),
         frameon=False,
-        title=f"n = {_n_text(data)} runs per curve",
-        title_fontsize=8,
+        title=f"median over {_n_text(shown)} runs per curve, band: interquartile range",
     )
     fig.tight_layout()
     paths = _save(fig, path)
@@ -180,7 +220,9 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
     degrees = sorted({r["degree"] for r in report["runs"]})
     width = 0.8 / max(1, len(methods))
     rng = np.random.default_rng(0)  # point jitter only
-    fig, axes = plt.subplots(1, len(modes), figsize=(4.2 * len(modes), 3.4), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(
+        1, len(modes), figsize=(PAGE_WIDTH_IN, PANEL_HEIGHT_IN), squeeze=False, sharey=True
+    )
     for ax, mode in zip(axes[0], modes):
         for i, method in enumerate(methods):
             color = STYLE.get(method, "k")
@@ -207,12 +249,11 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
         }
     )
     fig.legend(
-        loc="center left",
-        bbox_to_anchor=(1.0, 0.5),
-        fontsize=8,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=4,
         frameon=False,
         title=f"n = {n[0] if len(n) == 1 else f'{n[0]}–{n[-1]}'} seeds per box",
-        title_fontsize=8,
     )
     fig.tight_layout()
     paths = _save(fig, path)
