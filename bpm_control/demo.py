@@ -19,7 +19,7 @@ SCREEN_MAX_SUCCESS = 0.4  # the first on which π0 does no better than this is t
 ANIMATION_EVERY = 2  # policy steps per frame of the before / after animation (10 frames a second)
 
 
-def pick_failing_fault(prior, seed: int) -> tuple[FaultSet, list[dict]]:
+def pick_failing_fault(prior, seed: int, progress: bool = False) -> tuple[FaultSet, list[dict]]:
     """A single-joint fault on which π0 fails (so the demo shows a repair), and what was screened."""
     from bpm_control.learning import ReachEnv, evaluate
     from bpm_control.learning.common.seeds import ORACLE_TRIAL_OFFSET
@@ -28,7 +28,10 @@ def pick_failing_fault(prior, seed: int) -> tuple[FaultSet, list[dict]]:
     screened = []
     for _ in range(SCREEN_CANDIDATES):
         faults = FaultSet.sample(str(rng.choice(["frozen", "offset"])), 1, rng)
-        rate = evaluate(prior.act, ReachEnv(faults=faults), SCREEN_TARGETS, seed=seed + ORACLE_TRIAL_OFFSET)[
+        env = ReachEnv(faults=faults)
+        if progress:
+            print(f"  screening {faults}: π0 on {SCREEN_TARGETS} other targets", flush=True)
+        rate = evaluate(prior.act, env, SCREEN_TARGETS, seed=seed + ORACLE_TRIAL_OFFSET, progress=progress)[
             "success_rate"
         ]
         screened.append({"faults": str(faults), "pi0_success": rate})
@@ -56,12 +59,16 @@ def bpm_demo(
     if fault is not None:
         faults, screened = FaultSet.parse(fault), []
     else:
-        faults, screened = pick_failing_fault(prior, seed)
-    before = evaluate(prior.act, ReachEnv(faults=faults), eval_episodes, seed=seed)
+        faults, screened = pick_failing_fault(prior, seed, progress)
+    say = print if progress else (lambda *_, **__: None)
+    say(f"  π0 under {faults} on {eval_episodes} fresh targets", flush=True)
+    before = evaluate(prior.act, ReachEnv(faults=faults), eval_episodes, seed=seed, progress=progress)
     agent = BPM(prior, seed=seed)
     curve = agent.learn(ReachEnv(faults=faults, seed=seed), episodes, progress=progress)
     eval_env = ReachEnv(faults=faults)
-    after = evaluate(agent.policy(eval_env), eval_env, eval_episodes, seed=seed)  # what BPM deploys
+    say("  after BPM, the same targets", flush=True)
+    after = evaluate(agent.policy(eval_env), eval_env, eval_episodes, seed=seed, progress=progress)
+    say("  grasp and lift in DART", flush=True)
     grasp = grasp_and_lift(agent, faults, seed=seed)  # its reach: what BPM deploys on the grasp's env
     report = {
         "faults": str(faults),
@@ -86,6 +93,7 @@ def bpm_demo(
     }
     if out is not None:
         out = Path(out)
+        say("  recording demo.gif", flush=True)
         report["animation"] = str(record_before_after(prior.act, agent, faults, seed, out / "demo.gif"))
     report["wall_s"] = time.perf_counter() - t0
     if out is not None:
