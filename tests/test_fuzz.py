@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "fuzz_safety.py"
 
 
@@ -36,3 +38,21 @@ def test_bad_fuzzer_settings_are_refused_naming_them():
         [sys.executable, str(SCRIPT), "--cases", "0"], capture_output=True, text=True, timeout=60
     )
     assert done.returncode == 2 and "--cases must be ≥ 1, got 0" in done.stderr
+
+
+# What the fuzzer found (seed 0, 300 cases × 10,000 steps, torque plant with DART's clamp): fixed-seed
+# families, each failing until its cause is fixed (docs/experiments.md)
+FOUND = {
+    8: "frozen:5+frozen:7: a pair reaches 0 in the model (and touches in DART) with every step 'ok'",
+    197: "three wrong offsets: under the brake joint 4 accelerates to 2.5× its limit (the model's "
+    "torque is wrong and nothing brakes on the measured speed)",
+    287: "four faults with late onsets: 115 self-contact steps and the jaw at 6.7×",
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", sorted(FOUND))
+def test_a_case_the_fuzzer_found_is_safe(index, request):
+    request.applymarker(pytest.mark.xfail(strict=True, reason=FOUND[index]))
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["passed"], result
