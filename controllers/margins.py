@@ -25,6 +25,10 @@ from bpm_control.models.linalg import clamp
 DOUBT_FULL_M = (
     1e-3  # a margin widened by this much or more (the model in doubt) gets the full separation speed
 )
+# how far inside the base margin the first-order dampers may leave a pair with a sure model; deeper
+# is the second-order leak of a fast arm (at 3.7 rad/s a step moves a joint 0.02 rad, and the
+# curvature of the distance lets the pair close ~2e-5 m a step that the linearised row cannot see)
+FIRST_ORDER_SLACK_M = 1e-3
 
 
 def damper_rows(
@@ -43,14 +47,19 @@ def damper_rows(
     it is asked to separate, at most at `max_separation_speed` scaled by how far the model's doubt
     widened its margin (× min(1, widening / DOUBT_FULL_M)): where the model is doubtful its motion
     can miss the plan (a wrong fit's gravity sags the jaw onto the table); where it is sure, the
-    dampers' first-order slack of a millimetre is left alone. A margin that widens at once only
-    stops the approach: pushing every pair out of it would drive the hand off targets near the table.
+    dampers' first-order slack of a millimetre is left alone, and a pair deeper than that slack
+    (the second-order leak of a fast arm) is asked back to it at up to `max_separation_speed`. A
+    margin that widens at once only stops the approach: pushing every pair out of it would drive the
+    hand off targets near the table.
     """
     J = rows.jacobian
     gap = rows.distance - margin
     braking = np.sqrt(2.0 * a_brake * np.maximum(gap, 0.0))
     doubt = clamp((margin - separate_below) / DOUBT_FULL_M, 0.0, 1.0)
     separation = np.minimum((separate_below - rows.distance) / damper_time, max_separation_speed * doubt)
+    # deeper than the dampers' slack, every pair is asked back to it (whatever the doubt)
+    leaked = separate_below - FIRST_ORDER_SLACK_M - rows.distance
+    separation = np.maximum(separation, np.minimum(leaked / damper_time, max_separation_speed))
     allowed_approach = np.where(gap > 0, np.minimum(braking, gap / damper_time), -np.maximum(separation, 0.0))
     return -J * dt, J @ dq + allowed_approach
 

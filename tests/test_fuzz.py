@@ -43,7 +43,6 @@ def test_bad_fuzzer_settings_are_refused_naming_them():
 # What the fuzzer found (seed 0, 300 cases × 10,000 steps, torque plant with DART's clamp): fixed-seed
 # families, each failing until its cause is fixed (docs/experiments.md)
 FOUND = {
-    8: "frozen:5+frozen:7: a pair reaches 0 in the model (and touches in DART) with every step 'ok'",
     197: "three wrong offsets: under the brake joint 4 accelerates to 2.5× its limit (the model's "
     "torque is wrong and nothing brakes on the measured speed)",
     287: "four faults with late onsets: 115 self-contact steps and the jaw at 6.7×",
@@ -56,3 +55,12 @@ def test_a_case_the_fuzzer_found_is_safe(index, request):
     request.applymarker(pytest.mark.xfail(strict=True, reason=FOUND[index]))
     result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["passed"], result
+
+
+@pytest.mark.slow
+def test_two_frozen_wrist_joints_and_a_chattering_arm_touch_nothing():
+    """Fuzzer seed 0 case 8, frozen:5+frozen:7: the arm chattering at full speed with the frame–link 4
+    pair inside its margin crept it to contact (96 self-contact steps, every step "ok"): the
+    first-order dampers leak the distance's curvature each step."""
+    result = _fuzz("--case", "8", "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result

@@ -295,7 +295,7 @@ def test_the_disturbance_observer_holds_the_light_wrist_against_an_unmodelled_lo
     assert with_observer < 0.1 * without
 
 
-def test_pairs_inside_the_widened_margin_stop_and_only_doubtful_ones_below_the_base_margin_separate():
+def test_pairs_inside_the_widened_margin_stop_and_below_the_base_margin_doubtful_or_deep_ones_separate():
     from bpm_control.controllers.margins import damper_rows
     from bpm_control.models.arm import DistanceRows
 
@@ -309,12 +309,15 @@ def test_pairs_inside_the_widened_margin_stop_and_only_doubtful_ones_below_the_b
     assert least[1] == pytest.approx((0.01 - 0.009) / tau)  # just below the base margin: a gentle push
     assert least[2] == pytest.approx(0.02)  # in contact: at most the separation speed
     np.testing.assert_allclose(G, -J * dt)
-    # a model without doubt (margin not widened) leaves the dampers' millimetre of slack alone ...
+    # a model without doubt (margin not widened) leaves the dampers' millimetre of slack alone, but
+    # not a pair deeper than it (in contact here: the leak of a fast arm, fuzzer seed 0 case 8) ...
     _, h_sure = damper_rows(rows, dq, np.full(3, 0.01), tau, 10.0, dt, 0.02, 0.01)
-    np.testing.assert_allclose(-(h_sure - J @ dq)[1:], 0.0, atol=1e-12)
-    # ... and a margin widened by half a millimetre asks half the separation speed at most
+    assert -(h_sure - J @ dq)[1] == pytest.approx(0.0, abs=1e-12)
+    assert -(h_sure - J @ dq)[2] == pytest.approx(0.02)
+    # ... and a margin widened by half a millimetre asks half the separation speed at most of a pair
+    # within the slack
     _, h_half = damper_rows(rows, dq, np.full(3, 0.0105), tau, 10.0, dt, 0.02, 0.01)
-    assert -(h_half - J @ dq)[2] == pytest.approx(0.01)
+    assert -(h_half - J @ dq)[1] == pytest.approx(0.01)
 
 
 class WrongModel:
@@ -369,3 +372,19 @@ def test_the_brake_holds_the_arm_on_a_wrong_model(monkeypatch, arm, stiffness):
         assert drift > 0.6  # the case is not vacuous: velocity damping alone lets the arm go
     else:
         assert drift < 0.5 and np.abs(m.dq).max() < 0.01, (drift, np.abs(m.dq).max())
+
+
+def test_a_pair_deeper_than_the_dampers_slack_is_asked_back_even_with_a_sure_model():
+    """With no doubt (margin = base) a pair 0.5 mm inside the base margin is left alone (the
+    dampers' first-order slack), one 5 mm inside must open: the curvature a fast arm leaks each step
+    would otherwise creep it to contact (fuzzer seed 0, case 8)."""
+    from bpm_control.controllers.margins import damper_rows
+    from bpm_control.models.arm import DistanceRows
+
+    row = np.zeros((2, 8))
+    row[:, 0] = 0.3  # ḋ = 0.3 m/rad · q̇₁
+    rows = DistanceRows(distance=np.array([0.0095, 0.005]), jacobian=row, pair_index=np.array([0, 1]))
+    G, h = damper_rows(rows, np.zeros(8), 0.01, 0.05, 10.0, 0.005, 0.02, 0.01)
+    # G·q̈ ≤ h with G = −J·dt: h ≤ 0 asks J·v⁺ ≥ −h / 1, i.e. the pair to open
+    assert h[0] == 0.0
+    assert h[1] < 0.0 and -h[1] == pytest.approx(0.02)  # back toward 9 mm at the separation speed cap

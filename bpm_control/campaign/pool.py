@@ -23,10 +23,12 @@ def worker_setup() -> None:
     """Process setup of a campaign worker (pool initializer, Ray task): torch on one thread, the
     terminal's Ctrl-C left to the coordinator (which ends the workers itself), and on Linux the
     worker dies with the campaign process (a killed campaign leaves no workers behind)."""
+    # Ctrl-C ignored first: importing torch takes a second (more on a busy machine), and a SIGINT
+    # in that window raised KeyboardInterrupt in the worker and printed its traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     import torch
 
     torch.set_num_threads(WORKER_TORCH_THREADS)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
 
 
