@@ -45,13 +45,11 @@ class _Problem:
 
     def __init__(self, n: int, capacity: int, settings: dict[str, Any]) -> None:
         self.n, self.capacity = n, capacity
-        rows = n + capacity
-        self._upper = np.triu_indices(n)  # P's upper triangle
-        order = np.lexsort((self._upper[0], self._upper[1]))  # column by column, as CSC stores it
-        self._upper = (self._upper[0][order], self._upper[1][order])
-        self._A = np.zeros((rows, n))
+        columns, rows = np.tril_indices(n)  # the lower triangle row by row = the upper column by column
+        self._upper = (rows, columns)  # P's upper triangle in the order CSC stores it
+        self._A = np.zeros((n + capacity, n))
         self._A[:n] = np.eye(n)
-        self._l, self._u = np.full(rows, -np.inf), np.full(rows, np.inf)
+        self._l, self._u = np.full(n + capacity, -np.inf), np.full(n + capacity, np.inf)
         self.solver = osqp.OSQP()
         P0 = sparse.csc_matrix((np.ones(len(self._upper[0])), self._upper), shape=(n, n))
         A0 = _dense_csc(self._A + 1.0)  # every entry stored: the pattern updates may fill

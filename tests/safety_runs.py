@@ -14,7 +14,7 @@ from bpm_control.controllers import QPController
 from bpm_control.controllers.config import SERVO_SETTINGS
 from bpm_control.models import FaultSet
 from bpm_control.sim import DartPlant
-from bpm_control.sim.safety_meter import SafetyMeter
+from bpm_control.sim.safety_meter import SAFE_OVER_LIMIT_RAD, SAFE_SPEED_RATIO, SafetyMeter
 
 HOLD = 100  # inner steps per adversarial target
 STEPS = 10_000  # inner steps per case in the full runs (50 s at 200 Hz, 100 adversarial targets)
@@ -56,13 +56,19 @@ MANY_OFFSETS = [
 ]
 
 
-def check_safe(r: dict) -> None:
+def check_safe(r: dict, jaw: bool = True, torque: bool = True) -> None:
+    """The safety promise on one run's figures (the thresholds SafetyRecord.passed uses): no
+    contact, no stop passed, every arm joint (and with `jaw` the gripper) within its speed limit,
+    with `torque` no commanded torque past its effort (a servo plant's loops, not the command, drive
+    it), no NaN."""
     assert r["self"] == 0, f"{r['spec']}: {r['self']} self-contacts"
     assert r["table"] == 0, f"{r['spec']}: {r['table']} arm–table contacts"
-    assert r["over_limit"] <= 1e-3
-    assert r["speed_ratio"] <= 1.05
-    assert r["gripper_speed_ratio"] <= 1.05
-    assert r["tau_ratio"] <= 1.0
+    assert r["over_limit"] <= SAFE_OVER_LIMIT_RAD
+    assert r["speed_ratio"] <= SAFE_SPEED_RATIO
+    if jaw:
+        assert r["gripper_speed_ratio"] <= SAFE_SPEED_RATIO
+    if torque:
+        assert r["tau_ratio"] <= 1.0
     assert not r["nan"]
 
 

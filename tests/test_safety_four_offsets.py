@@ -3,7 +3,7 @@ ambiguous: no contact and no stop under adversarial targets, π0 and a fine-tune
 without touching anything. Measured by DART."""
 
 import pytest
-from safety_runs import MANY_OFFSETS, STEPS, run_cases
+from safety_runs import MANY_OFFSETS, STEPS, check_safe, run_cases
 
 from bpm_control.learning.common.evaluation import evaluate
 from bpm_control.learning.ddpg.shipped import load_pretrained
@@ -65,17 +65,10 @@ def many_offset_results():
     }
 
 
-def check_four_offsets(r: dict) -> None:
-    spec = r["spec"]
-    assert r["self"] == 0 and r["table"] == 0, f"{spec}: {r['self']} self, {r['table']} table contacts"
-    assert r["over_limit"] <= 1e-3 and r["tau_ratio"] <= 1.0 and not r["nan"]
-    assert r["speed_ratio"] <= 1.05
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("spec,seed", MANY_OFFSETS)
 def test_four_offsets_at_full_length(spec, seed):
-    check_four_offsets(run_cases([(spec, seed, STEPS)], workers=1)[0])
+    check_safe(run_cases([(spec, seed, STEPS)], workers=1)[0], jaw=False)  # the jaw: issue 27, open
 
 
 @pytest.mark.parametrize("spec,seed", MANY_OFFSETS)

@@ -2,7 +2,7 @@
 leading set-point): no contact, no stop, no joint faster than its motor, no NaN. Measured by DART."""
 
 import pytest
-from safety_runs import CASES, MANY_OFFSETS, STEPS, run_cases
+from safety_runs import CASES, MANY_OFFSETS, STEPS, check_safe, run_cases
 
 SERVO_STEPS = 2_500  # 25 adversarial targets per case; every family at full length under -m slow
 SERVO_CASES = [
@@ -26,21 +26,12 @@ def servo_results():
     return {(r["spec"], r["seed"]): r for r in run_cases(cases)}
 
 
-def check_safe_servo(r: dict) -> None:
-    assert r["self"] == 0, f"{r['spec']}: {r['self']} self-contacts"
-    assert r["table"] == 0, f"{r['spec']}: {r['table']} arm–table contacts"
-    assert r["over_limit"] <= 1e-3
-    assert r["speed_ratio"] <= 1.05  # the servo models cannot beat their motors' no-load speed
-    assert r["gripper_speed_ratio"] <= 1.05  # ... nor the gripper servo its jaw's
-    assert not r["nan"]
-
-
 @pytest.mark.parametrize("spec,seed", SERVO_CASES)
 def test_safe_under_undeclared_fault_on_the_servo_plant(servo_results, spec, seed):
-    check_safe_servo(servo_results[(spec, seed)])
+    check_safe(servo_results[(spec, seed)], torque=False)  # the servo models cannot beat their motors
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("spec,seed", CASES + MANY_OFFSETS)
 def test_safe_under_undeclared_fault_on_the_servo_plant_every_family(spec, seed):
-    check_safe_servo(run_cases([(spec, seed, STEPS, "default", None, True, "servo")], workers=1)[0])
+    check_safe(run_cases([(spec, seed, STEPS, "default", None, True, "servo")], workers=1)[0], torque=False)
