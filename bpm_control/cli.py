@@ -23,6 +23,7 @@ from bpm_control.cli_types import (
     seconds,
     seed,
 )
+from bpm_control.learning.common.seeds import SPLITS
 
 TORCH_THREADS = 1  # one core per process: campaign workers run side by side
 LOG_LEVELS = ("debug", "info", "warning", "error")
@@ -343,16 +344,21 @@ def _evaluate(args: argparse.Namespace) -> int:
         args.eval_episodes,
         library_dir,
         not args.no_leave_out,
+        args.split,
     )  # validates first
     check_writable(out)
     if not args.force_new:  # a report this command cannot resume is refused before minutes of pretraining
         check_resume(
             load_report(out / "report.json"),
-            spec_config(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes),
+            spec_config(
+                modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes, split=args.split
+            ),
         )
     t = time.perf_counter()
     library = _campaign_library(args, modes, methods, library_dir)
-    config = spec_config(modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes, library)
+    config = spec_config(
+        modes, degrees, args.seeds, methods, args.episodes, args.eval_episodes, library, args.split
+    )
     report = run_campaign(
         out,
         specs,
@@ -362,6 +368,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         address=args.address,
         progress=not args.json,
         force_new=args.force_new,
+        allow_mixed=args.allow_mixed,
     )
     figures = write_figures(report, out)
     claims = claims_table(report)
@@ -464,6 +471,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--seeds", type=count(1, MAX_SEEDS), default=3, help="seeds per (mode, degree) cell")
     ev.add_argument(
+        "--split",
+        choices=list(SPLITS),
+        default="dev",
+        help="the run seeds: dev (for choosing settings) or test (the shipped campaign's, disjoint)",
+    )
+    ev.add_argument(
         "--methods",
         default=",".join(CAMPAIGN_METHODS),
         help=f"comma-separated, from {', '.join(METHOD_NAMES)}",
@@ -487,6 +500,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument(
         "--force-new", action="store_true", help="start over although OUT/report.json has other settings"
+    )
+    ev.add_argument(
+        "--allow-mixed",
+        action="store_true",
+        help="resume although OUT/report.json holds runs of another commit (claims.md lists them)",
     )
     ev.add_argument("--json", action="store_true", help=JSON_HELP)
     ev.set_defaults(func=_evaluate)

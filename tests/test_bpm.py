@@ -529,7 +529,7 @@ def test_the_learners_own_episodes_bootstrap_like_plain_ddpg():
         assert float(bpm.bias_term(s2, torch.zeros(8, ACT), batch)) == 0.0
 
 
-def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_on_td_evidence():
+def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_is_judged_by_its_own_critic():
     bpm = BPM(
         make_prior(critic_value=-2.0, action=[0.1, 0.0]),
         BPMConfig(model_proposes=True),
@@ -551,10 +551,41 @@ def test_the_model_candidate_acts_alone_is_credited_its_outcome_and_never_loses_
     )
     assert moved[3] - moved[0] == pytest.approx(credit, rel=1e-6)  # only the actor that acted is credited
     assert moved[0] == pytest.approx(moved[1]) and moved[1] == pytest.approx(moved[2])
+    # an episode the model did not execute: its β mass stays, the others move among themselves
     before = bpm.belief.log_posterior.copy()
     bpm.fold_evidence(transitions(50, reward=-1.0, seed=4), td_steps=1)
+    after = bpm.belief.log_posterior
+    assert after[3] == pytest.approx(before[3], abs=1e-12)
+    assert np.ptp((after - before)[:3]) > 0.1  # the critics' evidence did move the others
+    # an episode it executed: scored by its own critic Q_m, here one that mispredicts every value
+    from bpm_control.learning.bpm.model_critic import ModelCritic
+
+    steps = transitions(50, reward=-1.0, seed=5)
+    episode = ModelCritic.stack(steps, [np.array([-0.4, 0.3])] * len(steps))
+    with torch.no_grad():
+        bpm.model_critic.critic.net[-1].bias.add_(50.0)
+    before = bpm.belief.log_posterior.copy()
+    bpm.fold_evidence(steps, td_steps=1, model_episode=episode)
     moved = bpm.belief.log_posterior - before
-    assert moved[3] >= moved[:3].max() - 1e-9  # per transition the smallest residual of any critic
+    cap = BPMConfig().episode_cap * len(steps) / bpm.belief.n_ref
+    assert moved[3] == pytest.approx(moved[:3].max() - cap, abs=1e-6)  # the largest loss one episode allows
+
+
+def test_the_model_critic_learns_on_the_models_own_episodes_only():
+    """A `bpm-model` run on the point mass: Q_m trains on exactly the model's transitions, one TD
+    step per transition, and the learner's episodes leave it untouched."""
+    bpm = BPM(
+        make_prior(critic_value=-2.0, action=[0.1, 0.0]),
+        BPMConfig(model_proposes=True, model_belief=0.45, learner_belief=0.45, learning_starts=10_000),
+        seed=3,
+    )
+    bpm._model_policy = lambda obs: np.array([0.5, -0.5])
+    bpm._attach_model = lambda env: None
+    bpm.learn(PointMassReach(horizon=10), 6, progress=False)
+    by_model = [e for e in bpm.episodes if e["proposer"] == bpm.model_index]
+    assert 0 < len(by_model) < 6  # both kinds of episode happened
+    steps = sum(e["steps"] for e in by_model)
+    assert len(bpm.model_critic) == steps and bpm.model_critic.updates == steps
 
 
 def test_the_belief_fault_model_follows_the_estimators_belief_not_the_injected_faults():

@@ -115,16 +115,83 @@ def test_bad_campaign_input_fails_before_any_work(argv, message, capsys, tmp_pat
     assert not (tmp_path / "out" / "report.json").exists()
 
 
-def test_ray_executor_on_a_local_instance(tmp_path):
+def _without_times(run: dict) -> dict:
+    return {k: v for k, v in run.items() if k not in ("wall_s",)}
+
+
+def test_ray_and_the_process_pool_give_identical_runs(tmp_path):
+    """The same specs on a local Ray instance and on the process pool: the same runs, field for field
+    (wall times aside)."""
     ray = pytest.importorskip("ray")
+    specs = plan(**{**TINY, "seeds": 1})
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        specs = plan(**{**TINY, "seeds": 1})
-        report = run_campaign(tmp_path, specs, spec_config(**TINY), executor="ray", progress=False)
+        by_ray = run_campaign(tmp_path / "ray", specs, spec_config(**TINY), executor="ray", progress=False)
     finally:
         ray.shutdown()
-    jsonschema.validate(report, schema())
-    assert len(report["runs"]) == 2
+    by_pool = run_campaign(tmp_path / "pool", specs, spec_config(**TINY), workers=2, progress=False)
+    jsonschema.validate(by_ray, schema())
+    assert len(by_ray["runs"]) == 2
+    assert [_without_times(r) for r in by_ray["runs"]] == [_without_times(r) for r in by_pool["runs"]]
+
+
+def test_the_report_records_where_it_came_from_and_resume_refuses_another_commit(tmp_path):
+    from bpm_control.campaign.report import load_report
+    from bpm_control.provenance import git_state
+
+    small = {**TINY, "seeds": 1, "methods": ["oracle"]}
+    specs = plan(**small)
+    report = run_campaign(tmp_path, specs, spec_config(**small), workers=1, progress=False)
+    source = git_state()
+    p = report["provenance"]
+    assert (p["commit"], p["dirty"]) == (source["commit"], source["dirty"])
+    recorded = ("package_version", "python", "packages", "cpu_model", "cpu_cores", "started_utc", "ended_utc")
+    assert all(p[key] for key in recorded)
+    assert p["packages"]["torch"].startswith("2.")
+    (run,) = report["runs"]
+    assert run["settings_digest"] == specs[0].digest() and run["commit"] == source["commit"]
+    path = tmp_path / "report.json"
+    on_disk = json.loads(path.read_text())
+    on_disk["runs"][0]["commit"] = "0" * 40
+    path.write_text(json.dumps(on_disk))
+    with pytest.raises(ValueError, match="came from commit 0000000000"):
+        run_campaign(tmp_path, specs, spec_config(**small), workers=1, progress=False)
+    kept = run_campaign(tmp_path, specs, spec_config(**small), workers=1, progress=False, allow_mixed=True)
+    assert kept["runs"][0]["commit"] == "0" * 40  # nothing rerun: the old run kept, and named
+    assert "Runs by commit: 0000000000" in claims_table(kept)
+    on_disk["runs"][0]["settings_digest"] = "f" * 64
+    path.write_text(json.dumps(on_disk))
+    with pytest.raises(ValueError, match="made with other settings"):
+        run_campaign(tmp_path, specs, spec_config(**small), workers=1, progress=False, allow_mixed=True)
+    assert load_report(path)["runs"][0]["settings_digest"] == "f" * 64  # refused before any change
+
+
+def test_each_cell_draws_its_own_evaluation_targets_the_same_for_all_its_methods(tmp_path):
+    cells = dict(modes=["frozen"], degrees=[1, 2], seeds=1, methods=["oracle", "pi0"], episodes=0)
+    report = run_campaign(
+        tmp_path, plan(**cells, eval_episodes=2), spec_config(**cells, eval_episodes=2), progress=False
+    )
+    targets = {(r["degree"], r["method"]): r["eval_targets"] for r in report["runs"]}
+    assert all(len(t) == 2 and len(t[0]) == 3 for t in targets.values())
+    assert targets[(1, "oracle")] == targets[(1, "pi0")] and targets[(2, "oracle")] == targets[(2, "pi0")]
+    assert targets[(1, "oracle")] != targets[(2, "oracle")]
+
+
+def test_seed_splits_are_disjoint_and_a_campaign_runs_on_its_splits_seeds():
+    from bpm_control.learning.common.seeds import (
+        SPLITS,
+        cell_evaluation_seed,
+        split_seeds,
+        training_episode_seed,
+    )
+
+    assert not set(SPLITS["dev"]) & set(SPLITS["test"]) and 0 not in SPLITS["dev"]
+    assert {s.seed for s in plan(**TINY, split="test")} == set(split_seeds("test", 2)) == {1000, 1001}
+    assert {s.seed for s in plan(**TINY)} == {1, 2}
+    highest_training = training_episode_seed(max(SPLITS["test"]), 10**6)
+    assert cell_evaluation_seed("frozen", 1, 1, 0) > highest_training
+    with pytest.raises(ValueError, match="unknown seed split 'train'"):
+        plan(**TINY, split="train")
 
 
 def _run(method, mode, degree, seed, success, to_success=3):

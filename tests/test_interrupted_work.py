@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from bpm_control.cli import main
+from bpm_control.learning.common.seeds import split_seeds
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,7 +81,7 @@ def test_evaluate_stops_on_sigint_within_seconds_and_resumes_without_repeating_a
     )
     assert main(evaluate_args(tmp_path, seeds=4, eval_episodes=3)) == 0
     final = _recorded(report)
-    assert sorted(r["seed"] for r in final) == [0, 1, 2, 3]
+    assert sorted(r["seed"] for r in final) == split_seeds("dev", 4)
     for run in kept:  # the finished runs were kept as they were, not run again
         assert run in final
 

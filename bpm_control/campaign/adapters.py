@@ -8,7 +8,7 @@ the run (`run.py`) knows no method by name.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -20,8 +20,9 @@ from bpm_control.learning.baselines.oracle import Oracle
 from bpm_control.learning.bpm import MemberInfo
 from bpm_control.learning.bpm.bpm import BPM
 from bpm_control.learning.bpm.config import BPMConfig
+from bpm_control.learning.bpm.model_candidate import belief_reach
 from bpm_control.learning.common.evaluation import evaluate
-from bpm_control.learning.common.seeds import ORACLE_TRIAL_OFFSET
+from bpm_control.learning.common.seeds import training_episode_seed
 from bpm_control.learning.ddpg.ddpg import DDPG
 from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
@@ -37,7 +38,7 @@ class Adapter(Protocol):
 
     def policy(self, env: ReachEnv) -> Policy: ...
 
-    def summary(self) -> dict: ...
+    def summary(self) -> dict: ...  # with "deployed": what `policy` hands to the evaluation
 
     def save(self, path: str | Path) -> None: ...
 
@@ -48,7 +49,8 @@ def _no_policy_file(name: str) -> None:
 
 @dataclass
 class FixedPolicy:
-    """A policy that does not adapt (π0, the oracle): its trial episodes are plain episodes."""
+    """A policy that does not adapt (π0, the model, the oracle): its "adaptation" episodes are plain
+    episodes on the learners' training targets."""
 
     name: str
     make_policy: Callable[[ReachEnv], Policy]
@@ -62,8 +64,8 @@ class FixedPolicy:
                 self.make_policy(env),
                 env,
                 episodes,
-                seed=self.seed + ORACLE_TRIAL_OFFSET,
                 first=len(self.records),
+                reset_seed=lambda k: training_episode_seed(self.seed, k),
             )
             self.records += trial["episodes"]
         return self.records
@@ -72,7 +74,7 @@ class FixedPolicy:
         return self.make_policy(env)
 
     def summary(self) -> dict:
-        return {}
+        return {"deployed": self.name}
 
     def save(self, path: str | Path) -> None:
         _no_policy_file(self.name)
@@ -94,7 +96,7 @@ class DDPGAdapter:
         return self.agent.act
 
     def summary(self) -> dict:
-        return {}
+        return {"deployed": "learner"}
 
     def save(self, path: str | Path) -> None:
         self.agent.save(path, with_buffer=False)
@@ -128,13 +130,14 @@ class BPMAdapter(_EpisodeLearner):
     def summary(self) -> dict:
         a = self.agent
         return {
+            "deployed": "model" if a.deploys_model else "learner",
             "bpm": {
                 "members": a.member_names,
                 "learner_prior": a.member_names[a.learner_prior],
                 "accept_rate": [e["accept_rate"] for e in a.episodes],
                 "proposer": [a.member_names[e["proposer"]] for e in a.episodes],
                 "beta": [e["beta"] for e in a.episodes],
-            }
+            },
         }
 
     def save(self, path: str | Path) -> None:
@@ -155,7 +158,10 @@ class LibraryFinetuneAdapter(_EpisodeLearner):
 
     def summary(self) -> dict:
         a = self.agent
-        return {"selected_prior": None if a.selected is None else a.ensemble.infos[a.selected].name}
+        return {
+            "deployed": "learner",
+            "selected_prior": None if a.selected is None else a.ensemble.infos[a.selected].name,
+        }
 
     def save(self, path: str | Path) -> None:
         self.agent.learner.save(path, with_buffer=False)
@@ -168,7 +174,7 @@ class ITAEAdapter(_EpisodeLearner):
     agent: ITAE
 
     def summary(self) -> dict:
-        return {}
+        return {"deployed": "itae"}
 
     def save(self, path: str | Path) -> None:
         _no_policy_file("itae")
@@ -192,10 +198,9 @@ class BuildArgs:
         return self.prior
 
 
-def _bpm(filtered: bool) -> Callable[[BuildArgs], Adapter]:
+def _bpm(filtered: bool, model: bool) -> Callable[[BuildArgs], Adapter]:
     def build(a: BuildArgs) -> Adapter:
-        config = a.bpm_config or BPMConfig()
-        config.filter = filtered
+        config = replace(a.bpm_config or BPMConfig(), filter=filtered, model_proposes=model)
         return BPMAdapter(BPM(a.pi0(), config, seed=a.seed, library=a.members, library_infos=a.infos))
 
     return build
@@ -207,14 +212,16 @@ def _pi0(a: BuildArgs) -> Adapter:
 
 
 BUILDERS: dict[str, Callable[[BuildArgs], Adapter]] = {
-    "bpm": _bpm(True),
-    "bpm-nofilter": _bpm(False),
+    "bpm": _bpm(True, False),
+    "bpm-model": _bpm(True, True),
+    "bpm-nofilter": _bpm(False, False),
     "ddpg-finetune": lambda a: DDPGAdapter(ddpg_finetune(a.pi0(), a.seed)),
     "ddpg-finetune-library": lambda a: LibraryFinetuneAdapter(
         LibraryFinetune(a.pi0(), a.members, a.infos, a.bpm_config, a.seed)
     ),
     "ddpg-scratch": lambda a: DDPGAdapter(ddpg_scratch(a.pi0().obs_dim, a.pi0().act_dim, a.seed)),
     "itae": lambda a: ITAEAdapter(ITAE(seed=a.seed)),
+    "model": lambda a: FixedPolicy("model", belief_reach, a.seed),
     "oracle": lambda a: FixedPolicy("oracle", lambda env: Oracle(env), a.seed),
     "pi0": _pi0,
 }

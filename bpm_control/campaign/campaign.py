@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from functools import lru_cache
 from pathlib import Path
@@ -23,9 +25,11 @@ from bpm_control.campaign.report import (
 )
 from bpm_control.learning.common.files import directory_lock, remove_stale_temporaries
 from bpm_control.learning.common.interrupts import Interrupted
+from bpm_control.learning.common.seeds import split_seeds
 from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITION_M
 from bpm_control.models import MODES, FaultSet
 from bpm_control.models.faults import check_modes
+from bpm_control.provenance import git_state, now_utc, provenance
 
 logger = logging.getLogger(__name__)
 
@@ -46,6 +50,14 @@ class RunSpec:
     def key(self) -> tuple:
         return (self.method, self.mode, self.degree, self.seed)
 
+    def digest(self) -> str:
+        """SHA-256 of the run's full settings: this spec and BPM's configuration (what a run that
+        claims to be this one must have been made with)."""
+        from bpm_control.learning.bpm.config import BPMConfig
+
+        settings = {**asdict(self), "bpm_config": asdict(BPMConfig())}
+        return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+
 
 def draw_faults(mode: str, degree: int, seed: int) -> FaultSet:
     """The faulty joints of (mode, degree, seed): the same for every method, so they compare fairly."""
@@ -61,7 +73,10 @@ def plan(
     eval_episodes: int,
     library: str | None = None,
     leave_out: bool = True,
+    split: str = "dev",
 ) -> list[RunSpec]:
+    """Every (mode, degree, seed, method) run, on the first `seeds` run seeds of `split`."""
+    run_seeds = split_seeds(split, seeds) if seeds >= 1 else []
     for m in methods:
         check_method(m)
     check_modes(modes)
@@ -86,7 +101,7 @@ def plan(
         )
         for mode in modes
         for degree in degrees
-        for seed in range(seeds)
+        for seed in run_seeds
         for method in methods
     ]
 
@@ -117,7 +132,16 @@ def execute(spec: RunSpec) -> dict:
         leave_out=spec.leave_out,
     )
     run["mode"], run["degree"] = spec.mode, spec.degree
+    run["settings_digest"] = spec.digest()
+    run.update(_source())
     return run
+
+
+@lru_cache(maxsize=1)
+def _source() -> dict:
+    """The commit (and dirty flag) of the code a worker runs: recorded in each of its runs."""
+    state = git_state()
+    return {"commit": state["commit"], "dirty": state["dirty"]}
 
 
 def check_writable(out: Path, flag: str = "--out") -> None:
@@ -140,12 +164,15 @@ def run_campaign(
     address: str | None = None,
     progress: bool = True,
     force_new: bool = False,
+    allow_mixed: bool = False,
 ) -> dict:
-    """Run what `out/report.json` does not hold yet; rewrite the report after every finished run."""
+    """Run what `out/report.json` does not hold yet; rewrite the report after every finished run.
+    Recorded runs from another commit, or with other settings, are refused (with `allow_mixed`,
+    runs of other commits are kept and claims.md lists which came from which)."""
     out = Path(out)
     check_writable(out)
     with directory_lock(out, "campaign directory"):
-        return _run_locked(out, specs, config, workers, executor, address, progress, force_new)
+        return _run_locked(out, specs, config, workers, executor, address, progress, force_new, allow_mixed)
 
 
 def _run_locked(
@@ -157,6 +184,7 @@ def _run_locked(
     address: str | None,
     progress: bool,
     force_new: bool,
+    allow_mixed: bool,
 ) -> dict:
     path = out / "report.json"
     remove_stale_temporaries(path)  # a killed campaign's half-written reports (we hold the lock)
@@ -164,6 +192,8 @@ def _run_locked(
         set_aside(path)
     existing = check_resume(load_report(path), config)
     runs = list(existing["runs"]) if existing else []
+    check_recorded_runs(runs, specs, _source(), allow_mixed)
+    started = (existing or {}).get("provenance", {}).get("started_utc") or now_utc()
     done = {run_key(r) for r in runs}
     todo = [s for s in specs if s.key not in done]
     config = {**config, "runs_planned": len(specs)}
@@ -181,7 +211,7 @@ def _run_locked(
 
     def finished(run: dict) -> None:
         runs.append(run)
-        write_json_atomic(make_report(config, runs), path)
+        write_json_atomic(make_report(config, runs, provenance(started)), path)
         bar.update(1)
         logger.info(
             "run %s %s seed %s: evaluation success %.2f in %.0f s (%d of %d recorded)",
@@ -202,17 +232,39 @@ def _run_locked(
         else:
             raise ValueError(f"unknown executor {executor!r}; expected 'process' or 'ray'")
     except Interrupted as stop:
-        write_json_atomic(
-            make_report(config, runs), path
-        )  # every finished run, whatever the signal cut short
+        # every finished run, whatever the signal cut short
+        write_json_atomic(make_report(config, runs, provenance(started)), path)
         stop.progress = f"{len(runs)} of {len(specs)} runs recorded in {path}"
         logger.warning("campaign stopped by a signal: %s", stop.progress)
         raise
     finally:
         bar.close()
-    report = make_report(config, runs)
+    report = make_report(config, runs, provenance(started))
     write_json_atomic(report, path)
     return report
+
+
+def check_recorded_runs(runs: list[dict], specs: list[RunSpec], source: dict, allow_mixed: bool) -> None:
+    """One error for a recorded run this campaign would not have made: other settings (its digest),
+    or (unless `allow_mixed`) another commit or a dirty tree than the code running now."""
+    digests = {s.key: s.digest() for s in specs}
+    for run in runs:
+        key = run_key(run)
+        name = f"{run['method']} {run['mode']} degree {run['degree']} seed {run['seed']}"
+        if key in digests and run.get("settings_digest") != digests[key]:
+            raise ValueError(
+                f"report.json's run {name} was made with other settings (digest "
+                f"{str(run.get('settings_digest'))[:12]}, now {digests[key][:12]}); use another --out, "
+                "or --force-new to start over"
+            )
+        if allow_mixed:
+            continue
+        if (run.get("commit"), run.get("dirty")) != (source["commit"], source["dirty"]):
+            raise ValueError(
+                f"report.json's run {name} came from commit {run.get('commit')} (dirty: {run.get('dirty')}), "
+                f"not {source['commit']} (dirty: {source['dirty']}); rerun at one commit with another "
+                "--out or --force-new, or keep both with --allow-mixed"
+            )
 
 
 def set_aside(path: Path) -> Path | None:
@@ -261,6 +313,7 @@ def spec_config(
     episodes: int,
     eval_episodes: int,
     library: dict | None = None,
+    split: str = "dev",
 ) -> dict:
     """The campaign's settings as report.json records them (a resume with other settings is refused)."""
     from dataclasses import asdict
@@ -271,6 +324,8 @@ def spec_config(
         "modes": modes,
         "degrees": degrees,
         "seeds": seeds,
+        "split": split,
+        "run_seeds": split_seeds(split, seeds),
         "methods": methods,
         "episodes": episodes,
         "eval_episodes": eval_episodes,
@@ -285,6 +340,7 @@ SETTINGS_COMPARED = (
     "modes",
     "degrees",
     "seeds",
+    "split",
     "methods",
     "episodes",
     "eval_episodes",

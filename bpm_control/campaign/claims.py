@@ -209,6 +209,7 @@ def claims_table(report: dict) -> str:
         comparisons_table(report),
         cost_line(report),
         solver_error_line(report),
+        source_line(report),
     ]
     return "\n".join(lines) + "\n"
 
@@ -289,6 +290,18 @@ def comparisons_table(report: dict) -> str:
             )
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def source_line(report: dict) -> str:
+    """Which commit made the runs (several only where a resume was told `--allow-mixed`)."""
+    counts: dict[str, int] = {}
+    for r in report["runs"]:
+        name = f"{str(r.get('commit'))[:10]}{' (dirty)' if r.get('dirty') else ''}"
+        counts[name] = counts.get(name, 0) + 1
+    if not counts:
+        return ""
+    listed = ", ".join(f"{c} ({n} run{'s' * (n != 1)})" for c, n in sorted(counts.items()))
+    return f"\n\nRuns by commit: {listed}."
 
 
 def cost_line(report: dict) -> str:

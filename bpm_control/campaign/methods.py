@@ -21,7 +21,15 @@ METHODS: dict[str, Method] = {
     for m in (
         Method(
             "bpm",
-            "Bayesian Policy Morphing: ensemble of π0 + library priors, learning critics, filter",
+            "Bayesian Policy Morphing (the paper's Algorithm 1): π0 + library priors and the learner, "
+            "learning critics, filter",
+            True,
+            True,
+            True,
+        ),
+        Method(
+            "bpm-model",
+            "BPM with the fault estimator's model-based reach as one more candidate (its own critic)",
             True,
             True,
             True,
@@ -37,6 +45,7 @@ METHODS: dict[str, Method] = {
         ),
         Method("ddpg-scratch", "DDPG from scratch on the faulted arm", True, False, True),
         Method("itae", "Intelligent Trial and Error: MAP-Elites map of the healthy arm + GP", False),
+        Method("model", "the model-based reach on the fault estimator's belief alone, no learning", False),
         Method(
             "oracle",
             "told the faults: fault-aware IK, the QP with the true fault model",
@@ -50,6 +59,8 @@ METHOD_NAMES: tuple[str, ...] = tuple(METHODS)
 LIBRARY_METHODS: tuple[str, ...] = tuple(m.name for m in METHODS.values() if m.uses_library)
 CAMPAIGN_METHODS: tuple[str, ...] = (
     "bpm",
+    "bpm-model",
+    "model",
     "bpm-nofilter",
     "ddpg-finetune",
     "ddpg-finetune-library",

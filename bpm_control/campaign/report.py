@@ -63,11 +63,13 @@ def controller_totals(runs: list[dict]) -> dict:
     return totals
 
 
-def make_report(config: dict, runs: list[dict]) -> dict:
+def make_report(config: dict, runs: list[dict], provenance: dict | None = None) -> dict:
+    """report.json: the settings, where it came from (`provenance`), the runs and their summaries."""
     runs = sorted(runs, key=run_key)
     return {
         "version": REPORT_VERSION,
         "config": config,
+        "provenance": provenance or {},
         "runs": runs,
         "summary": summarise(runs),
         "controller": controller_totals(runs),

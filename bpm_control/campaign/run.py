@@ -1,9 +1,11 @@
-"""One adaptation run (the report's run object): a method, a fault, N episodes with evaluations on
-fresh targets after 5, 10 and N episodes."""
+"""One adaptation run (the report's run object): a method, a fault, N episodes with evaluations after
+5, 10 and N episodes on the cell's own targets (the same at every checkpoint and for every method
+of the cell: a paired comparison)."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 
@@ -16,9 +18,10 @@ from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.library import PriorLibrary, fault_key
 from bpm_control.learning.common.episodes import summary_records
 from bpm_control.learning.common.evaluation import evaluate
+from bpm_control.learning.common.seeds import cell_evaluation_seed, evaluation_episode_seed
 from bpm_control.learning.ddpg.ddpg import DDPG
 from bpm_control.learning.tasks.reach_env import ReachEnv
-from bpm_control.models import FaultSet
+from bpm_control.models import MODES, FaultSet
 
 EVAL_CHECKPOINTS = (5, 10)  # evaluations after these many episodes, and after the last one
 
@@ -33,6 +36,15 @@ def episodes_to_success(records: list[dict]) -> int | None:
 
 def checkpoints(episodes: int) -> list[int]:
     return sorted({c for c in EVAL_CHECKPOINTS if c < episodes} | {episodes})
+
+
+def evaluation_seeds(faults: FaultSet, seed: int) -> Callable[[int], int]:
+    """Evaluation episode k's reset seed: the campaign cell's (mode, degree, seed) own targets for a
+    fault of one mode, else the seed's."""
+    mode = fault_key(faults)[0]
+    if mode in MODES:
+        return lambda k: cell_evaluation_seed(mode, len(faults), seed, k)
+    return lambda k: evaluation_episode_seed(seed, k)
 
 
 def _library_members(
@@ -83,6 +95,7 @@ def _run_record(
 ) -> dict:
     """The method-independent part of a run's record."""
     final = evals[episodes]
+    first = next(iter(evals.values()))
     return {
         "method": method,
         "mode": fault_key(faults)[0],
@@ -96,6 +109,7 @@ def _run_record(
         "eval_median_position_error_m": final["median_position_error_m"],
         "eval_self_contacts": sum(e["self_contacts"] for e in evals.values()),
         "eval_table_contacts": sum(e["table_contacts"] for e in evals.values()),
+        "eval_targets": first["targets"],
         "episodes_to_success": episodes_to_success(records),
         "prior": "library" if library_cost else "healthy",
         "wall_s": wall_s,
@@ -116,8 +130,8 @@ def run_adaptation(
     save_policy: str | Path | None = None,
     bpm_config: BPMConfig | None = None,
 ) -> dict:
-    """Adapt `method` to `faults` for `episodes` episodes, evaluating greedily on fresh targets after
-    5, 10 and `episodes` episodes."""
+    """Adapt `method` to `faults` for `episodes` episodes, evaluating greedily after 5, 10 and
+    `episodes` episodes on `eval_episodes` targets of the cell (`evaluation_seeds`)."""
     check_method(method)
     if episodes < 0:
         raise ValueError(f"episodes must be ≥ 0, got {episodes}")
@@ -134,7 +148,9 @@ def run_adaptation(
         if adapter.fixed and evals:  # a policy that does not adapt scores the same at every checkpoint
             evals[c] = next(iter(evals.values()))
         else:
-            evals[c] = evaluate(adapter.policy(eval_env), eval_env, eval_episodes, seed=seed)
+            evals[c] = evaluate(
+                adapter.policy(eval_env), eval_env, eval_episodes, reset_seed=evaluation_seeds(faults, seed)
+            )
     run = _run_record(method, faults, seed, records, evals, episodes, library_cost, time.perf_counter() - t)
     run.update(adapter.summary())
     counts = env.solve_counts.merged(eval_env.solve_counts)

@@ -80,11 +80,12 @@ class MemberBelief:
         b = self.beta
         return float(1.0 - (-(b * np.log(b)).sum()) / math.log(self.k))
 
-    def log_likelihood(self, residuals: np.ndarray) -> np.ndarray:
-        """Σ_i log N(δ_ik; 0, σ²), z² clipped, for residuals [K, n] (σ fitted first)."""
+    def log_likelihood(self, residuals: np.ndarray, rows: int | None = None) -> np.ndarray:
+        """Σ_i log N(δ_ik; 0, σ²), z² clipped, for residuals [rows (default K), n] (σ fitted first)."""
         residuals = np.asarray(residuals, dtype=np.float64)
-        if residuals.ndim != 2 or residuals.shape[0] != self.k:
-            raise ValueError(f"residuals must be [K={self.k}, n], got shape {residuals.shape}")
+        rows = self.k if rows is None else rows
+        if residuals.ndim != 2 or residuals.shape[0] != rows:
+            raise ValueError(f"residuals must be [{rows}, n], got shape {residuals.shape}")
         # median of δ² / 0.455 (the χ²₁ median) estimates σ² without the pull of outliers
         best = float((np.median(residuals**2, axis=1) / CHI2_1_MEDIAN).min())
         self.sigma2 = (
@@ -96,12 +97,23 @@ class MemberBelief:
         z2 = np.minimum(residuals**2 / self.sigma2, self.outlier_z**2)
         return (-0.5 * z2 - 0.5 * math.log(2 * math.pi * self.sigma2)).sum(axis=1)
 
-    def update(self, residuals: np.ndarray, weight: float = 1.0) -> np.ndarray:
+    def update(self, residuals: np.ndarray, weight: float = 1.0, neutral: int | None = None) -> np.ndarray:
         """Fold in the evidence of residuals [K, n] (one step or a whole episode), counted `weight`
-        times; returns β."""
-        loglik = self.log_likelihood(residuals)
+        times; returns β. With `neutral`, that candidate has no residuals (rows: the K − 1 others in
+        order): its likelihood is the others' mixture under the posterior, log Σ_{k≠i} p_k L_k / Σ_{k≠i}
+        p_k, which leaves its posterior mass where it was (exactly at T = 1, within `max_log_odds`)
+        while the others move among themselves."""
+        residuals = np.asarray(residuals, dtype=np.float64)
+        loglik = self.log_likelihood(residuals, self.k - (neutral is not None))
         relative = np.maximum(loglik - loglik.max(), -self.episode_cap * residuals.shape[1] / self.n_ref)
-        return self.add_log_likelihood(weight * relative)
+        relative = weight * relative
+        if neutral is not None:
+            if not 0 <= neutral < self.k:
+                raise ValueError(f"neutral candidate {neutral} outside 0..{self.k - 1}")
+            others = np.delete(self.log_posterior, neutral)
+            mixture = np.logaddexp.reduce(relative + others) - np.logaddexp.reduce(others)
+            relative = np.insert(relative, neutral, mixture)
+        return self.add_log_likelihood(relative)
 
     def add_log_likelihood(self, log_likelihood: np.ndarray) -> np.ndarray:
         """Fold in log P(observation | member k) for every k (any observation: TD residuals, an

@@ -2,7 +2,8 @@
 
     ensemble {(π_k, Q_k)}: π0 and the library's priors (other arms); actors fixed, critics learn here
     candidates: the ensemble and the learner itself (its current policy: a past policy update);
-                with `model_proposes` also the fault-aware IK under the safety layer's fault belief
+                with `model_proposes` also the fault-aware IK under the safety layer's fault belief,
+                judged by TD through its own critic Q_m (model_critic.py) on its own episodes only
     δ_k = r + γ·Q_k(s', π_k(s')) − Q_k(s, a)                         bootstrapped TD residuals
     β(k) ∝ β(k) · N(δ_k; 0, σ²)^(1/T), σ fitted, floor ε              confidence (eq. 2)
     β(k) ∝ β(k) · P(episode outcome | k suits the arm)               the executed actors' record
@@ -30,6 +31,7 @@ from tqdm import tqdm
 from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.ensemble import BehaviourEnsemble, MemberInfo, n_step_targets
 from bpm_control.learning.bpm.model_candidate import belief_reach
+from bpm_control.learning.bpm.model_critic import ModelCritic
 from bpm_control.learning.bpm.performance import error_log_likelihood, outcome_log_likelihood
 from bpm_control.learning.bpm.selection import episode_residuals, make_belief, select_prior, transitions_batch
 from bpm_control.learning.bpm.value_improvement import value_improvement_probability
@@ -84,6 +86,11 @@ class BPM:
             initial = np.append(np.full(k, (1 - sum(own)) / k), own)
         self.belief = make_belief(k + len(own), c, episode_steps, initial)
         self._model_policy = None  # the model candidate's ModelReach, bound to the env being adapted on
+        self.model_critic = (
+            ModelCritic(prior, c.member_critic_lr, prior.config.tau, c.member_batch_size, seed)
+            if c.model_proposes
+            else None
+        )
         self.learner = self._learner_from(prior)
         self.learner_prior = 0
         self.q0 = copy.deepcopy(prior.critic).eval()  # the fixed critic Q0, never updated
@@ -224,9 +231,13 @@ class BPM:
                 self.ensemble.update(self.learner.buffer.sample(self.config.member_batch_size, self.rng))
 
     # --- the confidence β --------------------------------------------------------------------------
-    def fold_evidence(self, transitions: list[tuple], td_steps: int = 1) -> None:
+    def fold_evidence(
+        self, transitions: list[tuple], td_steps: int = 1, model_episode: list[torch.Tensor] | None = None
+    ) -> None:
         """β and the critics' σ from the TD residuals of real (not relabelled) transitions (ρ's σ's
-        always from one-step residuals: they are the critics' own TD errors)."""
+        always from one-step residuals: they are the critics' own TD errors). The model candidate is
+        scored by its own critic on `model_episode` (the same transitions, stacked with its actions
+        at each next state, when it executed them); on other transitions its evidence is neutral."""
         batch = transitions_batch(transitions)
         one_step = self.ensemble.residuals(*batch).numpy()
         residuals = one_step if td_steps == 1 else episode_residuals(self.ensemble, transitions, td_steps)
@@ -234,12 +245,13 @@ class BPM:
         if self.config.learner_proposes:
             learner = learner_one_step if td_steps == 1 else self._learner_residuals(batch, td_steps)
             residuals = np.concatenate([residuals, learner.numpy()])
-        if self.config.model_proposes:
-            # the model has no critic, so the TD targets cannot count against it: per transition it
-            # gets the smallest residual of any critic (its fate is left to the outcome evidence)
-            best = residuals[np.abs(residuals).argmin(axis=0), np.arange(residuals.shape[1])]
-            residuals = np.concatenate([residuals, best[None]])
-        self.belief.update(residuals, self.config.td_evidence_weight)
+        neutral = None
+        if self.model_critic is not None:
+            if model_episode is None:
+                neutral = self.model_index
+            else:
+                residuals = np.concatenate([residuals, self.model_critic.residuals(model_episode, td_steps)])
+        self.belief.update(residuals, self.config.td_evidence_weight, neutral=neutral)
         self._track_sigmas(one_step, learner_one_step)
 
     def _learner_residuals(self, batch: tuple, td_steps: int) -> torch.Tensor:
@@ -318,11 +330,18 @@ class BPM:
             episode = len(self.episodes)
             obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
             self.proposer = self.belief.sample(self.rng)
-            transitions, flagged, accepted_flags, rhos, ret, info = self._run_episode(env, obs)
+            transitions, flagged, accepted_flags, rhos, ret, info, model_actions = self._run_episode(env, obs)
             if relabel is not None:
                 self.learner.add_hindsight(flagged, relabel, env.unwrapped.achieved_goal, self.rng)
+            model_episode = None
+            if self.model_critic is not None and self.model_proposing:
+                # the model's action at each next state: its next decision, and at the last one its
+                # answer to the final observation (the same target: no replanning)
+                next_actions = [*model_actions[1:], self._model_policy(transitions[-1][3])]
+                model_episode = ModelCritic.stack(transitions, next_actions)
+                self.model_critic.learn(model_episode)
             if c.beta_update == "episode":
-                self.fold_evidence(transitions, c.td_steps)
+                self.fold_evidence(transitions, c.td_steps, model_episode)
             if c.outcome_evidence != "none":
                 self.fold_outcome(accepted_flags, info)
             self._maybe_switch_prior()
@@ -367,16 +386,19 @@ class BPM:
             )
         self._model_policy = belief_reach(env)
 
-    def _run_episode(self, env: gym.Env, obs: np.ndarray) -> tuple[list, list, list, list, float, dict]:
+    def _run_episode(self, env: gym.Env, obs: np.ndarray) -> tuple[list, list, list, list, float, dict, list]:
         """One episode of Algorithm 1's inner loop: propose, filter, explore, store (flagged), learn.
-        Returns its transitions, flagged transitions, acceptance flags, ρ's, return and last info."""
+        Returns its transitions, flagged transitions, acceptance flags, ρ's, return, last info and the
+        noise-free actions chosen (what the model candidate chose, when it acted)."""
         c = self.config
         transitions, flagged, accepted_flags, rhos, ret, done = [], [], [], [], 0.0, False
+        chosen: list[np.ndarray] = []
         info: dict = {}
         while not done:
             if c.thompson == "step":
                 self.proposer = self.belief.sample(self.rng)
             action, accepted, rho = self.decide(obs)
+            chosen.append(action)
             action = np.clip(action + c.noise_sigma * self.rng.standard_normal(action.shape), -1, 1)
             next_obs, reward, terminated, truncated, info = env.step(action)
             self.learner.normalizer.update(torch.from_numpy(np.asarray(next_obs)))
@@ -393,7 +415,7 @@ class BPM:
             self.steps += 1
             if self.steps >= c.learning_starts:
                 self._update()
-        return transitions, flagged, accepted_flags, rhos, ret, info
+        return transitions, flagged, accepted_flags, rhos, ret, info, chosen
 
     # --- persistence ---------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -409,6 +431,7 @@ class BPM:
                 "belief": self.belief.state_dict(),
                 "member_sigma": self.member_sigma.tolist(),
                 "learner_sigma": self.learner_sigma,
+                "model_critic": None if self.model_critic is None else self.model_critic.state_dict(),
                 "episodes": self.episodes,
                 "steps": self.steps,
             },
@@ -452,6 +475,10 @@ class BPM:
         agent.belief.load_state_dict(state["belief"])
         agent.member_sigma = np.asarray(state["member_sigma"], dtype=np.float64)
         agent.learner_sigma = float(state["learner_sigma"])
+        if agent.model_critic is not None:
+            if state.get("model_critic") is None:
+                raise ValueError(f"BPM checkpoint {str(path)!r} lacks the field 'model_critic'")
+            agent.model_critic.load_state_dict(state["model_critic"])
         agent.episodes = list(state["episodes"])
         agent.steps = int(state.get("steps", 0))
         return agent

@@ -39,10 +39,11 @@ class BPMConfig:
     # it acts alone for the episode; β starts with `learner_belief` of its mass on it
     learner_proposes: bool = True
     learner_belief: float = 0.5
-    # the safety layer's fault belief as a candidate (model_candidate.py): drawn, the fault-aware IK
-    # under the estimator's belief reaches for the episode; β starts with `model_belief` on it, and
-    # BPM deploys it after adaptation when β believes in it most
-    model_proposes: bool = True
+    # the safety layer's fault belief as a candidate (model_candidate.py; the method `bpm-model`):
+    # drawn, the fault-aware IK under the estimator's belief reaches for the episode; β starts with
+    # `model_belief` on it, judges it by its own critic (model_critic.py) and its outcomes, and BPM
+    # deploys it after adaptation when β believes in it most. Off: Algorithm 1 as the paper has it
+    model_proposes: bool = False
     model_belief: float = 0.25
     # True: the learner's own episodes bootstrap without Q0 (no proposal was rejected there); False:
     # they count as rejected states
