@@ -12,6 +12,7 @@ from bpm_control.campaign.report import write_json_atomic
 from bpm_control.learning.tasks.policy import Deployable, Policy, policy_on
 from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
 from bpm_control.models import FaultSet
+from bpm_control.provenance import now_utc, provenance
 
 SCREEN_CANDIDATES = 8  # faults tried when none is given ...
 SCREEN_TARGETS = 5  # ... each on this many targets (not the evaluation's)
@@ -54,7 +55,7 @@ def bpm_demo(
     from bpm_control.learning import BPM, ReachEnv, evaluate, load_pretrained
     from bpm_control.learning.tasks.grasp import grasp_and_lift
 
-    t0 = time.perf_counter()
+    t0, started = time.perf_counter(), now_utc()
     prior = load_pretrained()
     if fault is not None:
         faults, screened = FaultSet.parse(fault), []
@@ -96,6 +97,7 @@ def bpm_demo(
         say("  recording demo.gif", flush=True)
         report["animation"] = str(record_before_after(prior.act, agent, faults, seed, out / "demo.gif"))
     report["wall_s"] = time.perf_counter() - t0
+    report["provenance"] = provenance(started)
     if out is not None:
         write_json_atomic(report, out / "demo.json")
         _plot(report, out / "demo.png")

@@ -57,7 +57,7 @@ def test_tiny_campaign_end_to_end(tmp_path):
         assert path.stat().st_size > (5000 if path.suffix in (".png", ".svg") else 100)
     curves = json.loads((tmp_path / "figures.json").read_text())["learning_curves"]["frozen"]["oracle"]
     assert all(lo <= m <= hi for lo, m, hi in zip(curves["q25"], curves["median"], curves["q75"]))
-    assert "| 4. BPM" in claims_table(report)
+    assert "| 4. bpm above" in claims_table(report)
 
 
 def test_shipped_figures_are_a_regeneration_of_the_shipped_report(tmp_path):
@@ -215,7 +215,7 @@ def test_claims_say_no_data_where_there_is_none():
     assert "nan" not in table
     claims = table.split("\n\n")[0]
     rows = [line for line in claims.splitlines() if line.startswith("| ") and "claim" not in line]
-    assert len(rows) == 4 and all(row.rstrip().endswith("| no data |") for row in rows), table
+    assert len(rows) == 8 and all(row.rstrip().endswith("| no data |") for row in rows), table
 
 
 def test_claims_judge_where_there_is_data():
@@ -226,12 +226,12 @@ def test_claims_judge_where_there_is_data():
         for d in (1, 4)
     ]
     table = claims_table({"config": {"episodes": 20}, "runs": runs})
-    row = next(line for line in table.splitlines() if line.startswith("| 4."))
+    row = next(line for line in table.splitlines() if line.startswith("| 4. bpm above"))
     assert (
         "bpm 0.90 vs bpm-nofilter 0.60" in row
-        and "W/T/L 4/0/0, n=4" in row
+        and "+0.30 [95% CI +0.30, +0.30]: above, W/T/L 4/0/0, n=4 cells of 1 seeds" in row
         and row.endswith("| reproduced |")
-    )
+    ), row
 
 
 def _curve_run(method, seed, successes):
@@ -344,11 +344,58 @@ def test_every_target_is_judged_by_its_own_rule_from_the_table():
     runs += [_run("bpm", "frozen", 2, seed, 0.0) for seed in range(3)]  # degree 2: not the target's cells
     runs += [_run("oracle", "frozen", 2, seed, 1.0) for seed in range(3)]
     row = next(line for line in targets_table({"config": {}, "runs": runs}).splitlines() if "0.9 ×" in line)
-    assert "0.80 vs 0.9 × 1.00 = 0.90, n=3" in row and row.endswith("| missed |"), row
+    assert "0.80 vs 0.9 × 1.00: diff -0.10 [95% CI -0.10, -0.10], n=3" in row and row.endswith("| missed |")
     runs = [{**r, "eval_success_rate": 0.9} if r["method"] == "bpm" else r for r in runs]
     row = next(line for line in targets_table({"config": {}, "runs": runs}).splitlines() if "0.9 ×" in line)
-    assert row.endswith("| met |"), row
-    assert {t.rule for t in TARGETS} == {"median_at_least", "ci_above"}
+    assert row.endswith("| met |"), row  # a tie is not below
+    assert {t.want for t in TARGETS} == {"above", "not below"}
+
+
+def test_the_interval_resamples_seeds_not_cells():
+    """Two cells of one seed move together: resampling seeds (clusters) gives a wider interval than
+    treating the cells as independent, and with one cell per seed it is the plain bootstrap."""
+    from bpm_control.campaign.claims import bootstrap_ci, cluster_mean_ci
+
+    per_seed = np.array([0.5, -0.3, 0.4, -0.2, 0.3])
+    values, seeds = np.repeat(per_seed, 2), np.repeat(np.arange(5), 2)
+    clustered, independent = cluster_mean_ci(values, seeds), bootstrap_ci(values)
+    assert clustered[1] - clustered[0] > 1.2 * (independent[1] - independent[0])
+    assert cluster_mean_ci(per_seed, np.arange(5)) == bootstrap_ci(per_seed)
+
+
+def test_claims_are_computed_on_the_cells_pi0_and_the_oracle_say_are_informative():
+    from bpm_control.campaign.claims import informative_cells, paired
+
+    runs = []
+    for seed in range(4):
+        solved = seed < 2  # π0 already succeeds everywhere in the cells of seeds 0 and 1
+        runs += [
+            _run("pi0", "offset", 1, seed, 1.0 if solved else 0.3),
+            _run("oracle", "offset", 1, seed, 1.0),
+        ]
+        runs += [_run("bpm", "offset", 1, seed, 1.0 if solved else 0.9)]
+        runs += [_run("ddpg-finetune", "offset", 1, seed, 1.0 if solved else 0.5)]
+    runs += [_run(m, "frozen", 4, 0, 0.0) for m in ("pi0", "oracle", "bpm", "ddpg-finetune")]  # nobody
+    report = {"config": {"episodes": 20}, "runs": runs}
+    cells, left_out = informative_cells(report)
+    assert cells == {("offset", 1, 2), ("offset", 1, 3)}
+    assert left_out == [("frozen", 4, 0), ("offset", 1, 0), ("offset", 1, 1)]
+    p = paired(report, "bpm", "ddpg-finetune", "final", cells)
+    assert p["n"] == 2 and p["diff_mean"] == pytest.approx(0.4) and p["verdict"] == "above"
+    assert "Left out of the claims as uninformative (3 cells" in claims_table(report)
+
+
+def test_claim_two_is_a_trend_test_across_degrees_for_both_bpm_variants():
+    runs = []
+    for seed in range(4):
+        for degree in (1, 2, 3, 4):
+            runs.append(_run("bpm", "frozen", degree, seed, 1.0 - 0.2 * degree + 0.05 * (seed % 2)))
+            runs.append(_run("bpm-model", "frozen", degree, seed, 0.8))  # flat: no drop
+    table = claims_table({"config": {"episodes": 20}, "runs": runs})
+    bpm = next(line for line in table.splitlines() if line.startswith("| 2. bpm's"))
+    flat = next(line for line in table.splitlines() if line.startswith("| 2. bpm-model's"))
+    assert "slope -0.200 per joint" in bpm and bpm.endswith("| reproduced |"), bpm
+    assert "slope +0.000 per joint" in flat and flat.endswith("| not reproduced |"), flat
 
 
 def test_learning_curve_figures_hold_at_most_four_methods_each():

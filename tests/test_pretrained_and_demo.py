@@ -53,6 +53,9 @@ def test_demo_writes_its_json_and_png(tmp_path, capsys):
     assert report["faults"] == "frozen:4" and len(report["before"]["errors_m"]) == 2
     assert (tmp_path / "demo.png").stat().st_size > 5000
     assert "grasp" in report and isinstance(report["grasp"]["lifted"], bool)
+    from bpm_control.provenance import git_state
+
+    assert report["provenance"]["commit"] == git_state()["commit"] and report["provenance"]["cpu_cores"] >= 1
     import imageio.v3 as iio
 
     frames = iio.imread(tmp_path / "demo.gif", index=None)  # before | after, side by side
