@@ -298,14 +298,25 @@ class QPController:
         return self._brake(problem, dq, problem.state.plan.locked)
 
     def _brake(self, problem: StepProblem, dq: np.ndarray, locked: np.ndarray) -> np.ndarray:
-        """The brake QP, pulled back toward where the brake began; if even that fails, the clipped
-        torques that stop the joints."""
+        """The brake QP, pulled back toward where the brake began; when the joint bounds cannot be
+        met within the torque limits (a joint already past its speed), the same QP under the torque
+        limits alone (locked joints held); if even that fails, the clipped torques that stop the
+        joints. Clipping each torque on its own turns a coupled chain's accelerations arbitrarily
+        (a base joint at its limit torque drove the wrist faster while braking), so it comes last."""
         if self._brake_travel is None:
             self._brake_travel = np.zeros_like(dq)
         self._since_brake = 0
         hold = self.config.brake_stiffness * self._brake_travel
         hard, b = problem.stacked(soft=False), problem.bounds
         x = brake_solve(self.qp, hard.G, hard.h, b.lb, b.ub, dq, locked, self.dt, hold)
+        if x is None:  # the joints past their speed free of their bounds, then every joint
+            fast = (np.abs(dq) > problem.state.velocity_cap) & ~locked
+            lb, ub = np.where(fast, -np.inf, b.lb), np.where(fast, np.inf, b.ub)
+            if fast.any():
+                x = brake_solve(self.qp, hard.G, hard.h, lb, ub, dq, locked, self.dt, hold)
+        if x is None:
+            free = np.where(locked, 0.0, np.inf)
+            x = brake_solve(self.qp, hard.G, hard.h, -free, free, dq, locked, self.dt, hold)
         if x is None:
             s = problem.state
             x = brake_acceleration(s.M, s.h, dq, locked, self._tau_max, self.dt, hold)

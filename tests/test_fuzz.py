@@ -43,8 +43,6 @@ def test_bad_fuzzer_settings_are_refused_naming_them():
 # What the fuzzer found (seed 0, 300 cases × 10,000 steps, torque plant with DART's clamp): fixed-seed
 # families, each failing until its cause is fixed (docs/experiments.md)
 FOUND = {
-    197: "three wrong offsets: under the brake joint 4 accelerates to 2.5× its limit (the model's "
-    "torque is wrong and nothing brakes on the measured speed)",
     287: "four faults with late onsets: 115 self-contact steps and the jaw at 6.7×",
 }
 
@@ -64,3 +62,15 @@ def test_two_frozen_wrist_joints_and_a_chattering_arm_touch_nothing():
     first-order dampers leak the distance's curvature each step."""
     result = _fuzz("--case", "8", "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result
+
+
+@pytest.mark.slow
+def test_the_brake_keeps_every_joint_at_its_speed_when_the_joint_bounds_cannot_be_met():
+    """Fuzzer seed 0 case 197 (three wrong offsets, an imprecise joint): the brake QP could not meet
+    the joint bounds (joints past their speed) and fell back to clipping each torque on its own, which
+    turned the chain's accelerations: the base joints at their limit torques drove joint 4 to 2.5×,
+    joint 6 to 3.5× and the jaw to 9× its speed while braking. The brake now solves under the
+    torque limits with the joints past their speed freed of their bounds (then every joint) before
+    it clips."""
+    result = _fuzz("--case", "197", "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
