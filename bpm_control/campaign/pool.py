@@ -20,15 +20,24 @@ WORKER_JOIN_S = 2.0  # how long an ended worker may take to go
 
 
 def worker_setup() -> None:
-    """Process setup of a campaign worker (pool initializer, Ray task): torch on one thread, the
-    terminal's Ctrl-C left to the coordinator (which ends the workers itself), and on Linux the
-    worker dies with the campaign process (a killed campaign leaves no workers behind)."""
+    """Process setup of a campaign worker (pool initializer, Ray task): torch and the BLAS libraries
+    on one thread, the terminal's Ctrl-C left to the coordinator (which ends the workers itself), a
+    SIGTERM ending the worker quietly, and on Linux the worker dies with the campaign process (a
+    killed campaign leaves no workers behind)."""
     # Ctrl-C ignored first: importing torch takes a second (more on a busy machine), and a SIGINT
     # in that window raised KeyboardInterrupt in the worker and printed its traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a forked worker inherits the command line's SIGTERM / SIGHUP handlers, which turn the
+    # coordinator's terminate() into an exception and a traceback in the worker
+    for stop in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(stop, signal.SIG_DFL)
     import torch
+    from threadpoolctl import threadpool_limits
 
     torch.set_num_threads(WORKER_TORCH_THREADS)
+    # one BLAS thread as under Ray (which sets OMP_NUM_THREADS=1): a sum's order, and so a run's
+    # numbers, must not depend on which executor ran it
+    threadpool_limits(limits=WORKER_TORCH_THREADS)
     _die_with_parent()
 
 
