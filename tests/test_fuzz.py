@@ -43,6 +43,7 @@ def test_bad_fuzzer_settings_are_refused_naming_them():
 # What the fuzzer found (seed 0, 300 cases × 10,000 steps, torque plant with DART's clamp): fixed-seed
 # families, each failing until its cause is fixed (docs/experiments.md)
 FOUND = {
+    114: "two frozen wrist joints and two offsets, one late: joint 1 at 1.08× its speed",
     287: "four faults with late onsets: 115 self-contact steps and the jaw at 6.7×",
 }
 
