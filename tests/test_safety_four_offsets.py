@@ -68,7 +68,8 @@ def many_offset_results():
 @pytest.mark.slow
 @pytest.mark.parametrize("spec,seed", MANY_OFFSETS)
 def test_four_offsets_at_full_length(spec, seed):
-    check_safe(run_cases([(spec, seed, STEPS)], workers=1)[0], jaw=False)  # the jaw: issue 27, open
+    # the arm's joints only: the light jaw's speed under four wrong offsets is not bounded by the QP
+    check_safe(run_cases([(spec, seed, STEPS)], workers=1)[0], jaw=False)
 
 
 @pytest.mark.parametrize("spec,seed", MANY_OFFSETS)

@@ -426,21 +426,24 @@ def targets_table(report: dict) -> str:
     return "\n".join(lines) if rows else NO_DATA
 
 
+def _fmt_cell(p: dict, with_verdict: bool) -> str:
+    """One table cell of a paired comparison: the means, the mean difference and its interval (with
+    `with_verdict`, the interval labelled, the verdict and n)."""
+    if not p["n"]:
+        return NO_DATA
+    means = f"{p['a_mean']:.2f} vs {p['b_mean']:.2f}"
+    if with_verdict:
+        return f"{means}: {p['diff_mean']:+.2f} {_fmt_ci(p['diff_ci'])} {p['verdict']} (n={p['n']})"
+    return f"{means}, {p['diff_mean']:+.2f} [{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]"
+
+
 def headline_table(report: dict) -> str:
     """HEADLINE's comparisons per mode on the informative cells: AUC and final success."""
     cells, _ = informative_cells(report)
     lines = ["| comparison | mode | AUC diff | final success diff |", "|---|---|---|---|"]
     for a, b in HEADLINE:
         for mode in _modes(report, cells):
-            row = []
-            for metric in ("auc", "final"):
-                p = paired(report, a, b, metric, cells, mode=mode)
-                row.append(
-                    NO_DATA
-                    if not p["n"]
-                    else f"{p['a_mean']:.2f} vs {p['b_mean']:.2f}: {p['diff_mean']:+.2f} "
-                    f"{_fmt_ci(p['diff_ci'])} {p['verdict']} (n={p['n']})"
-                )
+            row = [_fmt_cell(paired(report, a, b, m, cells, mode=mode), True) for m in ("auc", "final")]
             lines.append(f"| {a} − {b} | {mode} | " + " | ".join(row) + " |")
     return "\n".join(lines)
 
@@ -453,15 +456,8 @@ def comparisons_table(report: dict) -> str:
         "|---|---|---|---|---|---|",
     ]
     for m in methods:
-        cells = []
-        for metric in ("final", "auc", "after5", "after10", "to_success"):
-            p = paired(report, m, BASELINE, metric)
-            cells.append(
-                NO_DATA
-                if not p["n"]
-                else f"{p['a_mean']:.2f} vs {p['b_mean']:.2f}, {p['diff_mean']:+.2f} "
-                f"[{p['diff_ci'][0]:+.2f}, {p['diff_ci'][1]:+.2f}]"
-            )
+        metrics = ("final", "auc", "after5", "after10", "to_success")
+        cells = [_fmt_cell(paired(report, m, BASELINE, metric), False) for metric in metrics]
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
