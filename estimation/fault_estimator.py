@@ -43,6 +43,8 @@ PREDICTION_SLACK = 0.25  # ... plus this fraction of the velocity change over th
 MIN_JUMPS = 3  # a joint is imprecise once its encoder jumped this often (or its windows disagree)
 MIN_DRAWS = 3  # ... and this many of its errors were seen
 MIN_IMPRECISION = math.radians(3.0)  # smaller: what the fit trades between neighbouring wrist joints
+STOP_BAND = math.radians(2.0)  # a believed link this close to a stop (plus 3σ of its offset) is at it
+MAX_STOP_BAND = math.radians(10.0)  # ... never wider: an unsure fit must not hide every freeze
 
 
 class TakeFrame:
@@ -70,6 +72,7 @@ class FaultEstimator:
         actuation: Actuation | str = Actuation.TORQUE,
     ) -> None:
         self.arm, self.dt = arm, float(dt)
+        self._lower, self._upper = arm.lower[:FAULTABLE], arm.upper[:FAULTABLE]  # the links' stops
         # what moves the links: "torque" (the planned torques: an imprecise joint's redraw only
         # changes its encoder reading, which shows it) or "servo" (a position loop on the encoder:
         # each new goal moves the link to goal + a new error, which no encoder step shows)
@@ -125,7 +128,11 @@ class FaultEstimator:
         q, n = measurement.q, FAULTABLE
         expected, moved_link, tolerance = self._motion(measurement, command)
         self.frozen.observe(
-            q[:n], measurement.dq[:n], None if command is None else command.dq_des[:n], expected
+            q[:n],
+            measurement.dq[:n],
+            None if command is None else command.dq_des[:n],
+            expected,
+            at_stop=self._at_stops(q[:n]),
         )
         if (
             moved_link is not None
@@ -200,6 +207,15 @@ class FaultEstimator:
         moved_link = 0.5 * (self._last_dq[:n] + measurement.dq[:n]) * elapsed
         tolerance = JUMP + PREDICTION_SLACK * np.abs(measurement.dq[:n] - self._last_dq[:n]) * elapsed
         return expected, moved_link, tolerance
+
+    def _at_stops(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joints whose believed link (encoder + fitted offset) is within `STOP_BAND` + 3σ of its
+        lower / upper hard stop: pushed into it they stall, frozen or free. Without this a link an
+        offset left pressed on its stop (the fit a degree or two off) read as frozen, its offset was
+        dropped and a wrong fit drove the arm on the believed-free joint."""
+        link = q + self.fit.delta
+        band = np.minimum(STOP_BAND + 3.0 * self.fit.std, MAX_STOP_BAND)
+        return link - self._lower < band, self._upper - link < band
 
     def _stale(self, q: np.ndarray) -> np.ndarray:
         """Imprecise joints that moved since the last frame without a seen draw: their error is

@@ -11,6 +11,9 @@ it slowly for `probe_for` s, a motion small enough to be safe whether the joint 
 A large predicted motion (above `fast_motion`; on hardware set it above a few encoder ticks) that
 does not show at all within
 one period is evidence at once: an unannounced freeze under a hard push is locked within two periods.
+A joint pushed into a hard stop stalls whether it is frozen or not: the caller names the joints at
+each stop (`at_stop`: at the lower one, at the upper one) and motion asked into the stop a joint is
+at is weighed neither way.
 """
 
 from __future__ import annotations
@@ -24,6 +27,11 @@ FAST_RATIO = 0.02  # "neither velocity nor motion": below this fraction of the c
 
 def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
+
+
+def _into_stop(motion: np.ndarray, at_stop: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Joints whose asked motion points into the stop they are at."""
+    return ((motion < 0) & at_stop[0]) | ((motion > 0) & at_stop[1])
 
 
 class FrozenEvidence:
@@ -88,12 +96,16 @@ class FrozenEvidence:
         dq: np.ndarray,
         commanded_velocity: np.ndarray | None,
         predicted_motion: np.ndarray | None,
+        at_stop: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """The encoders and joint velocities at the start of a period, the next-step velocity
-        commanded one period ago and the displacement it should have given (None: nothing commanded)."""
+        commanded one period ago and the displacement it should have given (None: nothing commanded);
+        `at_stop`: the joints at their lower and at their upper hard stop."""
         if self._last_q is not None and commanded_velocity is not None:
             asked = np.abs(commanded_velocity)
             hard = asked > self.fast_speed
+            if at_stop is not None:
+                hard &= ~_into_stop(commanded_velocity, at_stop)
             if hard.any():
                 still = (
                     hard
@@ -110,13 +122,21 @@ class FrozenEvidence:
             self._commanded[slot], self._moved[slot] = commanded, moved
             self._count += 1
             if self._count >= self.size:
-                self._weigh(self._commanded_sum, self._moved_sum, dq)
+                self._weigh(self._commanded_sum, self._moved_sum, dq, at_stop)
         self._last_q = q.copy()
         if self.locked.any() or self._probe_left.any():
             self._schedule_probes()
 
-    def _weigh(self, commanded: np.ndarray, moved: np.ndarray, dq: np.ndarray) -> None:
+    def _weigh(
+        self,
+        commanded: np.ndarray,
+        moved: np.ndarray,
+        dq: np.ndarray,
+        at_stop: tuple[np.ndarray, np.ndarray] | None,
+    ) -> None:
         asked = np.abs(commanded) > self.min_commanded
+        if at_stop is not None:
+            asked &= ~_into_stop(commanded, at_stop)
         if not asked.any():
             return
         along = moved * np.sign(commanded)  # net motion in the commanded direction

@@ -253,3 +253,24 @@ def test_the_estimator_logs_what_it_comes_to_believe(arm, caplog):
         caplog.clear()
         drive(arm, "frozen:2", 0.2)
     assert not caplog.records  # nothing below DEBUG
+
+
+@pytest.mark.parametrize("at_stop", [True, False])
+def test_a_link_pressed_on_its_stop_is_no_frozen_joint(arm, at_stop):
+    """A joint commanded into the hard stop its believed link is at stalls, frozen or free: no
+    freeze is inferred from it (fuzz case 159 locked an offset joint so, dropped its −38.9° and
+    drove the arm on a wrong fit). Pushed the same way mid-range, the stall still locks it."""
+    from bpm_control.models import Command, Measurement
+
+    estimator = FaultEstimator(arm, dt=0.005)
+    i, offset = 3, math.radians(-38.0)
+    q = HOME.copy()
+    q[i] = arm.lower[i] - offset + math.radians(1.0) if at_stop else 0.0  # the link 1° inside its stop
+    estimator.fit.delta[i] = offset
+    push = np.zeros(arm.nq)
+    push[i] = -1.0
+    command = Command(q_des=q, dq_des=push)
+    for k in range(1, 41):
+        measured = Measurement(t=k * 0.005, q=q.copy(), dq=np.zeros(arm.nq))
+        belief = estimator.update(measured, command, frame=None)
+    assert bool(belief.locked[i]) == (not at_stop), belief.frozen_probability[i]

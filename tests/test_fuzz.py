@@ -43,8 +43,7 @@ def test_bad_fuzzer_settings_are_refused_naming_them():
 # What the fuzzer found (seed 0, 300 cases × 10,000 steps, torque plant with DART's clamp): fixed-seed
 # families, each failing until its cause is fixed (docs/experiments.md)
 FOUND = {
-    114: "two frozen wrist joints and two offsets, one late: joint 1 at 1.08× its speed",
-    287: "four faults with late onsets: 115 self-contact steps and the jaw at 6.7×",
+    287: "four faults with late onsets: joint 2 at 1.13× its speed (it had 115 self-contact steps)",
 }
 
 
@@ -74,4 +73,23 @@ def test_the_brake_keeps_every_joint_at_its_speed_when_the_joint_bounds_cannot_b
     torque limits with the joints past their speed freed of their bounds (then every joint) before
     it clips."""
     result = _fuzz("--case", "197", "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (159, "imprecise:2@13.2+offset:4@-38.9+imprecise:6@12.6:t=2.89"),
+        (114, "offset:3@34:t=18.77+frozen:4+frozen:5+offset:6@29.7:t=6.83"),
+    ],
+)
+def test_a_link_an_offset_leaves_on_its_stop_is_not_taken_for_frozen(index, faults):
+    """Fuzzer seed 0: an offset joint pressed on its hard stop (the fit a degree or two off) stalled,
+    was locked as frozen and its offset dropped; the fit then explained the hand with other joints,
+    the arm drove the free joint into its stop at 1.9 rad/s again and again and the jolts whipped
+    the jaw to 1.8× its speed (case 159; case 114's joint 1 reached 1.08×). The stall evidence now
+    ignores motion asked into a stop the believed link is at."""
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["faults"] == faults
     assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
