@@ -59,11 +59,12 @@ class JointLimits:
 
     def compute(self, step: StepState, bounds: Bounds | None) -> Bounds:
         plan = step.plan
+        u = plan.u if plan.stop_u is None else plan.stop_u
         lb, ub, v_lo, v_up = acceleration_bounds(
             plan.q,
             step.dq,
-            self.lower + plan.u,
-            self.upper - plan.u,
+            self.lower + u,
+            self.upper - u,
             step.velocity_cap,
             self.a_brake,
             step.dt,

@@ -16,7 +16,8 @@ LEVER_ARM = 0.6  # m: the longest lever from a joint to the hand; how far a join
 @dataclass
 class PlanningModel:
     """What one step plans with: joint angles, locked and probed joints, per-joint uncertainty (rad),
-    the extra detection distance it needs, and the unexplained residual (m) with its flag."""
+    the extra detection distance it needs, and the unexplained residual (m) with its flag.
+    `stop_u` (rad, None: `u`) is how far from the hard stops a joint's believed angle is kept."""
 
     q: np.ndarray
     locked: np.ndarray
@@ -27,6 +28,7 @@ class PlanningModel:
     hidden: bool
     unproven: np.ndarray
     imprecise: bool = False  # an imprecise joint is believed: the model is off by an error it cannot see
+    stop_u: np.ndarray | None = None
 
 
 def blind_model(q: np.ndarray, locked: np.ndarray, residual: float, threshold: float) -> PlanningModel:
@@ -66,6 +68,12 @@ def believed_model(
         u[probing] += PROBE_SPEED * probe_duration
     unproven = np.zeros(nv, dtype=bool)
     unproven[: len(belief.proven)] = ~belief.proven & ~belief.locked
+    # An imprecise joint's fitted error is one frame's guess among joints that all wander: it was
+    # seen 8° off with a 1° std, which put a link believed clear of its stop onto it at 1.4 rad/s
+    # (the jolt whipped the jaw to 1.5× its speed). Its stops are kept its whole bound away.
+    stop_u = u.copy()
+    n = len(belief.imprecision_rad)
+    stop_u[:n] = np.maximum(u[:n], belief.imprecision_rad)
     return PlanningModel(
         q=q + belief.model_offset(),
         locked=locked,
@@ -76,4 +84,5 @@ def believed_model(
         hidden=not belief.converged,
         unproven=unproven,
         imprecise=bool(belief.imprecision_rad.any()),
+        stop_u=stop_u,
     )

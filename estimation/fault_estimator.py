@@ -43,8 +43,8 @@ PREDICTION_SLACK = 0.25  # ... plus this fraction of the velocity change over th
 MIN_JUMPS = 3  # a joint is imprecise once its encoder jumped this often (or its windows disagree)
 MIN_DRAWS = 3  # ... and this many of its errors were seen
 MIN_IMPRECISION = math.radians(3.0)  # smaller: what the fit trades between neighbouring wrist joints
-STOP_BAND = math.radians(2.0)  # a believed link this close to a stop (plus 3σ of its offset) is at it
-MAX_STOP_BAND = math.radians(10.0)  # ... never wider: an unsure fit must not hide every freeze
+STOP_BAND = math.radians(10.0)  # a believed link this close to a stop (plus 3σ of its offset) is at it
+MAX_STOP_BAND = math.radians(15.0)  # ... never wider: an unsure fit must not hide every freeze
 
 
 class TakeFrame:

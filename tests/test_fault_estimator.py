@@ -255,17 +255,18 @@ def test_the_estimator_logs_what_it_comes_to_believe(arm, caplog):
     assert not caplog.records  # nothing below DEBUG
 
 
-@pytest.mark.parametrize("at_stop", [True, False])
-def test_a_link_pressed_on_its_stop_is_no_frozen_joint(arm, at_stop):
+@pytest.mark.parametrize("at_stop, believed_from_stop_deg", [(True, 1.0), (True, 7.0), (False, None)])
+def test_a_link_pressed_on_its_stop_is_no_frozen_joint(arm, at_stop, believed_from_stop_deg):
     """A joint commanded into the hard stop its believed link is at stalls, frozen or free: no
     freeze is inferred from it (fuzz case 159 locked an offset joint so, dropped its −38.9° and
-    drove the arm on a wrong fit). Pushed the same way mid-range, the stall still locks it."""
+    drove the arm on a wrong fit). "At" allows for a fit that is off: among imprecise joints one was
+    7° off with a 1° std (case 228). Pushed the same way mid-range, the stall still locks it."""
     from bpm_control.models import Command, Measurement
 
     estimator = FaultEstimator(arm, dt=0.005)
     i, offset = 3, math.radians(-38.0)
     q = HOME.copy()
-    q[i] = arm.lower[i] - offset + math.radians(1.0) if at_stop else 0.0  # the link 1° inside its stop
+    q[i] = arm.lower[i] - offset + math.radians(believed_from_stop_deg) if at_stop else 0.0
     estimator.fit.delta[i] = offset
     push = np.zeros(arm.nq)
     push[i] = -1.0

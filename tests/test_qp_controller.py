@@ -388,3 +388,38 @@ def test_a_pair_deeper_than_the_dampers_slack_is_asked_back_even_with_a_sure_mod
     # G·q̈ ≤ h with G = −J·dt: h ≤ 0 asks J·v⁺ ≥ −h / 1, i.e. the pair to open
     assert h[0] == 0.0
     assert h[1] < 0.0 and -h[1] == pytest.approx(0.02)  # back toward 9 mm at the separation speed cap
+
+
+class FixedBelief(WrongModel):
+    """An estimator whose belief is given: here, a joint believed imprecise."""
+
+    def __init__(self, belief):
+        self.belief = belief
+
+
+def test_an_imprecise_joint_keeps_its_whole_bound_from_its_stops(arm):
+    """A fitted imprecision error is one frame's guess: fuzz seed 0 case 157 had one 8° off with a
+    1° std, and the link believed clear of its stop hit it at 1.4 rad/s. Believed imprecise by 20°
+    and fitted at 0° while the link sits 10° further on, joint 1 driven at its upper stop keeps
+    clear of it."""
+    import math
+
+    from bpm_control.estimation.fault_belief import FaultBelief
+
+    plant = DartPlant(arm, with_object=False)
+    m = plant.reset()
+    plant.inject(FaultSet.parse("offset:1@10"))  # the link 10° on from what the encoder reads
+    imprecision = np.zeros(7)
+    imprecision[0] = math.radians(20.0)
+    controller = QPController(
+        arm, dt=plant.dt, estimator=FixedBelief(FaultBelief(imprecision_rad=imprecision))
+    )
+    target = HOME.copy()
+    target[0] = arm.upper[0] + 0.5
+    highest = -np.inf
+    for _ in range(600):
+        r = controller.solve(m, target)
+        plant.apply(r.command)
+        m = plant.step()
+        highest = max(highest, plant.link_positions[0])
+    assert highest < arm.upper[0] - math.radians(5.0), math.degrees(arm.upper[0] - highest)
