@@ -127,6 +127,7 @@ class FaultEstimator:
         default."""
         q, n = measurement.q, FAULTABLE
         expected, moved_link, tolerance = self._motion(measurement, command)
+        was_locked = self.frozen.locked.copy()
         self.frozen.observe(
             q[:n],
             measurement.dq[:n],
@@ -134,6 +135,9 @@ class FaultEstimator:
             expected,
             at_stop=self._at_stops(q[:n]),
         )
+        newly_locked = self.frozen.locked & ~was_locked & ~self.frozen.declared
+        if newly_locked.any() and expected is not None:
+            self._explain_stalls_by_stops(q[:n], expected, newly_locked)
         if (
             moved_link is not None
             and tolerance is not None
@@ -216,6 +220,20 @@ class FaultEstimator:
         link = q + self.fit.delta
         band = np.minimum(STOP_BAND + 3.0 * self.fit.std, MAX_STOP_BAND)
         return link - self._lower < band, self._upper - link < band
+
+    def _explain_stalls_by_stops(self, q: np.ndarray, pushed: np.ndarray, stalled: np.ndarray) -> None:
+        """A joint that just stalled may be free with its link on the hard stop it was pushed
+        toward: an offset the fit has not seen (a link on its stop moves the hand little, and a
+        locked joint is left out of the fit, so nothing else would find it). Its offset would then
+        be stop − encoder; if the window's frames say so, the fit takes it and the joint is not
+        locked."""
+        for j in np.flatnonzero(stalled & (pushed != 0)):
+            stop = self._lower[j] if pushed[j] < 0 else self._upper[j]
+            excluded = self.frozen.locked.copy()
+            excluded[j] = False
+            if self.fit.try_offset(int(j), float(stop - q[j]), excluded):
+                self.frozen.release(int(j))
+                logger.debug("joint %d stalled on its stop: offset %.1f°", j + 1, math.degrees(stop - q[j]))
 
     def _stale(self, q: np.ndarray) -> np.ndarray:
         """Imprecise joints that moved since the last frame without a seen draw: their error is

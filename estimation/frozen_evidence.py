@@ -127,6 +127,14 @@ class FrozenEvidence:
         if self.locked.any() or self._probe_left.any():
             self._schedule_probes()
 
+    def release(self, joint: int) -> None:
+        """The stall of `joint` was explained otherwise (not declared): unlocked, evidence cleared."""
+        if self.declared[joint]:
+            return
+        self.log_odds[joint] = -self.bound
+        self.locked[joint] = False
+        self._probe_left[joint] = 0
+
     def _weigh(
         self,
         commanded: np.ndarray,

@@ -176,6 +176,25 @@ class OffsetFit:
         self._update_dense_std(J, excluded)
         return changed
 
+    def try_offset(self, joint: int, value: float, excluded: np.ndarray) -> bool:
+        """Refit the window from `joint`'s offset set to `value` (a hypothesis from elsewhere: its
+        link felt a hard stop) and take the result if it explains the frames better than the
+        current estimate by the score test's threshold. Returns whether it was taken."""
+        active = sorted({*self.active, joint})
+        if not self.samples or len(active) > self.max_faults:
+            return False
+        r, _ = self._linearize(self.samples, self.delta)
+        start = self.delta.copy()
+        start[joint] = value
+        delta, cost, r_new, J = self._gauss_newton(active, start)
+        if float(r @ r) - cost < self.add_threshold:
+            return False
+        self.active, self.delta, self.cost = active, delta, cost
+        self.position_residual = float(np.linalg.norm(r_new[-6:-3] * self.sigma[:3]))
+        self._update_std(J)
+        self._update_dense_std(J, excluded)
+        return True
+
     def _add_joints(self, delta, cost, r, J, excluded):
         while len(self.active) < self.max_faults:
             free = [j for j in range(self.n) if j not in self.active and not excluded[j]]

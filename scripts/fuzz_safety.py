@@ -175,9 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     clamp = not args.no_velocity_clamp
     cases = [make_case(i, args.seed, args.steps, args.plant, clamp) for i in indices]
     with ProcessPoolExecutor(max_workers=min(args.workers, len(cases))) as pool:
-        results = list(
-            tqdm(pool.map(run_case, cases), total=len(cases), desc="fuzz", unit="case", disable=args.json)
-        )
+        results = list(tqdm(pool.map(run_case, cases), total=len(cases), desc="fuzz", unit="case"))
     worst = sorted(results, key=badness, reverse=True)[:WORST_SHOWN]
     summary = {
         "seed": args.seed,

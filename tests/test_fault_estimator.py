@@ -275,3 +275,39 @@ def test_a_link_pressed_on_its_stop_is_no_frozen_joint(arm, at_stop, believed_fr
         measured = Measurement(t=k * 0.005, q=q.copy(), dq=np.zeros(arm.nq))
         belief = estimator.update(measured, command, frame=None)
     assert bool(belief.locked[i]) == (not at_stop), belief.frozen_probability[i]
+
+
+@pytest.mark.parametrize("offset_deg", [-30.0, None])
+def test_a_stall_on_a_stop_an_unseen_offset_explains_is_no_freeze(arm, offset_deg):
+    """A joint that stalls where a hard stop would stop it, with frames the fit has not yet explained
+    by its offset (it sat on its stop, moving the hand little; fuzz seed 0 case 7 locked it so and
+    the fit, leaving locked joints out, never found it): the offset stop − encoder is tried on the
+    window's frames and taken when they say so. A frozen joint (no offset: the frames show the link
+    where the encoder is) is still locked."""
+    from bpm_control.models import Command, Measurement
+
+    estimator = FaultEstimator(arm, dt=0.005)
+    i = 3
+    offset = 0.0 if offset_deg is None else math.radians(offset_deg)
+    q = HOME.copy()
+    q[i] = arm.lower[i] - math.radians(-30.0)  # where the encoder reads if the link is on its stop
+    rng = np.random.default_rng(0)
+    for _ in range(6):  # the window: the other joints a little apart, the link where the fault puts it
+        qk = q + np.r_[rng.normal(0.0, 0.05, 7), 0.0]
+        qk[i] = q[i]
+        link = qk.copy()
+        link[i] += offset
+        placement = arm.frame_placement(link)
+        estimator.fit.samples.append((qk, placement.translation.copy(), placement.rotation.copy()))
+    push = np.zeros(arm.nq)
+    push[i] = -1.0
+    command = Command(q_des=q, dq_des=push)
+    for k in range(1, 41):
+        belief = estimator.update(
+            Measurement(t=k * 0.005, q=q.copy(), dq=np.zeros(arm.nq)), command, frame=None
+        )
+    if offset_deg is None:
+        assert belief.locked[i]
+    else:
+        assert not belief.locked[i], belief.frozen_probability[i]
+        assert math.degrees(belief.offset_rad[i]) == pytest.approx(offset_deg, abs=1.0)
