@@ -68,9 +68,9 @@ def believed_model(
         u[probing] += PROBE_SPEED * probe_duration
     unproven = np.zeros(nv, dtype=bool)
     unproven[: len(belief.proven)] = ~belief.proven & ~belief.locked
-    # An imprecise joint's fitted error is one frame's guess among joints that all wander: it was
-    # seen 8° off with a 1° std, which put a link believed clear of its stop onto it at 1.4 rad/s
-    # (the jolt whipped the jaw to 1.5× its speed). Its stops are kept its whole bound away.
+    # An imprecise joint's fitted error is one frame's guess among joints whose errors all wander,
+    # and its std does not say how far off that guess may be: its hard stops are kept its whole
+    # bound away (a link that meets its stop at speed jolts the whole arm, the light jaw most).
     stop_u = u.copy()
     n = len(belief.imprecision_rad)
     stop_u[:n] = np.maximum(u[:n], belief.imprecision_rad)

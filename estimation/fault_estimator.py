@@ -214,9 +214,9 @@ class FaultEstimator:
 
     def _at_stops(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joints whose believed link (encoder + fitted offset) is within `STOP_BAND` + 3σ of its
-        lower / upper hard stop: pushed into it they stall, frozen or free. Without this a link an
-        offset left pressed on its stop (the fit a degree or two off) read as frozen, its offset was
-        dropped and a wrong fit drove the arm on the believed-free joint."""
+        lower / upper hard stop: pushed into it they stall, frozen or free, and a lock would drop
+        the offset that puts them there. The band's floor is for a fit among imprecise joints,
+        which can be degrees off with a small σ."""
         link = q + self.fit.delta
         band = np.minimum(STOP_BAND + 3.0 * self.fit.std, MAX_STOP_BAND)
         return link - self._lower < band, self._upper - link < band

@@ -93,3 +93,23 @@ def test_a_link_an_offset_leaves_on_its_stop_is_not_taken_for_frozen(index, faul
     result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["faults"] == faults
     assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (4, "imprecise:4@24.3+offset:6@-34.1"),
+        (157, "imprecise:1@18.6+imprecise:4@12.8:t=6.79+imprecise:5@6:t=15.63+frozen:6:t=22.84"),
+        (7, "imprecise:1@18.4:t=3.1+imprecise:2@27.7+offset:4@-20.4+imprecise:5@16.1"),
+    ],
+)
+def test_a_link_whose_angle_the_fit_guesses_keeps_off_its_stop(index, faults):
+    """Fuzzer seed 0: a link the fit put a few degrees clear of its hard stop hit it at up to 3 rad/s
+    and the jolt whipped the jaw to 1.1–1.5× its speed: an imprecise joint's fitted error (8° off
+    with a 1° std, cases 4 and 157), an offset joint first seen as a stall on its stop and locked,
+    so that the fit never found its offset (case 7). Now an imprecise joint keeps its whole bound
+    from its stops, and a stall where a stop would stop the link is tried as that offset."""
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["faults"] == faults
+    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
