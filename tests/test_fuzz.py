@@ -105,11 +105,11 @@ def test_a_link_an_offset_leaves_on_its_stop_is_not_taken_for_frozen(index, faul
     ],
 )
 def test_a_link_whose_angle_the_fit_guesses_keeps_off_its_stop(index, faults):
-    """Fuzzer seed 0: a link the fit put a few degrees clear of its hard stop hit it at up to 3 rad/s
-    and the jolt whipped the jaw to 1.1–1.5× its speed: an imprecise joint's fitted error (8° off
-    with a 1° std, cases 4 and 157), an offset joint first seen as a stall on its stop and locked,
-    so that the fit never found its offset (case 7). Now an imprecise joint keeps its whole bound
-    from its stops, and a stall where a stop would stop the link is tried as that offset."""
+    """Fuzzer seed 0, the jaw at 1.1–1.5× its speed with no command of its own: an arm link meeting
+    its hard stop at up to 3 rad/s jolts the chain. Case 4 (an imprecise joint on its stop) and 157
+    pass once an imprecise joint keeps its whole bound from its stops (case 7's joint 1 had a fitted
+    error 8° off with a 1° std); case 7 also once a stall where a stop would stop the link is tried
+    as the offset that puts it there (its joint 4 was locked on its stop and never fitted)."""
     result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["faults"] == faults
     assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result

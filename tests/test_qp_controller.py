@@ -398,7 +398,7 @@ class FixedBelief(WrongModel):
 
 
 def test_an_imprecise_joint_keeps_its_whole_bound_from_its_stops(arm):
-    """A fitted imprecision error is one frame's guess: fuzz seed 0 case 157 had one 8° off with a
+    """A fitted imprecision error is one frame's guess: fuzz seed 0 case 7 had one 8° off with a
     1° std, and the link believed clear of its stop hit it at 1.4 rad/s. Believed imprecise by 20°
     and fitted at 0° while the link sits 10° further on, joint 1 driven at its upper stop keeps
     clear of it."""
