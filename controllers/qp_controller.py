@@ -122,6 +122,7 @@ class QPController:
         self.monitor = MismatchMonitor(arm, c.mismatch_threshold)
         self.hidden_response = HiddenFaultResponse(c, self.dt)
         self._tau_max = arm.effort_limit * c.torque_scale
+        self._speed_limit = arm.velocity_limit.copy()  # the joints' own: what the brake never exceeds
         self._velocity_limit = arm.velocity_limit.copy()  # × speed scale: what the QP plans with
         self._velocity_limit[GRIPPER] *= c.gripper_speed_scale / c.speed_scale
         self._damping = arm.model.damping.copy()
@@ -299,21 +300,31 @@ class QPController:
 
     def _brake(self, problem: StepProblem, dq: np.ndarray, locked: np.ndarray) -> np.ndarray:
         """The brake QP, pulled back toward where the brake began; when the joint bounds cannot be
-        met within the torque limits (a joint already past its speed), the same QP under the torque
-        limits alone (locked joints held); if even that fails, the clipped torques that stop the
-        joints. Clipping each torque on its own turns a coupled chain's accelerations arbitrarily
-        (a base joint at its limit torque drove the wrist faster while braking), so it comes last."""
+        met within the torque limits (a joint already past its planning speed), the same QP with
+        those joints bounded only by their own speed limit (or their speed now, if faster), then
+        every joint so, then under the torque limits alone (locked joints held); if even that
+        fails, the clipped torques that stop the joints. Stopping one joint hard drives its
+        neighbours in a coupled chain: a joint freed of every bound was sped past its limit by the
+        brake itself; clipping each torque on its own turns the chain's accelerations arbitrarily,
+        so it comes last."""
         if self._brake_travel is None:
             self._brake_travel = np.zeros_like(dq)
         self._since_brake = 0
         hold = self.config.brake_stiffness * self._brake_travel
         hard, b = problem.stacked(soft=False), problem.bounds
         x = brake_solve(self.qp, hard.G, hard.h, b.lb, b.ub, dq, locked, self.dt, hold)
-        if x is None:  # the joints past their speed free of their bounds, then every joint
+        # the joints past their planning speed bounded by their own speed limit (or their speed
+        # now, if faster), then every joint so, then every joint free
+        speed = np.maximum(self._speed_limit, np.abs(dq))
+        own_lb, own_ub = (-speed - dq) / self.dt, (speed - dq) / self.dt
+        own_lb[locked], own_ub[locked] = 0.0, 0.0
+        if x is None:
             fast = (np.abs(dq) > problem.state.velocity_cap) & ~locked
-            lb, ub = np.where(fast, -np.inf, b.lb), np.where(fast, np.inf, b.ub)
             if fast.any():
+                lb, ub = np.where(fast, own_lb, b.lb), np.where(fast, own_ub, b.ub)
                 x = brake_solve(self.qp, hard.G, hard.h, lb, ub, dq, locked, self.dt, hold)
+        if x is None:
+            x = brake_solve(self.qp, hard.G, hard.h, own_lb, own_ub, dq, locked, self.dt, hold)
         if x is None:
             free = np.where(locked, 0.0, np.inf)
             x = brake_solve(self.qp, hard.G, hard.h, -free, free, dq, locked, self.dt, hold)

@@ -40,21 +40,6 @@ def test_bad_fuzzer_settings_are_refused_naming_them():
     assert done.returncode == 2 and "--cases must be ≥ 1, got 0" in done.stderr
 
 
-# What the fuzzer found (seed 0, 300 cases × 10,000 steps, torque plant with DART's clamp): fixed-seed
-# families, each failing until its cause is fixed (docs/experiments.md)
-FOUND = {
-    287: "four faults with late onsets: joint 2 at 1.13× its speed (it had 115 self-contact steps)",
-}
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("index", sorted(FOUND))
-def test_a_case_the_fuzzer_found_is_safe(index, request):
-    request.applymarker(pytest.mark.xfail(strict=True, reason=FOUND[index]))
-    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
-    assert result["passed"], result
-
-
 @pytest.mark.slow
 def test_two_frozen_wrist_joints_and_a_chattering_arm_touch_nothing():
     """Fuzzer seed 0 case 8, frozen:5+frozen:7: the arm chattering at full speed with the frame–link 4
@@ -65,14 +50,16 @@ def test_two_frozen_wrist_joints_and_a_chattering_arm_touch_nothing():
 
 
 @pytest.mark.slow
-def test_the_brake_keeps_every_joint_at_its_speed_when_the_joint_bounds_cannot_be_met():
+@pytest.mark.parametrize("index", [197, 287])
+def test_the_brake_keeps_every_joint_at_its_speed_when_the_joint_bounds_cannot_be_met(index):
     """Fuzzer seed 0 case 197 (three wrong offsets, an imprecise joint): the brake QP could not meet
     the joint bounds (joints past their speed) and fell back to clipping each torque on its own, which
     turned the chain's accelerations: the base joints at their limit torques drove joint 4 to 2.5×,
-    joint 6 to 3.5× and the jaw to 9× its speed while braking. The brake now solves under the
-    torque limits with the joints past their speed freed of their bounds (then every joint) before
-    it clips."""
-    result = _fuzz("--case", "197", "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    joint 6 to 3.5× and the jaw to 9× its speed while braking. Case 287 (four faults, late onsets):
+    with the joints past their planning speed freed of every bound, the brake stopped the wrist in
+    one period and planned joint 2 at 1.25× its limit (it reached 1.13×). The brake now bounds those
+    joints by their own speed limits, then every joint so, before it frees them or clips."""
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
 
 
