@@ -313,18 +313,18 @@ class QPController:
         hold = self.config.brake_stiffness * self._brake_travel
         hard, b = problem.stacked(soft=False), problem.bounds
         x = brake_solve(self.qp, hard.G, hard.h, b.lb, b.ub, dq, locked, self.dt, hold)
-        # the joints past their planning speed bounded by their own speed limit (or their speed
-        # now, if faster), then every joint so, then every joint free
-        speed = np.maximum(self._speed_limit, np.abs(dq))
-        own_lb, own_ub = (-speed - dq) / self.dt, (speed - dq) / self.dt
-        own_lb[locked], own_ub[locked] = 0.0, 0.0
         if x is None:
+            # the joints past their planning speed bounded by their own speed limit (or their speed
+            # now, if faster), then every joint so, then every joint free
+            speed = np.maximum(self._speed_limit, np.abs(dq))
+            own_lb, own_ub = (-speed - dq) / self.dt, (speed - dq) / self.dt
+            own_lb[locked], own_ub[locked] = 0.0, 0.0
             fast = (np.abs(dq) > problem.state.velocity_cap) & ~locked
             if fast.any():
                 lb, ub = np.where(fast, own_lb, b.lb), np.where(fast, own_ub, b.ub)
                 x = brake_solve(self.qp, hard.G, hard.h, lb, ub, dq, locked, self.dt, hold)
-        if x is None:
-            x = brake_solve(self.qp, hard.G, hard.h, own_lb, own_ub, dq, locked, self.dt, hold)
+            if x is None:
+                x = brake_solve(self.qp, hard.G, hard.h, own_lb, own_ub, dq, locked, self.dt, hold)
         if x is None:
             free = np.where(locked, 0.0, np.inf)
             x = brake_solve(self.qp, hard.G, hard.h, -free, free, dq, locked, self.dt, hold)

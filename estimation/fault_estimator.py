@@ -133,7 +133,7 @@ class FaultEstimator:
             measurement.dq[:n],
             None if command is None else command.dq_des[:n],
             expected,
-            at_stop=self._at_stops(q[:n]),
+            at_stop=None if command is None else self._at_stops(q[:n]),
         )
         newly_locked = self.frozen.locked & ~was_locked & ~self.frozen.declared
         if newly_locked.any() and expected is not None:
