@@ -29,6 +29,7 @@ TORCH_THREADS = 1  # one core per process: campaign workers run side by side
 LOG_LEVELS = ("debug", "info", "warning", "error")
 SEED_HELP = "seed of every random draw (the same seed gives the same numbers)"
 JSON_HELP = "print the result as JSON"
+TENSORBOARD_HELP = "also write each episode's numbers as TensorBoard scalars to this directory"
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -189,21 +190,24 @@ def _pretrain(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from bpm_control.campaign import check_writable
+    from bpm_control.learning.common.scalars import Scalars
     from bpm_control.learning.ddpg.pretraining import pretrain
 
     check_writable(Path(args.out).parent)  # before the work, not after it
     if args.init is not None and not Path(args.init).is_file():
         raise ValueError(f"--init {args.init!r}: no such policy file")
     t = time.perf_counter()
-    agent = pretrain(
-        args.out,
-        args.steps,
-        seed=args.seed,
-        checkpoint_every=args.checkpoint_every,
-        faults=args.faults,
-        init=args.init,
-        force_new=args.force_new,
-    )
+    with Scalars(args.tensorboard) as scalars:
+        agent = pretrain(
+            args.out,
+            args.steps,
+            seed=args.seed,
+            checkpoint_every=args.checkpoint_every,
+            faults=args.faults,
+            init=args.init,
+            force_new=args.force_new,
+            scalars=scalars,
+        )
     recent = agent.state.episodes[-100:]
     summary = {
         "out": str(args.out),
@@ -221,6 +225,7 @@ def _adapt(args: argparse.Namespace) -> int:
     from bpm_control.campaign.methods import METHODS
     from bpm_control.campaign.run import run_adaptation
     from bpm_control.learning.bpm.library import PriorLibrary
+    from bpm_control.learning.common.scalars import Scalars
     from bpm_control.models import FaultSet
 
     library = None
@@ -236,17 +241,19 @@ def _adapt(args: argparse.Namespace) -> int:
         from bpm_control.campaign import check_writable
 
         check_writable(Path(args.save_policy).resolve().parent)
-    run = run_adaptation(
-        args.method,
-        FaultSet.parse(args.fault),
-        args.episodes,
-        seed=args.seed,
-        eval_episodes=args.eval_episodes,
-        progress=not args.json,
-        library=library,
-        leave_out=not args.no_leave_out,
-        save_policy=args.save_policy,
-    )
+    with Scalars(args.tensorboard) as scalars:
+        run = run_adaptation(
+            args.method,
+            FaultSet.parse(args.fault),
+            args.episodes,
+            seed=args.seed,
+            eval_episodes=args.eval_episodes,
+            progress=not args.json,
+            library=library,
+            leave_out=not args.no_leave_out,
+            save_policy=args.save_policy,
+            scalars=scalars,
+        )
     if args.json:
         print(json.dumps(run))
     else:
@@ -433,6 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="discard a checkpoint made with other settings and start over",
     )
+    pre.add_argument("--tensorboard", default=None, metavar="DIR", help=TENSORBOARD_HELP)
     pre.add_argument("--json", action="store_true", help=JSON_HELP)
     pre.set_defaults(func=_pretrain)
 
@@ -459,6 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     adapt.add_argument(
         "--save-policy", default=None, help="write the adapted policy here (for `priors --from-run`)"
     )
+    adapt.add_argument("--tensorboard", default=None, metavar="DIR", help=TENSORBOARD_HELP)
     adapt.add_argument("--json", action="store_true", help="print the run object (as report.json holds it)")
     adapt.set_defaults(func=_adapt)
 

@@ -18,12 +18,20 @@ from bpm_control.learning.bpm.config import BPMConfig
 from bpm_control.learning.bpm.library import PriorLibrary, fault_key
 from bpm_control.learning.common.episodes import summary_records
 from bpm_control.learning.common.evaluation import evaluate
+from bpm_control.learning.common.scalars import Scalars
 from bpm_control.learning.common.seeds import cell_evaluation_seed, evaluation_episode_seed
 from bpm_control.learning.ddpg.ddpg import DDPG
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import MODES, FaultSet
 
 EVAL_CHECKPOINTS = (5, 10)  # evaluations after these many episodes, and after the last one
+EVAL_SCALARS = (  # an evaluation's numbers that go to TensorBoard
+    "success_rate",
+    "median_position_error_m",
+    "median_orientation_error_rad",
+    "self_contacts",
+    "table_contacts",
+)
 
 
 def episodes_to_success(records: list[dict]) -> int | None:
@@ -129,9 +137,11 @@ def run_adaptation(
     leave_out: bool = True,
     save_policy: str | Path | None = None,
     bpm_config: BPMConfig | None = None,
+    scalars: Scalars | None = None,
 ) -> dict:
     """Adapt `method` to `faults` for `episodes` episodes, evaluating greedily after 5, 10 and
-    `episodes` episodes on `eval_episodes` targets of the cell (`evaluation_seeds`)."""
+    `episodes` episodes on `eval_episodes` targets of the cell (`evaluation_seeds`). `scalars`
+    receives each adaptation episode's numbers (by episode) and each evaluation's (by episodes done)."""
     check_method(method)
     if episodes < 0:
         raise ValueError(f"episodes must be ≥ 0, got {episodes}")
@@ -144,6 +154,9 @@ def run_adaptation(
     done, evals, records = 0, {}, []
     for c in checkpoints(episodes):
         records = adapter.learn(env, c - done, progress)
+        if scalars is not None:
+            for r in records[done:]:
+                scalars.record("adapt", {k: v for k, v in r.items() if k != "episode"}, r["episode"])
         done = c
         if adapter.fixed and evals:  # a policy that does not adapt scores the same at every checkpoint
             evals[c] = next(iter(evals.values()))
@@ -151,6 +164,9 @@ def run_adaptation(
             evals[c] = evaluate(
                 adapter.policy(eval_env), eval_env, eval_episodes, reset_seed=evaluation_seeds(faults, seed)
             )
+        if scalars is not None:
+            scalars.record("eval", {k: evals[c][k] for k in EVAL_SCALARS}, c)
+            scalars.flush()
     run = _run_record(method, faults, seed, records, evals, episodes, library_cost, time.perf_counter() - t)
     run.update(adapter.summary())
     counts = env.solve_counts.merged(eval_env.solve_counts)

@@ -205,6 +205,7 @@ class DDPG:
         obs, info = env.reset(seed=training_episode_seed(self.seed, episode))
         self._ou[:] = 0.0
         ret, done, length = 0.0, False, 0
+        loss_sums, updates = {"critic_loss": 0.0, "actor_loss": 0.0}, 0
         transitions = []
         self.last_episode = []
         while not done:
@@ -223,14 +224,17 @@ class DDPG:
             if step_bar is not None:
                 step_bar.update(1)
             if self.state.steps >= c.learning_starts:
-                self.update()
+                for name, value in self.update().items():
+                    loss_sums[name] += value
+                updates += 1
             due = snapshot_steps and self.state.steps >= snapshot_steps[0]
             if due and len(self.state.ensemble) < c.ensemble_size:
                 self.state.ensemble.append(self._snapshot())
                 snapshot_steps.pop(0)
         if relabel is not None:
             self.add_hindsight(transitions, relabel, env.unwrapped.achieved_goal)
-        self.state.episodes.append(episode_record(episode, ret, info, steps=length))
+        losses = {name: total / updates for name, total in loss_sums.items()} if updates else {}
+        self.state.episodes.append(episode_record(episode, ret, info, steps=length, **losses))
         logger.debug(
             "ddpg episode %d: return %.2f, %s, final error %.1f cm, %d env steps in all",
             episode,

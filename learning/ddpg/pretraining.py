@@ -8,6 +8,7 @@ from pathlib import Path
 
 from bpm_control.learning.common import interrupts
 from bpm_control.learning.common.files import remove_stale_temporaries
+from bpm_control.learning.common.scalars import Scalars
 from bpm_control.learning.ddpg.ddpg import DDPG, DDPGConfig
 from bpm_control.learning.tasks.reach_env import ReachEnv
 
@@ -54,6 +55,7 @@ def pretrain(
     faults: str | None = None,
     init: str | Path | DDPG | None = None,
     force_new: bool = False,
+    scalars: Scalars | None = None,
 ) -> DDPG:
     """Train DDPG for `steps` env steps on the healthy arm and write the policy to `out`.
 
@@ -65,6 +67,8 @@ def pretrain(
     A checkpoint made with other settings (seed, faults, init policy, config, env) is refused,
     naming the fields that differ; `force_new` discards it and starts over. A stop requested through
     `interrupts.stop_requests` checkpoints after the episode in progress and raises Interrupted.
+    `scalars` receives each episode's return, success, final errors and mean losses (TensorBoard),
+    at its env step.
     """
     out = Path(out)
     env = ReachEnv(faults=faults, **(env_kwargs or {}))
@@ -79,6 +83,9 @@ def pretrain(
     agent.state.settings = settings
 
     def save_periodically(a: DDPG) -> None:
+        if scalars is not None:
+            last = a.state.episodes[-1]
+            scalars.record("pretrain", {k: v for k, v in last.items() if k != "episode"}, a.state.steps)
         stop = interrupts.requested()
         if stop is not None or len(a.state.episodes) % checkpoint_every == 0:
             a.save(ckpt)
