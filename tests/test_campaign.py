@@ -67,7 +67,8 @@ def test_shipped_figures_are_a_regeneration_of_the_shipped_report(tmp_path):
     shipped = Path(__file__).resolve().parents[1] / "docs" / "campaign"
     report = json.loads((shipped / "report.json").read_text())
     write_figures(report, tmp_path)
-    for name in ("learning_curves.png", "learning_curves_more.png", "success_boxes.png"):
+    names = ("learning_curves", "learning_curves_more", "success_boxes")
+    for name in [f"{n}{size}.png" for n in names for size in ("", "_column")]:
         new, old = mpimg.imread(tmp_path / name), mpimg.imread(shipped / name)
         assert new.shape == old.shape, name
         assert np.abs(new - old).mean() < 2e-3, name  # the same picture (fonts may differ by a pixel)
@@ -406,3 +407,30 @@ def test_learning_curve_figures_hold_at_most_four_methods_each():
     assert all(1 <= len(g) <= CURVES_PER_PANEL for g in groups)
     assert sorted(m for g in groups for m in g) == sorted(METHOD_NAMES)
     assert groups[0][:3] == ["bpm", "bpm-nofilter", "ddpg-finetune"]
+
+
+def test_every_method_has_its_own_colour():
+    from bpm_control.campaign.figures import STYLE
+    from bpm_control.campaign.methods import METHOD_NAMES
+
+    assert set(METHOD_NAMES) <= set(STYLE)
+    assert len({STYLE[m] for m in METHOD_NAMES}) == len(METHOD_NAMES)
+
+
+def test_every_figure_comes_for_a_page_and_for_a_paper_column(tmp_path):
+    """Printed at its size, a column figure is 3.5 in wide and a page figure 7 in (legends inside)."""
+    import matplotlib.image as mpimg
+
+    from bpm_control.campaign.figures import COLUMN_WIDTH_IN, DPI, PAGE_WIDTH_IN
+
+    report = json.loads(
+        (Path(__file__).resolve().parents[1] / "docs" / "campaign-dev" / "report.json").read_text()
+    )
+    write_figures(report, tmp_path)
+    for name in ("learning_curves", "learning_curves_more", "success_boxes"):
+        page = mpimg.imread(tmp_path / f"{name}.png").shape
+        column = mpimg.imread(tmp_path / f"{name}_column.png").shape
+        assert 0.9 * PAGE_WIDTH_IN <= page[1] / DPI <= PAGE_WIDTH_IN + 0.05, name
+        assert 0.9 * COLUMN_WIDTH_IN <= column[1] / DPI <= COLUMN_WIDTH_IN + 0.05, name
+        assert column[0] > 2 * page[0], name  # the modes stacked, not squeezed side by side
+        assert (tmp_path / f"{name}_column.svg").stat().st_size > 5000

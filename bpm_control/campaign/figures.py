@@ -1,7 +1,8 @@
 """The paper's figures from a report: success learning curves (Fig. 3) and success box plots by
 degree (Fig. 4), each as PNG (150 dpi) and SVG, with the plotted numbers in figures.json.
 
-Sized for a page (7 in wide) with 8-pt text, so they read printed as they are; the learning curves
+Each in two sizes with 8-pt text, so they read printed as they are: a page (7 in wide, the modes
+side by side) and a paper column (3.5 in, `_column`, the modes one above the other). The learning curves
 show at most `CURVES_PER_PANEL` methods in a panel (the learners against the references in
 `learning_curves`, the other methods in `learning_curves_more`), each its median over runs with
 the interquartile band: seven overlapping bands read as none."""
@@ -17,20 +18,25 @@ from bpm_control.campaign.claims import bootstrap_ci
 from bpm_control.learning.common.files import atomic_write
 
 DPI = 150
-STYLE = {
+STYLE = {  # one colour per method of campaign/methods.py
     "bpm": "C0",
+    "bpm-model": "C6",
     "bpm-nofilter": "C1",
     "ddpg-finetune": "C2",
     "ddpg-finetune-library": "C3",
     "ddpg-scratch": "C4",
     "itae": "C5",
+    "model": "C8",
     "oracle": "black",
     "pi0": "C7",
 }
 DASHES = {"oracle": "--", "pi0": ":"}  # the references, not learners
 WINDOW = 3  # episodes in each run's running mean before the curves are averaged
 PAGE_WIDTH_IN = 7.0
-PANEL_HEIGHT_IN = 2.4
+COLUMN_WIDTH_IN = 3.5
+PANEL_HEIGHT_IN = 2.4  # a page figure's row of panels
+COLUMN_PANEL_HEIGHT_IN = 1.7  # each of a column figure's stacked panels
+SIZES = ("page", "column")  # every figure in both; the column one's file name ends in _column
 FONT_PT = 8
 CURVES_PER_PANEL = 4
 MAIN_CURVES = ("bpm", "bpm-nofilter", "ddpg-finetune", "oracle")  # the first figure's methods
@@ -51,6 +57,25 @@ def _pyplot():
 def _methods(report: dict) -> list[str]:
     present = {r["method"] for r in report["runs"]}
     return [m for m in STYLE if m in present] + sorted(present - set(STYLE))
+
+
+def _panels(plt, n: int, size: str):
+    """A figure with `n` panels sharing the success axis: side by side on a page, stacked in a column."""
+    if size == "page":
+        fig, axes = plt.subplots(1, n, figsize=(PAGE_WIDTH_IN, PANEL_HEIGHT_IN), squeeze=False, sharey=True)
+    else:
+        fig, axes = plt.subplots(
+            n, 1, figsize=(COLUMN_WIDTH_IN, COLUMN_PANEL_HEIGHT_IN * n + 0.6), squeeze=False, sharex=True
+        )
+    return fig, list(axes.flat)
+
+
+def _sized(path: Path, size: str) -> Path:
+    return path if size == "page" else path.with_name(path.name + "_column")
+
+
+def _legend_columns(n: int, size: str) -> int:
+    return n if size == "page" else min(n, 2)
 
 
 def _save(fig, path: Path) -> list[Path]:
@@ -121,19 +146,18 @@ def learning_curves(report: dict, path: Path) -> list[Path]:
         return paths
     present = [m for m in _methods(report) if any(m in data[mode] for mode in modes)]
     paths: list[Path] = []
-    for k, group in enumerate(curve_groups(present)):
-        target = path if k == 0 else path.with_name(path.name + ("_more" if k == 1 else f"_more{k}"))
-        paths += _curve_figure(plt, data, modes, group, target)
+    for size in SIZES:
+        for k, group in enumerate(curve_groups(present)):
+            target = path if k == 0 else path.with_name(path.name + ("_more" if k == 1 else f"_more{k}"))
+            paths += _curve_figure(plt, data, modes, group, _sized(target, size), size)
     return paths
 
 
-def _curve_figure(plt, data: dict, modes: list[str], methods: list[str], path: Path) -> list[Path]:
+def _curve_figure(plt, data: dict, modes: list[str], methods: list[str], path: Path, size: str) -> list[Path]:
     from matplotlib.ticker import MaxNLocator
 
-    fig, axes = plt.subplots(
-        1, len(modes), figsize=(PAGE_WIDTH_IN, PANEL_HEIGHT_IN), squeeze=False, sharey=True
-    )
-    for ax, mode in zip(axes[0], modes):
+    fig, axes = _panels(plt, len(modes), size)
+    for ax, mode in zip(axes, modes):
         for method in methods:
             d = data[mode].get(method)
             if d is None:
@@ -146,13 +170,15 @@ def _curve_figure(plt, data: dict, modes: list[str], methods: list[str], path: P
             if method not in DASHES:
                 ax.fill_between(x, d["q25"], d["q75"], color=color, alpha=0.15, linewidth=0)
         ax.set_title(mode)
-        ax.set_xlabel("adaptation episode")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel(f"success ({WINDOW}-ep. mean)")
+    for ax in axes if size == "page" else axes[-1:]:  # a column's panels share the bottom one's
+        ax.set_xlabel("adaptation episode")
+    for ax in axes[:1] if size == "page" else axes:
+        ax.set_ylabel(f"success ({WINDOW}-ep. mean)")
     handles, labels = [], []
-    for ax in axes[0]:  # every method drawn in some panel, once
+    for ax in axes:  # every method drawn in some panel, once
         for h, lab in zip(*ax.get_legend_handles_labels()):
             if lab not in labels:
                 handles.append(h)
@@ -163,9 +189,11 @@ def _curve_figure(plt, data: dict, modes: list[str], methods: list[str], path: P
         labels,
         loc="upper center",
         bbox_to_anchor=(0.5, 0.0),
-        ncol=len(labels),
+        ncol=_legend_columns(len(labels), size),
         frameon=False,
-        title=f"median over {_n_text(shown)} runs per curve, band: interquartile range",
+        title=f"median over {_n_text(shown)} runs per curve,\nband: interquartile range"
+        if size == "column"
+        else f"median over {_n_text(shown)} runs per curve, band: interquartile range",
     )
     fig.tight_layout()
     paths = _save(fig, path)
@@ -213,17 +241,19 @@ def _box_with_points(ax, values: list[float], x: float, width: float, color: str
 
 def success_boxes(report: dict, path: Path) -> list[Path]:
     """Fig. 4 style: final success per degree, one box per method (median line, every run as a
-    point)."""
+    point); a page figure and a column one."""
+    return [p for size in SIZES for p in _box_figure(report, _sized(path, size), size)]
+
+
+def _box_figure(report: dict, path: Path, size: str) -> list[Path]:
     plt = _pyplot()
     data = box_data(report)
     modes, methods = sorted(data), _methods(report)
     degrees = sorted({r["degree"] for r in report["runs"]})
     width = 0.8 / max(1, len(methods))
     rng = np.random.default_rng(0)  # point jitter only
-    fig, axes = plt.subplots(
-        1, len(modes), figsize=(PAGE_WIDTH_IN, PANEL_HEIGHT_IN), squeeze=False, sharey=True
-    )
-    for ax, mode in zip(axes[0], modes):
+    fig, axes = _panels(plt, len(modes), size)
+    for ax, mode in zip(axes, modes):
         for i, method in enumerate(methods):
             color = STYLE.get(method, "k")
             for d in degrees:
@@ -234,12 +264,14 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
                 _box_with_points(ax, values, x, width, color, rng)
         ax.set_xticks(degrees)
         ax.set_title(mode)
-        ax.set_xlabel("faulty joints")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(axis="y", alpha=0.3)
-    axes[0][0].set_ylabel("final evaluation success")
+    for ax in axes if size == "page" else axes[-1:]:
+        ax.set_xlabel("faulty joints")
+    for ax in axes[:1] if size == "page" else axes:
+        ax.set_ylabel("final success" if size == "column" else "final evaluation success")
     for method in methods:
-        axes[0][-1].plot([], [], color=STYLE.get(method, "k"), linewidth=6, alpha=0.5, label=method)
+        axes[-1].plot([], [], color=STYLE.get(method, "k"), linewidth=6, alpha=0.5, label=method)
     n = sorted(
         {
             len(v)
@@ -251,7 +283,7 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
     fig.legend(
         loc="upper center",
         bbox_to_anchor=(0.5, 0.0),
-        ncol=4,
+        ncol=4 if size == "page" else 2,
         frameon=False,
         title=f"n = {n[0] if len(n) == 1 else f'{n[0]}–{n[-1]}'} seeds per box",
     )
@@ -262,7 +294,7 @@ def success_boxes(report: dict, path: Path) -> list[Path]:
 
 
 def write_figures(report: dict, out: Path) -> list[Path]:
-    """Both figures (PNG + SVG) and figures.json with the numbers they show."""
+    """Both figures in both sizes (PNG + SVG) and figures.json with the numbers they show."""
     out.mkdir(parents=True, exist_ok=True)
     paths = learning_curves(report, out / "learning_curves") + success_boxes(report, out / "success_boxes")
     numbers = out / "figures.json"
