@@ -135,6 +135,7 @@ class FaultEstimator:
             expected,
             at_stop=None if command is None else self._at_stops(q[:n]),
         )
+        self._feel_stops(q[:n])
         newly_locked = self.frozen.locked & ~was_locked & ~self.frozen.declared
         if newly_locked.any() and expected is not None:
             self._explain_stalls_by_stops(q[:n], expected, newly_locked)
@@ -156,6 +157,8 @@ class FaultEstimator:
         if logger.isEnabledFor(logging.DEBUG):
             self._log_changes(measurement.t)
         stale = self._stale(q)
+        for j in np.flatnonzero(stale):  # behind a servo a new goal redraws the error: the stop moved
+            self.fit.forget_stop(int(j))
         fit = self.fit
         unexplained = fit.position_residual
         if measurement.ee_pose is not None and not (
@@ -220,6 +223,14 @@ class FaultEstimator:
         link = q + self.fit.delta
         band = np.minimum(STOP_BAND + 3.0 * self.fit.std, MAX_STOP_BAND)
         return link - self._lower < band, self._upper - link < band
+
+    def _feel_stops(self, q: np.ndarray) -> None:
+        """A joint that is not locked and stalled pushed into the stop its believed link is near has
+        its link on that stop: its offset is stop − encoder (the fit takes it while the frames agree)."""
+        felt = (self.frozen.stalled_into_stop != 0) & ~self.frozen.locked & ~self.frozen.declared
+        for j in np.flatnonzero(felt):
+            stop = self._lower[j] if self.frozen.stalled_into_stop[j] < 0 else self._upper[j]
+            self.fit.feel_stop(int(j), float(stop - q[j]))
 
     def _explain_stalls_by_stops(self, q: np.ndarray, pushed: np.ndarray, stalled: np.ndarray) -> None:
         """A joint that just stalled may be free with its link on the hard stop it was pushed

@@ -13,7 +13,8 @@ does not show at all within
 one period is evidence at once: an unannounced freeze under a hard push is locked within two periods.
 A joint pushed into a hard stop stalls whether it is frozen or not: the caller names the joints at
 each stop (`at_stop`: at the lower one, at the upper one) and motion asked into the stop a joint is
-at is weighed neither way.
+at is weighed neither way; such a stall is reported instead (`stalled_into_stop`: −1 at the lower
+stop, +1 at the upper), what a free link that felt its stop does.
 """
 
 from __future__ import annotations
@@ -75,6 +76,7 @@ class FrozenEvidence:
         self._last_q: np.ndarray | None = None
         self._since_probe = np.zeros(self.n, dtype=int)
         self._probe_left = np.zeros(self.n, dtype=int)
+        self.stalled_into_stop = np.zeros(self.n, dtype=int)  # this period's, see the module's doc
 
     @property
     def probability(self) -> np.ndarray:
@@ -101,17 +103,20 @@ class FrozenEvidence:
         """The encoders and joint velocities at the start of a period, the next-step velocity
         commanded one period ago and the displacement it should have given (None: nothing commanded);
         `at_stop`: the joints at their lower and at their upper hard stop."""
+        self.stalled_into_stop[:] = 0
         if self._last_q is not None and commanded_velocity is not None:
             asked = np.abs(commanded_velocity)
             hard = asked > self.fast_speed
-            if at_stop is not None:
-                hard &= ~_into_stop(commanded_velocity, at_stop)
             if hard.any():
                 still = (
                     hard
                     & (np.abs(dq) < FAST_RATIO * asked)
                     & (np.abs(q - self._last_q) < FAST_RATIO * asked * self.dt)
                 )
+                if at_stop is not None:
+                    into = _into_stop(commanded_velocity, at_stop)
+                    self._report_stalls_into_stop(still & into, commanded_velocity)
+                    still &= ~into
                 if still.any():
                     self._weigh_fast(still)
         if self._last_q is not None and predicted_motion is not None:
@@ -143,8 +148,6 @@ class FrozenEvidence:
         at_stop: tuple[np.ndarray, np.ndarray] | None,
     ) -> None:
         asked = np.abs(commanded) > self.min_commanded
-        if at_stop is not None:
-            asked &= ~_into_stop(commanded, at_stop)
         if not asked.any():
             return
         along = moved * np.sign(commanded)  # net motion in the commanded direction
@@ -155,6 +158,13 @@ class FrozenEvidence:
             & (np.abs(moved) < self.follow_ratio * np.abs(commanded))
             & (np.abs(dq) < self.follow_ratio * asked_speed)
         )
+        if at_stop is not None:
+            into = _into_stop(commanded, at_stop)
+            self._report_stalls_into_stop(stalled & into, commanded)
+            asked &= ~into
+            stalled &= ~into
+            if not asked.any():
+                return
         followed = asked & (along > self.free_ratio * np.abs(commanded))
         self.proven |= followed
         self.log_odds = np.clip(
@@ -167,6 +177,9 @@ class FrozenEvidence:
         self.locked &= ~(self.log_odds < self.release_at)
         self._since_probe[newly] = 0
         self._probe_left[~self.locked] = 0
+
+    def _report_stalls_into_stop(self, stalled: np.ndarray, motion: np.ndarray) -> None:
+        self.stalled_into_stop[stalled] = np.sign(motion[stalled]).astype(int)
 
     def _weigh_fast(self, still: np.ndarray) -> None:
         self.log_odds = np.minimum(self.log_odds + self.evidence_step * still, self.bound)

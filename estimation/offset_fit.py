@@ -7,7 +7,10 @@ joints enter the fit by a score test (the cost drop a joint would give, χ²₁ 
 the best of the top candidates chosen by a real fit) and leave it by a Wald test (δ_j² / var_j below
 `drop_threshold`). A frame the current estimate cannot explain (χ²₆ above `change_threshold`) starts a
 new window: the fault changed (an onset, or an imprecise joint's new draw). Offsets are kept where the
-links stay within their hard stops over the window. `std` is the sparse fit's (given its joints),
+links stay within their hard stops over the window. A link felt on its stop (a free joint pushed
+into it stalled: `feel_stop`) pins that joint's offset to stop − encoder, within `LIMIT_SLACK`, while
+the frames agree: the hand alone cannot tell a link on its stop from one a few degrees short when
+imprecise neighbours can take up the difference. `std` is the sparse fit's (given its joints),
 `dense_std` what the frames pin down when any joint may be off (the elbow the hand cannot show).
 """
 
@@ -66,6 +69,7 @@ class OffsetFit:
         self.std = np.zeros(self.n)
         self.dense_std = np.zeros(self.n)
         self._bounds = (np.full(self.n, -np.inf), np.full(self.n, np.inf))  # _physical_bounds, per frame
+        self.felt = (np.full(self.n, -np.inf), np.full(self.n, np.inf))  # offsets a felt stop allows
         self.cost = 0.0
         self.position_residual = 0.0
 
@@ -123,14 +127,29 @@ class OffsetFit:
                 break
         return delta, cost, r, J
 
-    def _physical_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def _physical_bounds(self, felt: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """The offsets that keep every window frame's links within their hard stops (a link cannot
-        sit past its stop: a fit that puts it there is another arm's, e.g. an elbow-flipped branch)."""
+        sit past its stop: a fit that puts it there is another arm's, e.g. an elbow-flipped branch),
+        and with `felt` where a felt stop puts them."""
         q = np.array([s[0][: self.n] for s in self.samples])
-        return (
-            self._lower - q.min(axis=0) - LIMIT_SLACK,
-            self._upper - q.max(axis=0) + LIMIT_SLACK,
-        )
+        low, high = self._lower - q.min(axis=0) - LIMIT_SLACK, self._upper - q.max(axis=0) + LIMIT_SLACK
+        if felt:
+            low, high = np.maximum(low, self.felt[0]), np.minimum(high, self.felt[1])
+        return low, np.maximum(high, low)
+
+    def feel_stop(self, joint: int, offset: float) -> None:
+        """`joint`'s link was felt on a hard stop: its offset is `offset` (stop − encoder) within
+        `LIMIT_SLACK`, from the next frame's fit on (while the frames agree)."""
+        self.felt[0][joint], self.felt[1][joint] = offset - LIMIT_SLACK, offset + LIMIT_SLACK
+
+    def forget_stop(self, joint: int) -> None:
+        """`joint`'s felt stop no longer holds (its error was redrawn, or it is locked)."""
+        self.felt[0][joint], self.felt[1][joint] = -np.inf, np.inf
+
+    @property
+    def _pinned(self) -> list[int]:
+        """Joints whose felt stop rules out a zero offset: they carry one whatever the tests say."""
+        return [j for j in range(self.n) if self.felt[0][j] > 0.0 or self.felt[1][j] < 0.0]
 
     def keep_within_stops(self, q: np.ndarray) -> None:
         """Bring the offsets back to where the links at these encoder angles are within their hard
@@ -145,6 +164,7 @@ class OffsetFit:
         """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer
         fit, the window restarts from the next frame."""
         self.delta[joint] = float(np.angle(np.exp(1j * (self.delta[joint] + change))))
+        self.forget_stop(joint)
         if joint not in self.active:
             self.active = sorted([*self.active, joint])
         self.samples = []
@@ -166,10 +186,19 @@ class OffsetFit:
         for j in [j for j in self.active if excluded[j]]:
             self.active.remove(j)
             self.delta[j] = 0.0
-        self._bounds = self._physical_bounds()  # the window's, for every fit of this frame
-        delta, cost, r, J = self._gauss_newton(self.active, self.delta)
-        delta, cost, r, J = self._add_joints(delta, cost, r, J, excluded)
-        delta, cost, r, J = self._drop_joints(delta, cost, r, J)
+        for locked in np.flatnonzero(np.asarray(excluded[: self.n], dtype=bool)):
+            self.forget_stop(int(locked))
+        active, delta, cost, r, J = self._refit(excluded, felt=True)
+        if np.isfinite(self.felt[0]).any():
+            # a felt stop the frames contradict (the stall was something else, or the fault changed
+            # since) is let go: the fit without it must not explain the window better by the score
+            # test's threshold
+            free = self._refit(excluded, felt=False)
+            if cost - free[2] > self.add_threshold:
+                self.felt = (np.full(self.n, -np.inf), np.full(self.n, np.inf))
+                active, delta, cost, r, J = free
+        self._bounds = self._physical_bounds()
+        self.active = active
         self.delta, self.cost = delta, cost
         self.position_residual = float(np.linalg.norm(r[-6:-3] * self.sigma[:3]))
         self._update_std(J)
@@ -195,6 +224,23 @@ class OffsetFit:
         self._update_dense_std(J, excluded)
         return True
 
+    def _refit(
+        self, excluded: np.ndarray, felt: bool
+    ) -> tuple[list[int], np.ndarray, float, np.ndarray, np.ndarray]:
+        """This frame's fit from the current estimate, with or without the felt stops: (joints, δ,
+        cost, r, J); the estimate itself is left as it was."""
+        kept = list(self.active)
+        pinned = [j for j in self._pinned if not excluded[j]] if felt else []
+        self._bounds = self._physical_bounds(felt)  # the window's, for every fit of this frame
+        self.active = sorted({*self.active, *pinned})
+        try:
+            delta, cost, r, J = self._gauss_newton(self.active, self.delta)
+            delta, cost, r, J = self._add_joints(delta, cost, r, J, excluded)
+            delta, cost, r, J = self._drop_joints(delta, cost, r, J, keep=pinned)
+            return list(self.active), delta, cost, r, J
+        finally:
+            self.active = kept
+
     def _add_joints(self, delta, cost, r, J, excluded):
         while len(self.active) < self.max_faults:
             free = [j for j in range(self.n) if j not in self.active and not excluded[j]]
@@ -216,17 +262,22 @@ class OffsetFit:
             delta, cost, r, J = best[1]
         return delta, cost, r, J
 
-    def _drop_joints(self, delta, cost, r, J):
-        while self.active:
-            JA = J[:, self.active]
-            variance = np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(self.active))))
-            wald = delta[self.active] ** 2 / variance
+    def _drop_joints(self, delta, cost, r, J, keep=()):
+        """Wald tests on the active joints but those in `keep` (pinned by a felt stop: known, so
+        the others' variances are given them, not confounded with them)."""
+        while True:
+            tested = [j for j in self.active if j not in keep]
+            if not tested:
+                break
+            JA = J[:, tested]
+            variance = np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(tested))))
+            wald = delta[tested] ** 2 / variance
             weakest = int(np.argmin(wald))
             if wald[weakest] >= self.drop_threshold:
                 break
             delta = delta.copy()
-            delta[self.active[weakest]] = 0.0
-            del self.active[weakest]
+            delta[tested[weakest]] = 0.0
+            self.active.remove(tested[weakest])
             delta, cost, r, J = self._gauss_newton(self.active, delta)
         return delta, cost, r, J
 
@@ -246,9 +297,12 @@ class OffsetFit:
             self.dense_std[free] = np.sqrt(np.diag(np.linalg.inv(information)))
 
     def _update_std(self, J: np.ndarray) -> None:
+        """The active joints' stds: a pinned joint's is its felt interval's (uniform), the others'
+        given it."""
         self.std = np.zeros(self.n)
-        if self.active:
-            JA = J[:, self.active]
-            self.std[self.active] = np.sqrt(
-                np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(self.active))))
-            )
+        pinned = [j for j in self._pinned if j in self.active]
+        self.std[pinned] = LIMIT_SLACK / np.sqrt(3.0)
+        fitted = [j for j in self.active if j not in pinned]
+        if fitted:
+            JA = J[:, fitted]
+            self.std[fitted] = np.sqrt(np.diag(np.linalg.inv(JA.T @ JA + DAMPING * np.eye(len(fitted)))))

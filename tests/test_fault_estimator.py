@@ -311,3 +311,74 @@ def test_a_stall_on_a_stop_an_unseen_offset_explains_is_no_freeze(arm, offset_de
     else:
         assert not belief.locked[i], belief.frozen_probability[i]
         assert math.degrees(belief.offset_rad[i]) == pytest.approx(offset_deg, abs=1.0)
+
+
+def _pose_frame(arm, link, t=0.0):
+    """The noise-free camera frame of the hand with the links at `link`."""
+    import pinocchio as pin
+
+    from bpm_control.estimation.camera import PoseFrame
+
+    placement = arm.frame_placement(link)
+    rotation = placement.rotation.copy()
+    return PoseFrame(t, placement.translation.copy(), rotation, pin.Quaternion(rotation).coeffs().copy())
+
+
+@pytest.mark.parametrize("felt", [True, False])
+def test_a_link_felt_on_its_stop_pins_its_offset_among_imprecise_neighbours(arm, felt):
+    """Fuzz seed 0 case 205 (offset:4@-38.5 among imprecise joints 1 and 6): joint 4's link on its
+    stop, the fit 7° off with a 0.5° std, joint 1's error taking up the difference — the hand alone
+    cannot tell (`felt=False` shows it). The arm drove the link it believed 8° clear into its stop at
+    1.5 rad/s again and again and the jaw reached 2.7× its speed. Felt on its stop, the joint's
+    offset is stop − encoder: the fit takes it and finds joint 6's error beside it."""
+    from bpm_control.estimation.offset_fit import LIMIT_SLACK, OffsetFit
+
+    truth = np.radians([9.5, 0, 0, -38.5, 0, 8.0, 0])
+    fit = OffsetFit(arm, 2e-3, math.radians(1.0))
+    fit.delta, fit.active = np.radians([8.2, 0, 0, -30.7, 0, 0, 0]), [0, 3]  # where case 205's fit was
+    if felt:
+        fit.feel_stop(3, float(truth[3]))
+    excluded = np.array([0, 0, 0, 0, 0, 0, 1], dtype=bool)  # joint 7 locked (frozen)
+    for k, moved in enumerate((0.0, 0.05)):
+        link = np.array([0.41 + moved, -0.82, 2.44 - moved, arm.lower[3], -0.31, -0.25 + moved, -1.3, 0.0])
+        q = link.copy()
+        q[:7] -= truth
+        fit.update(q, _pose_frame(arm, link, 0.033 * k), excluded)
+    error = np.degrees(np.abs(fit.delta - truth))
+    if felt:
+        assert error[3] <= math.degrees(LIMIT_SLACK) and error[5] < 1.0 and error[0] < 1.0, error
+        assert fit.std[3] <= LIMIT_SLACK  # known from the stop, not from the hand
+    else:
+        assert error[3] > 5.0 and fit.std[3] < math.radians(1.0), error  # confidently wrong
+
+
+def test_a_felt_stop_the_frames_contradict_is_let_go(arm):
+    """A stall that was not the stop (the link held by something else) must not bend the fit: the
+    frames of a healthy arm explain the hand with no offset, so a felt 20° is dropped."""
+    from bpm_control.estimation.offset_fit import OffsetFit
+
+    fit = OffsetFit(arm, 2e-3, math.radians(1.0))
+    fit.feel_stop(3, math.radians(-20.0))
+    link = np.array([0.41, -0.82, 2.44, -1.2, -0.31, -0.25, -1.3, 0.0])
+    fit.update(link.copy(), _pose_frame(arm, link), np.zeros(7, dtype=bool))
+    assert not np.isfinite(fit.felt[0]).any()
+    assert np.abs(np.degrees(fit.delta)).max() < 0.5, np.degrees(fit.delta)
+
+
+def test_a_free_joint_stalled_into_its_stop_is_felt_there_not_locked(arm):
+    """Pushed into the stop its believed link is near, a joint that does not move reports the stall
+    as its link on that stop (−1: the lower one) and gathers no freeze evidence."""
+    from bpm_control.estimation.frozen_evidence import FrozenEvidence
+
+    evidence = FrozenEvidence(7, 0.005)
+    at_lower = np.zeros(7, dtype=bool)
+    at_lower[2] = True
+    asked = np.zeros(7)
+    asked[2] = -1.0
+    q = np.zeros(7)
+    reported = []
+    for _ in range(20):
+        evidence.observe(q, np.zeros(7), asked, asked * 0.005, at_stop=(at_lower, np.zeros(7, dtype=bool)))
+        reported.append(evidence.stalled_into_stop.copy())
+    assert all(r[2] == -1 for r in reported[1:]) and not any(r[[0, 1, 3, 4, 5, 6]].any() for r in reported)
+    assert not evidence.locked.any()

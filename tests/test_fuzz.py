@@ -100,3 +100,22 @@ def test_a_link_whose_angle_the_fit_guesses_keeps_off_its_stop(index, faults):
     result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["faults"] == faults
     assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (205, "imprecise:1@21.7+offset:4@-38.5+imprecise:6@20.8+frozen:7"),
+        (228, "imprecise:1@13.5+offset:4@-34.1:t=12.11+imprecise:6@10"),
+    ],
+)
+def test_a_link_felt_on_its_stop_keeps_its_offset_among_imprecise_joints(index, faults):
+    """Fuzzer seed 0: an offset joint 4 on its stop beside two imprecise joints, whose errors can
+    take up a few degrees of its offset: the fit drifted 7–12° off with a 2° std, and the arm drove
+    the link it believed clear into its stop at 1.5 rad/s again and again (the jaw 2.7× its speed in
+    case 205, 1.5× in 228). A free joint stalled into its stop now pins its offset at stop − encoder
+    while the frames agree."""
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["faults"] == faults
+    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
