@@ -70,6 +70,7 @@ class OffsetFit:
         self.dense_std = np.zeros(self.n)
         self._bounds = (np.full(self.n, -np.inf), np.full(self.n, np.inf))  # _physical_bounds, per frame
         self.felt = (np.full(self.n, -np.inf), np.full(self.n, np.inf))  # offsets a felt stop allows
+        self._explained: tuple[list[int], np.ndarray] | None = None  # the last fit that explained its window
         self.cost = 0.0
         self.position_residual = 0.0
 
@@ -164,6 +165,9 @@ class OffsetFit:
         """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer
         fit, the window restarts from the next frame."""
         self.delta[joint] = float(np.angle(np.exp(1j * (self.delta[joint] + change))))
+        if self._explained is not None:
+            self._explained[1][joint] = self.delta[joint]
+            self._explained = (sorted({*self._explained[0], joint}), self._explained[1])
         self.forget_stop(joint)
         if joint not in self.active:
             self.active = sorted([*self.active, joint])
@@ -198,6 +202,12 @@ class OffsetFit:
                 self.felt = (np.full(self.n, -np.inf), np.full(self.n, np.inf))
                 active, delta, cost, r, J = free
         self._bounds = self._physical_bounds()
+        if cost > self.change_threshold:
+            active, delta, cost, r, J = min(
+                [(active, delta, cost, r, J), *self._rescues(excluded)], key=lambda fit: fit[2]
+            )
+        else:
+            self._explained = (list(active), delta.copy())
         self.active = active
         self.delta, self.cost = delta, cost
         self.position_residual = float(np.linalg.norm(r[-6:-3] * self.sigma[:3]))
@@ -207,15 +217,23 @@ class OffsetFit:
 
     def try_offset(self, joint: int, value: float, excluded: np.ndarray) -> bool:
         """Refit the window from `joint`'s offset set to `value` (a hypothesis from elsewhere: its
-        link felt a hard stop) and take the result if it explains the frames better than the
-        current estimate by the score test's threshold. Returns whether it was taken."""
-        active = sorted({*self.active, joint})
-        if not self.samples or len(active) > self.max_faults:
+        link felt a hard stop) — with the current joints, and afresh with the others chosen by the
+        score and Wald tests (the current ones may be a wrong set that leaves no room) — and take the
+        better if it explains the frames better than the current estimate by the score test's
+        threshold. Returns whether it was taken."""
+        if not self.samples:
             return False
         r, _ = self._linearize(self.samples, self.delta)
-        start = self.delta.copy()
-        start[joint] = value
-        delta, cost, r_new, J = self._gauss_newton(active, start)
+        starts = []
+        if len({*self.active, joint}) <= self.max_faults:
+            start = self.delta.copy()
+            start[joint] = value
+            starts.append((sorted({*self.active, joint}), start))
+        fresh = np.zeros(self.n)
+        fresh[joint] = value
+        starts.append(([joint], fresh))
+        fits = [self._search(active, start, excluded, keep=[joint]) for active, start in starts]
+        active, delta, cost, r_new, J = min(fits, key=lambda fit: fit[2])
         if float(r @ r) - cost < self.add_threshold:
             return False
         self.active, self.delta, self.cost = active, delta, cost
@@ -224,19 +242,46 @@ class OffsetFit:
         self._update_dense_std(J, excluded)
         return True
 
+    def _rescues(
+        self, excluded: np.ndarray
+    ) -> list[tuple[list[int], np.ndarray, float, np.ndarray, np.ndarray]]:
+        """Fits from other starts, for a window its fit cannot explain (a Gauss–Newton from the last
+        estimate can end on a far branch: offsets of 124° and −155° that explained one frame worse
+        than the truth by 80): from the last estimate that explained its window, and afresh from
+        no offsets (the felt stops' joints at their stops either way)."""
+        pinned = [j for j in self._pinned if not excluded[j]]
+        low, high = self._bounds
+        starts = [] if self._explained is None else [self._explained]
+        starts.append(([], np.zeros(self.n)))
+        fits = []
+        for active, start in starts:
+            start = start.copy()
+            start[pinned] = 0.5 * (low[pinned] + high[pinned])
+            active = sorted({*(j for j in active if not excluded[j]), *pinned})
+            start[[j for j in range(self.n) if j not in active]] = 0.0
+            fits.append(self._search(active, start, excluded, keep=pinned))
+        return fits
+
     def _refit(
         self, excluded: np.ndarray, felt: bool
     ) -> tuple[list[int], np.ndarray, float, np.ndarray, np.ndarray]:
         """This frame's fit from the current estimate, with or without the felt stops: (joints, δ,
         cost, r, J); the estimate itself is left as it was."""
-        kept = list(self.active)
         pinned = [j for j in self._pinned if not excluded[j]] if felt else []
         self._bounds = self._physical_bounds(felt)  # the window's, for every fit of this frame
-        self.active = sorted({*self.active, *pinned})
+        return self._search(sorted({*self.active, *pinned}), self.delta, excluded, keep=pinned)
+
+    def _search(
+        self, active: list[int], start: np.ndarray, excluded: np.ndarray, keep: list[int]
+    ) -> tuple[list[int], np.ndarray, float, np.ndarray, np.ndarray]:
+        """Gauss–Newton on `active` from `start`, then joints in by the score test and out by the Wald
+        test (never those in `keep`): (joints, δ, cost, r, J); the estimate itself is left as it was."""
+        kept = self.active
+        self.active = list(active)
         try:
-            delta, cost, r, J = self._gauss_newton(self.active, self.delta)
+            delta, cost, r, J = self._gauss_newton(self.active, start)
             delta, cost, r, J = self._add_joints(delta, cost, r, J, excluded)
-            delta, cost, r, J = self._drop_joints(delta, cost, r, J, keep=pinned)
+            delta, cost, r, J = self._drop_joints(delta, cost, r, J, keep=keep)
             return list(self.active), delta, cost, r, J
         finally:
             self.active = kept

@@ -382,3 +382,42 @@ def test_a_free_joint_stalled_into_its_stop_is_felt_there_not_locked(arm):
         reported.append(evidence.stalled_into_stop.copy())
     assert all(r[2] == -1 for r in reported[1:]) and not any(r[[0, 1, 3, 4, 5, 6]].any() for r in reported)
     assert not evidence.locked.any()
+
+
+def test_a_fit_that_cannot_explain_its_window_is_tried_from_other_starts(arm):
+    """Fuzz seed 0 case 20: after a window restart, Gauss–Newton from the last estimate ended on a
+    far branch (joint 4 at 124°, joint 6 at −155°) that explained the frame worse than the truth by
+    80; the arm drove on it, a link met its stop and the jaw reached 1.2× its speed. A fit above the
+    change threshold is tried again from the last estimate that explained its window and from no
+    offsets, and the best is kept."""
+    from bpm_control.estimation.offset_fit import OffsetFit
+
+    truth = np.radians([-6.4, 0, -16.9, -28.3, 0, 0, -17.6])
+    link = np.array([1.3, 1.8, -0.8, -1.8, 0.1, 2.6, -0.2, 0.0])
+    q = link.copy()
+    q[:7] -= truth
+    fit = OffsetFit(arm, 2e-3, math.radians(1.0))
+    fit.delta, fit.active = np.radians([0, 0, -11.0, 124.5, -37.4, -154.7, 0]), [2, 3, 4, 5]  # case 20's
+    fit.update(q, _pose_frame(arm, link), np.zeros(7, dtype=bool))
+    assert np.abs(np.degrees(fit.delta - truth)).max() < 0.5, np.degrees(fit.delta)
+    assert fit.cost < 1.0
+
+
+def test_a_stop_hypothesis_is_tried_afresh_when_a_wrong_fit_leaves_no_room(arm):
+    """Fuzz seed 0 case 30: joint 6's −42.4° was lost in fast motion and four wrong offsets explained
+    one frame (cost 150; the truth's 6). Joint 6 stalled on its stop, but its offset could not be
+    tried: the fit held its four joints already. The hypothesis is now also fitted afresh, the
+    other joints chosen by the tests, and taken."""
+    from bpm_control.estimation.offset_fit import OffsetFit
+
+    truth = np.radians([7.8, 0, 0, 0.2, 0, -42.4, 0])
+    link = np.array([-0.58, 1.74, -0.19, -0.62, 0.65, arm.lower[5], -1.32, 0.0])
+    q = link.copy()
+    q[:7] -= truth
+    fit = OffsetFit(arm, 2e-3, math.radians(1.0))
+    fit.samples = [(q, *(lambda p: (p.translation.copy(), p.rotation.copy()))(arm.frame_placement(link)))]
+    fit.delta, fit.active = np.radians([11.7, 4.9, 0, -44.6, 0, 0, -16.0]), [0, 1, 3, 6]  # case 30's
+    assert fit.try_offset(5, float(arm.lower[5] - q[5]), np.zeros(7, dtype=bool))
+    assert (
+        abs(math.degrees(fit.delta[5] - truth[5])) < 0.5 and abs(math.degrees(fit.delta[0] - truth[0])) < 1.0
+    )

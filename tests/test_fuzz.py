@@ -119,3 +119,22 @@ def test_a_link_felt_on_its_stop_keeps_its_offset_among_imprecise_joints(index, 
     result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["faults"] == faults
     assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (20, "imprecise:1@22:t=4.95+offset:3@-16.9:t=7.46+offset:4@-28.3+offset:7@-17.6"),
+        (30, "imprecise:1@15.8:t=9.68+imprecise:4@25.5:t=10.02+offset:6@-42.4:t=14.08"),
+    ],
+)
+def test_a_fit_lost_on_a_far_branch_is_found_again(index, faults):
+    """Fuzzer seed 0: a window restart left the fit on a far branch it could not leave — case 20 at
+    joint 4 124°, joint 6 −155° (a frame it explained worse than the truth by 80), case 30 with four
+    wrong offsets and no room to try joint 6's offset when its link stalled on its stop. A link met
+    its stop and the jaw reached 1.2× (case 20) and 1.35× (case 30) its speed. An unexplained window
+    is now refitted from other starts, and a stop's offset is tried afresh too."""
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["faults"] == faults
+    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
