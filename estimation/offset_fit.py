@@ -202,11 +202,11 @@ class OffsetFit:
                 self.felt = (np.full(self.n, -np.inf), np.full(self.n, np.inf))
                 active, delta, cost, r, J = free
         self._bounds = self._physical_bounds()
-        if cost > self.change_threshold:
+        if cost > self.change_threshold * len(self.samples):  # worse than an unexplained frame, on average
             active, delta, cost, r, J = min(
                 [(active, delta, cost, r, J), *self._rescues(excluded)], key=lambda fit: fit[2]
             )
-        else:
+        if cost <= self.change_threshold * len(self.samples):
             self._explained = (list(active), delta.copy())
         self.active = active
         self.delta, self.cost = delta, cost
