@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from bpm_control.controllers import QPController
 from bpm_control.models import DEFAULT_DT, Arm, FaultSet
+from bpm_control.provenance import now_utc, provenance
 from bpm_control.sim import DartPlant
 from bpm_control.sim.safety_meter import SAFE_OVER_LIMIT_RAD, SafetyMeter
 
@@ -171,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("cases", "steps", "workers"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be ≥ 1, got {getattr(args, name)}")
+    started = now_utc()
     indices = [args.case] if args.case is not None else list(range(args.cases))
     clamp = not args.no_velocity_clamp
     cases = [make_case(i, args.seed, args.steps, args.plant, clamp) for i in indices]
@@ -189,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         "max_arm_speed_ratio": max(r["arm_speed_ratio"] for r in results),
         "max_gripper_speed_ratio": max(r["gripper_speed_ratio"] for r in results),
         "nan_cases": sum(r["nan"] for r in results),
+        "provenance": provenance(started),  # the commit, the machine, the start and end times
     }
     reproduce = "python scripts/fuzz_safety.py --case {} --seed {} --plant {} --steps {}" + (
         "" if clamp else " --no-velocity-clamp"

@@ -22,6 +22,8 @@ def test_the_fuzzer_reproduces_a_case_by_its_index_and_seed():
     every = _fuzz("--cases", "3", "--seed", "5", "--steps", "150", "--workers", "2")
     again = _fuzz("--case", "2", "--seed", "5", "--steps", "150", "--workers", "1")
     assert every["summary"]["cases"] == 3 and len({r["faults"] for r in every["results"]}) == 3
+    made = every["summary"]["provenance"]
+    assert made["commit"] and made["cpu_cores"] >= 1 and made["started_utc"] <= made["ended_utc"]
     assert again["results"][0] == every["results"][2]  # the same faults, targets and figures
     for r in every["results"]:
         assert r["steps"] == 150 and len(r["speed_ratio"]) == 8
