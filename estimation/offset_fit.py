@@ -224,15 +224,16 @@ class OffsetFit:
         if not self.samples:
             return False
         r, _ = self._linearize(self.samples, self.delta)
+        keep = sorted({joint, *(j for j in self._pinned if not excluded[j])})  # and the felt stops'
         starts = []
-        if len({*self.active, joint}) <= self.max_faults:
+        if len({*self.active, *keep}) <= self.max_faults:
             start = self.delta.copy()
             start[joint] = value
-            starts.append((sorted({*self.active, joint}), start))
-        fresh = np.zeros(self.n)
+            starts.append((sorted({*self.active, *keep}), start))
+        fresh = np.where(np.isin(np.arange(self.n), keep), self.delta, 0.0)
         fresh[joint] = value
-        starts.append(([joint], fresh))
-        fits = [self._search(active, start, excluded, keep=[joint]) for active, start in starts]
+        starts.append((keep, fresh))
+        fits = [self._search(active, start, excluded, keep=keep) for active, start in starts]
         active, delta, cost, r_new, J = min(fits, key=lambda fit: fit[2])
         if float(r @ r) - cost < self.add_threshold:
             return False
