@@ -247,9 +247,9 @@ class OffsetFit:
         self, excluded: np.ndarray
     ) -> list[tuple[list[int], np.ndarray, float, np.ndarray, np.ndarray]]:
         """Fits from other starts, for a window its fit cannot explain (a Gauss–Newton from the last
-        estimate can end on a far branch: offsets of 124° and −155° that explained one frame worse
-        than the truth by 80): from the last estimate that explained its window, and afresh from
-        no offsets (the felt stops' joints at their stops either way)."""
+        estimate can end on a far branch that explains the hand worse than the truth): from the last
+        estimate that explained its window, and afresh from no offsets (the felt stops' joints at
+        their stops either way)."""
         pinned = [j for j in self._pinned if not excluded[j]]
         low, high = self._bounds
         starts = [] if self._explained is None else [self._explained]
