@@ -227,6 +227,8 @@ class FaultEstimator:
     def _feel_stops(self, q: np.ndarray) -> None:
         """A joint that is not locked and stalled pushed into the stop its believed link is near has
         its link on that stop: its offset is stop − encoder (the fit takes it while the frames agree)."""
+        if not self.frozen.stalled_into_stop.any():  # nearly every period: nothing felt
+            return
         felt = (self.frozen.stalled_into_stop != 0) & ~self.frozen.locked & ~self.frozen.declared
         for j in np.flatnonzero(felt):
             stop = self._lower[j] if self.frozen.stalled_into_stop[j] < 0 else self._upper[j]

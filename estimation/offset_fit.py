@@ -150,7 +150,7 @@ class OffsetFit:
     @property
     def _pinned(self) -> list[int]:
         """Joints whose felt stop rules out a zero offset: they carry one whatever the tests say."""
-        return [j for j in range(self.n) if self.felt[0][j] > 0.0 or self.felt[1][j] < 0.0]
+        return np.flatnonzero((self.felt[0] > 0.0) | (self.felt[1] < 0.0)).tolist()
 
     def keep_within_stops(self, q: np.ndarray) -> None:
         """Bring the offsets back to where the links at these encoder angles are within their hard
@@ -201,7 +201,7 @@ class OffsetFit:
             if cost - free[2] > self.add_threshold:
                 self.felt = (np.full(self.n, -np.inf), np.full(self.n, np.inf))
                 active, delta, cost, r, J = free
-        self._bounds = self._physical_bounds()
+            self._bounds = self._physical_bounds()  # with the felt stops that are kept
         if cost > self.change_threshold * len(self.samples):  # worse than an unexplained frame, on average
             active, delta, cost, r, J = min(
                 [(active, delta, cost, r, J), *self._rescues(excluded)], key=lambda fit: fit[2]

@@ -315,13 +315,12 @@ def test_a_stall_on_a_stop_an_unseen_offset_explains_is_no_freeze(arm, offset_de
 
 def _pose_frame(arm, link, t=0.0):
     """The noise-free camera frame of the hand with the links at `link`."""
-    import pinocchio as pin
-
     from bpm_control.estimation.camera import PoseFrame
+    from bpm_control.models.rotations import quaternion_xyzw
 
     placement = arm.frame_placement(link)
     rotation = placement.rotation.copy()
-    return PoseFrame(t, placement.translation.copy(), rotation, pin.Quaternion(rotation).coeffs().copy())
+    return PoseFrame(t, placement.translation.copy(), rotation, quaternion_xyzw(rotation))
 
 
 @pytest.mark.parametrize("felt", [True, False])
@@ -415,7 +414,8 @@ def test_a_stop_hypothesis_is_tried_afresh_when_a_wrong_fit_leaves_no_room(arm):
     q = link.copy()
     q[:7] -= truth
     fit = OffsetFit(arm, 2e-3, math.radians(1.0))
-    fit.samples = [(q, *(lambda p: (p.translation.copy(), p.rotation.copy()))(arm.frame_placement(link)))]
+    frame = _pose_frame(arm, link)
+    fit.samples = [(q, frame.position, frame.rotation)]  # the window: the frame the wrong fit explains
     fit.delta, fit.active = np.radians([11.7, 4.9, 0, -44.6, 0, 0, -16.0]), [0, 1, 3, 6]  # case 30's
     assert fit.try_offset(5, float(arm.lower[5] - q[5]), np.zeros(7, dtype=bool))
     assert (

@@ -18,6 +18,15 @@ def _fuzz(*args):
     return json.loads(done.stdout)
 
 
+def _assert_seed0_case_passes(index, faults=None):
+    """Seed 0's case `index` alone (10,000 steps): its fault set is `faults` (when given), and it
+    passes with every joint and the jaw within 1.05× its speed."""
+    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
+    if faults is not None:
+        assert result["faults"] == faults
+    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+
+
 def test_the_fuzzer_reproduces_a_case_by_its_index_and_seed():
     every = _fuzz("--cases", "3", "--seed", "5", "--steps", "150", "--workers", "2")
     again = _fuzz("--case", "2", "--seed", "5", "--steps", "150", "--workers", "1")
@@ -61,8 +70,7 @@ def test_the_brake_keeps_every_joint_at_its_speed_when_the_joint_bounds_cannot_b
     with the joints past their planning speed freed of every bound, the brake stopped the wrist in
     one period and planned joint 2 at 1.25× its limit (it reached 1.13×). The brake now bounds those
     joints by their own speed limits, then every joint so, before it frees them or clips."""
-    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
-    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+    _assert_seed0_case_passes(index)
 
 
 @pytest.mark.slow
@@ -79,9 +87,7 @@ def test_a_link_an_offset_leaves_on_its_stop_is_not_taken_for_frozen(index, faul
     the arm drove the free joint into its stop at 1.9 rad/s again and again and the jolts whipped
     the jaw to 1.8× its speed (case 159; case 114's joint 1 reached 1.08×). The stall evidence now
     ignores motion asked into a stop the believed link is at."""
-    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
-    assert result["faults"] == faults
-    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+    _assert_seed0_case_passes(index, faults)
 
 
 @pytest.mark.slow
@@ -99,9 +105,7 @@ def test_a_link_whose_angle_the_fit_guesses_keeps_off_its_stop(index, faults):
     pass once an imprecise joint keeps its whole bound from its stops (case 7's joint 1 had a fitted
     error 8° off with a 1° std); case 7 also once a stall where a stop would stop the link is tried
     as the offset that puts it there (its joint 4 was locked on its stop and never fitted)."""
-    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
-    assert result["faults"] == faults
-    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+    _assert_seed0_case_passes(index, faults)
 
 
 @pytest.mark.slow
@@ -118,9 +122,7 @@ def test_a_link_felt_on_its_stop_keeps_its_offset_among_imprecise_joints(index, 
     the link it believed clear into its stop at 1.5 rad/s again and again (the jaw 2.7× its speed in
     case 205, 1.5× in 228). A free joint stalled into its stop now pins its offset at stop − encoder
     while the frames agree."""
-    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
-    assert result["faults"] == faults
-    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+    _assert_seed0_case_passes(index, faults)
 
 
 @pytest.mark.slow
@@ -137,6 +139,4 @@ def test_a_fit_lost_on_a_far_branch_is_found_again(index, faults):
     wrong offsets and no room to try joint 6's offset when its link stalled on its stop. A link met
     its stop and the jaw reached 1.2× (case 20) and 1.35× (case 30) its speed. An unexplained window
     is now refitted from other starts, and a stop's offset is tried afresh too."""
-    result = _fuzz("--case", str(index), "--seed", "0", "--steps", "10000", "--workers", "1")["results"][0]
-    assert result["faults"] == faults
-    assert max(result["speed_ratio"]) <= 1.05 and result["passed"], result
+    _assert_seed0_case_passes(index, faults)

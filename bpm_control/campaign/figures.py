@@ -74,6 +74,9 @@ def _sized(path: Path, size: str) -> Path:
     return path if size == "page" else path.with_name(path.name + "_column")
 
 
+LINE_BREAK = {"page": " ", "column": "\n"}  # a legend title on one line, or on two in a column
+
+
 def _legend_columns(n: int, size: str) -> int:
     return n if size == "page" else min(n, 2)
 
@@ -191,9 +194,7 @@ def _curve_figure(plt, data: dict, modes: list[str], methods: list[str], path: P
         bbox_to_anchor=(0.5, 0.0),
         ncol=_legend_columns(len(labels), size),
         frameon=False,
-        title=f"median over {_n_text(shown)} runs per curve,\nband: interquartile range"
-        if size == "column"
-        else f"median over {_n_text(shown)} runs per curve, band: interquartile range",
+        title=f"median over {_n_text(shown)} runs per curve,{LINE_BREAK[size]}band: interquartile range",
     )
     fig.tight_layout()
     paths = _save(fig, path)
