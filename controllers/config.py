@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from bpm_control.models import gripper_servo as gripper_servo_loop
 from bpm_control.models.servo_models import ARM_SERVOS
 
 
@@ -90,9 +91,9 @@ class QPConfig:
     gripper_servo: bool = False
     """Drive the jaws with the gripper servo's own loop, squeezing with its force limit, instead of
     computed torque (the grasp mode)."""
-    gripper_gain: float = 2000.0
+    gripper_gain: float = gripper_servo_loop.GAIN
     """N/m: the gripper servo's stiffness."""
-    gripper_damping: float = 20.0
+    gripper_damping: float = gripper_servo_loop.DAMPING
     """N·s/m: the gripper servo's damping."""
     gripper_force: float = 5.0
     """N: the squeeze (the servo's torque-limit register while grasping)."""

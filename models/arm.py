@@ -20,6 +20,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from bpm_control.models.plant import GRIPPER
 from bpm_control.models.rotations import quaternion_xyzw
 from bpm_control.models.scene import TABLE
 from bpm_control.models.servo_models import ARM_SERVOS, joint_armature
@@ -58,7 +59,8 @@ class Arm:
     """The 8-DOF arm (joint1..joint7, gripper_joint) with its scene's table as a collision object.
 
     Each joint carries its servo's reflected rotor inertia as Pinocchio's `model.armature` (from
-    `servo_models`, joints 1..7 in order; the gripper none), which CRBA, RNEA and ABA include."""
+    `servo_models`, joints 1..7 in order; the jaw its gripper servo's, through the linkage), which
+    CRBA, RNEA and ABA include."""
 
     def __init__(
         self, urdf_path: str | Path, ee_frame: str = EE_FRAME, servo_models: tuple[str, ...] = ARM_SERVOS
@@ -76,7 +78,9 @@ class Arm:
             raise ValueError(
                 f"URDF {str(path)!r} is not the 8-DOF arm with frame {ee_frame!r} (nq={self.model.nq})"
             )
-        self.model.armature = joint_armature(servo_models, self.model.nv)
+        self.model.armature = joint_armature(
+            servo_models, self.model.nv, jaw_force_limit=float(self.model.effortLimit[GRIPPER])
+        )
         self.urdf_path = path.resolve()
         self.ee_frame = ee_frame
         self.data = self.model.createData()

@@ -68,6 +68,7 @@ def _rpm(rpm: float) -> float:
 ARMATURE_SOURCES = {
     "gear_ratio": "ROBOTIS e-manual: MX-106 225:1, AX-12A 254:1",
     "rotor_inertia": "estimates: 17 mm coreless (MX-106) 0.9 g·cm², 20 mm cored (AX-12A) 0.4 g·cm²",
+    "jaw_lever": "estimate: the gripper AX-12A's stall torque over the jaw's force limit (jaw_lever)",
 }
 AX12A = ServoPhysics("AX-12A", 1024, 300.0, 512, _rpm(0.111), 1.5, _rpm(59), "compliance", 254.0, 0.4e-7)
 MX106 = ServoPhysics("MX-106", 4096, 360.0, 2048, _rpm(0.114), 8.4, _rpm(45), "pid", 225.0, 0.9e-7)
@@ -78,6 +79,7 @@ PHYSICS: dict[str, ServoPhysics] = {m.name: m for m in (AX12A, MX106, MX106_P2)}
 
 # The paper's arm, joints 1..7 (the gripper's AX-12A drives the jaw through its own linkage)
 ARM_SERVOS: tuple[str, ...] = ("MX-106", "MX-106", "MX-106", "AX-12A", "AX-12A", "AX-12A", "AX-12A")
+GRIPPER_SERVO = "AX-12A"
 
 
 @dataclass
@@ -176,14 +178,29 @@ class ServoBank:
         return ServoDrive(stiffness, rest, self.damping, torque)
 
 
-def joint_armature(models: tuple[str, ...] = ARM_SERVOS, nq: int = 8) -> np.ndarray:
-    """kg·m² per joint (nq entries): each arm joint's servo's reflected rotor inertia; the gripper's
-    0 (its servo drives the jaw through a linkage whose ratio is not modelled)."""
+def jaw_lever(jaw_force_limit: float, model: str = GRIPPER_SERVO) -> float:
+    """m/rad: the gripper linkage's jaw travel per radian of its servo's output. The jaw's force
+    limit is its servo's stall torque through the linkage, as each arm joint's torque limit is its
+    servo's own (an estimate: the linkage is not published; 20 N on an AX-12A gives 75 mm/rad, a
+    7.5 cm lever, the 35 mm stroke in 27° of the servo, no-load 0.46 m/s)."""
+    if not (math.isfinite(jaw_force_limit) and jaw_force_limit > 0):
+        raise ValueError(f"jaw_force_limit must be finite and > 0, got {jaw_force_limit!r}")
+    return PHYSICS[model].stall_torque / jaw_force_limit
+
+
+def joint_armature(
+    models: tuple[str, ...] = ARM_SERVOS, nq: int = 8, jaw_force_limit: float | None = None
+) -> np.ndarray:
+    """kg·m² (kg for the jaw) per joint (nq entries): each arm joint's servo's reflected rotor
+    inertia, and with `jaw_force_limit` (N) the gripper servo's reflected onto the jaw's travel,
+    N²·J_rotor / lever² (none without it)."""
     unknown = [m for m in models if m not in PHYSICS]
     if unknown:
         raise ValueError(f"unknown servo model {unknown[0]!r}; expected one of {', '.join(PHYSICS)}")
     out = np.zeros(nq)
     out[: len(models)] = [PHYSICS[m].armature for m in models]
+    if jaw_force_limit is not None:
+        out[len(models)] = PHYSICS[GRIPPER_SERVO].armature / jaw_lever(jaw_force_limit) ** 2
     return out
 
 

@@ -34,8 +34,8 @@ DEFAULT_SIM_DT = 0.0025  # DART time step (2 per control period)
 # servo actuation: 8 per period — the stiff loops of the light AX-12A wrist joints overshoot their
 # motors' no-load speed in DART at coarser steps (a step artefact, not the servos)
 SERVO_SIM_DT = 0.000625
-ARMATURE_ITERATIONS = 6  # DART steps at most per substep, to agree on the constraint forces
-CONSTRAINT_FORCE_TOLERANCE = 1e-3  # N·m (N): constraint forces this close to the assumed ones agree
+ARMATURE_ITERATIONS = 6  # DART steps at most per substep, to agree on the rotors' acceleration
+CONSTRAINT_FORCE_TOLERANCE = 1e-3  # N·m (N): the force error of a step that agrees
 ACTUATIONS = tuple(a.value for a in Actuation)
 
 
@@ -253,14 +253,18 @@ class DartPlant:
     def _step_with_armature(self, tau: np.ndarray) -> None:
         """One DART step of the arm with its rotors (dartpy has no joint armature).
 
-        With M and C from DART, its joint springs K and dampers D taken implicitly as DART takes
-        them, the arm with armature I_a accelerates by q̈* = A⁻¹ (τ + f_c − D·q̇ − K·(q + h·q̇ − rest)
-        − C), A = M + I_a + h·D + h²·K; DART's bare links given τ − I_a·q̈* accelerate by the same
-        q̈*. f_c, the generalized force of DART's constraints (hard stops, the velocity clamp,
-        contacts: a squeezed object's couple on the wrist), is solved by DART on the links alone:
-        it is read back from the step's own velocity change, and a step whose f_c differs from the
-        one assumed is taken again from the same state with it, up to `ARMATURE_ITERATIONS` times
-        (a lasting contact converges in one or two). Locked joints do not accelerate."""
+        DART's bare links are given τ − I_a·g, g the rotors' acceleration; the step is right when
+        the links' own acceleration q̈ over it (read back from the velocity change) equals g. Free
+        of constraints, q̈ is affine in g and g = A⁻¹ (τ + f_c − D·q̇ − K·(q + h·q̇ − rest) − C),
+        A = M + I_a + h·D + h²·K (M and C from DART, its joint springs K and dampers D taken
+        implicitly as DART takes them), with f_c the generalized force of DART's constraints (hard
+        stops, the velocity clamp, contacts) as last found. A constraint changes how q̈ follows g
+        (a blocked jaw does not move whatever it is given), so a step whose q̈ misses g is taken
+        again from the same state, up to `ARMATURE_ITERATIONS` times, by Broyden's method from the
+        free Jacobian (its first retry is the plain f_c update; the secant learns the constrained
+        directions, where that update alone would creep: by 1 − I_a/(m + I_a), 4e-4 a step, for
+        the jaw and its rotor). The step kept is the one whose force error I_a·(q̈ − g) and
+        M·(q̈ − g) is least. Locked joints do not accelerate."""
         if not self._has_armature:
             self.skeleton.setForces(tau)  # DART clears forces after every step
             self.world.step()
@@ -270,31 +274,51 @@ class DartPlant:
         passive = -D * v - K * (q + h * v - self._spring_rest) - self.skeleton.getCoriolisAndGravityForces()
         implicit = self.skeleton.getMassMatrix()
         implicit.flat[self._diagonal] += h * D + h * h * K
-        A = implicit.copy()
-        A.flat[self._diagonal] += self._armature
         frozen = self._schedule.frozen
-        free = None if not frozen.any() else ~frozen
-        if free is not None:
-            A = A[np.ix_(free, free)]
-        assumed, start = self._constraint_force, self._snapshot(q, v)
+        free = np.flatnonzero(~frozen)
+        M = implicit[np.ix_(free, free)]
+        A = M.copy()
+        A.flat[:: len(free) + 1] += self._armature[free]
+        armature = self._armature[free]
+        start = self._snapshot(q, v)
+        guess = solve(A, (tau + self._constraint_force + passive)[free])
+        jacobian = np.zeros((len(free), len(free)))  # of the miss q̈ − g in g: −M⁻¹A while nothing binds
+        best: tuple[float, np.ndarray] | None = None
+        previous: tuple[np.ndarray, np.ndarray] | None = None
         for attempt in range(ARMATURE_ITERATIONS):
             if attempt:
                 self._restore(start)
-            rhs = tau + assumed + passive
-            if free is None:
-                acceleration = solve(A, rhs)
-            else:
-                acceleration = np.zeros_like(tau)
-                acceleration[free] = solve(A, rhs[free])
-            applied = tau - self._armature * acceleration
-            self.skeleton.setForces(applied)
-            self.world.step()
-            found = implicit @ ((self.skeleton.getVelocities() - v) / h) - (applied + passive)
-            change = np.abs(found - assumed)
-            if np.maximum.reduce(change if free is None else change[free]) <= CONSTRAINT_FORCE_TOLERANCE:
+            applied = self._apply_rotors(tau, free, guess)
+            miss = ((self.skeleton.getVelocities() - v) / h)[free] - guess
+            error = max(np.maximum.reduce(np.abs(armature * miss)), np.maximum.reduce(np.abs(M @ miss)))
+            if best is None or error < best[0]:
+                best = (error, guess)
+            if error <= CONSTRAINT_FORCE_TOLERANCE:
                 break
-            assumed = found
+            if attempt == ARMATURE_ITERATIONS - 1:
+                if best[1] is not guess:  # out of tries: end on the best of them
+                    self._restore(start)
+                    applied = self._apply_rotors(tau, free, best[1])
+                break
+            if previous is None:
+                jacobian = -solve(M, A)
+            else:
+                step, change = guess - previous[0], miss - previous[1]
+                jacobian += np.outer(change - jacobian @ step, step) / (step @ step)
+            previous = (guess, miss)
+            guess = guess - np.linalg.solve(jacobian, miss)
+        found = implicit @ ((self.skeleton.getVelocities() - v) / h) - (applied + passive)
+        found[frozen] = 0.0
         self._constraint_force = found
+
+    def _apply_rotors(self, tau: np.ndarray, free: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+        """One DART step with the links given τ less the rotors' reaction at this acceleration of
+        the free joints; the forces applied."""
+        applied = tau.copy()
+        applied[free] -= self._armature[free] * acceleration
+        self.skeleton.setForces(applied)
+        self.world.step()
+        return applied
 
     def _snapshot(self, q: np.ndarray, v: np.ndarray) -> tuple:
         """The world's state before a step (the arm's q, v as read), to take the step again."""

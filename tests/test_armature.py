@@ -6,7 +6,8 @@ import pinocchio as pin
 import pytest
 
 from bpm_control.models import Command
-from bpm_control.models.servo_models import AX12A, MX106, joint_armature
+from bpm_control.models.scene import HOME
+from bpm_control.models.servo_models import AX12A, MX106, jaw_lever, joint_armature
 from bpm_control.sim import DartPlant
 
 SIM_DT = 0.0025
@@ -16,10 +17,10 @@ def test_each_joint_carries_its_servos_reflected_rotor_inertia(arm):
     mx, ax = MX106.gear_ratio**2 * MX106.rotor_inertia, AX12A.gear_ratio**2 * AX12A.rotor_inertia
     expected = [mx] * 3 + [ax] * 4
     assert arm.armature[:7] == pytest.approx(expected)
-    assert arm.armature[7] == 0.0
-    assert np.array_equal(arm.model.armature, joint_armature())
+    assert arm.armature[7] == pytest.approx(ax / jaw_lever(20.0) ** 2)  # on the jaw's travel: 0.46 kg
+    assert np.array_equal(arm.model.armature, joint_armature(jaw_force_limit=arm.effort_limit[7]))
     M_links = arm.mass_matrix(np.zeros(8)) - np.diag(arm.armature)
-    light = [3, 5, 6]  # joints 4, 6, 7: the rotors outweigh the links they turn many times over
+    light = [3, 5, 6, 7]  # joints 4, 6, 7 and the jaw: the rotors outweigh what they move many times
     assert (arm.armature[light] > 5 * np.diag(M_links)[light]).all()
 
 
@@ -72,3 +73,24 @@ def test_without_the_armature_term_dart_would_accelerate_the_wrist_far_faster(ar
     plant.step()
     bare = plant.skeleton.getVelocities()[6] / SIM_DT
     assert bare > 5 * with_rotor > 0
+
+
+def test_the_chains_motion_does_not_fling_the_jaw():
+    """Torque pulses on the wrist (each arm joint within its speed, DART's clamp off), the jaw given
+    only its gravity: its gripper servo's rotor keeps it near where it was. A bare 15 g jaw is flung
+    to 7× its speed limit."""
+    plant = DartPlant(with_object=False, velocity_clamp=False)
+    arm = plant.arm
+    q0 = HOME.copy()
+    q0[7] = 0.0175  # mid-stroke, clear of both stops
+    plant.reset(q0)
+    jaw = wrist = 0.0
+    for k in range(200):
+        tau = plant.skeleton.getGravityForces().copy()
+        tau[3:7] += (1.0 if (k // 15) % 2 == 0 else -1.0) * 0.15 * arm.effort_limit[3:7]
+        plant.apply(Command(q_des=plant.link_positions, tau=tau))
+        plant.step()
+        ratio = np.abs(plant.skeleton.getVelocities()) / arm.velocity_limit
+        jaw, wrist = max(jaw, ratio[7]), max(wrist, ratio[:7].max())
+    assert wrist > 0.8  # the wrist did move fast
+    assert jaw < 0.5

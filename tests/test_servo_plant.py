@@ -89,12 +89,18 @@ def test_the_gripper_servo_profiles_its_goal_and_squeezes_when_blocked():
     from bpm_control.models.gripper_servo import GripperServo
 
     servo, dt = GripperServo(speed=0.05, max_force=20.0), 0.001
-    q = dq = 0.0
-    for _ in range(100):  # free 15 g jaw toward a goal 35 mm away: it follows the 0.05 m/s profile
+    mass = Arm.default().mass_matrix(HOME)[7, 7]  # the 15 g jaw and its servo's rotor (0.47 kg)
+    q = dq = fastest = 0.0
+    at = {}
+    for k in range(1000):  # free jaw toward a goal 35 mm away: it follows the 0.05 m/s profile
         f = servo.force(q, dq, 0.035, dt)
-        dq += f / 0.015 * dt
+        dq += f / mass * dt
         q += dq * dt
-    assert abs(dq) <= 0.05 * 1.1 and 0.004 < q < 0.0055  # ≈ 0.1 s at 0.05 m/s
+        fastest = max(fastest, abs(dq))
+        at[k + 1] = q
+    assert fastest <= 0.05 * 1.05  # its acceleration within what the force gives: no catching up
+    assert 0.0045 < at[100] < 0.0052  # ≈ 0.1 s at 0.05 m/s, 10 ms of it accelerating
+    assert at[1000] == pytest.approx(0.035, abs=3e-4)
     blocked = GripperServo(speed=0.05, max_force=20.0)
     for _ in range(1000):  # held at 0 by an object: the profile runs on, the force caps
         f = blocked.force(0.0, 0.0, 0.035, dt, max_force=5.0)

@@ -1,7 +1,8 @@
 """Reach, close the gripper on the object and lift it, in DART (the demo's last act).
 
-The policy brings the hand over the object (a target 5 cm above the grasp point: coming in at a
-slant at grasp height knocks the object over). Then, with the camera's view of the hand, the
+The policy brings the hand over the object (a target 8 cm above the grasp point: coming in at a
+slant at grasp height knocks the object over, and from 5 cm the reach's dip brought the fixed jaw
+onto the object's top). Then, with the camera's view of the hand, the
 object's pose as the simulator has it (there is no object-perception model: on the real arm a
 camera would supply it) and the controller's belief about the faults (never the injected ones):
 
@@ -32,7 +33,7 @@ from bpm_control.models import GRIPPER, HOME, FaultSet
 from bpm_control.models.faults import Fault
 from bpm_control.models.scene import OBJECT
 
-PRE_GRASP_HEIGHT = 0.05  # above the grasp point
+PRE_GRASP_HEIGHT = 0.08  # above the grasp point
 GRASP_DEPTH = (
     0.03  # hand height when closing: the jaws (1 cm past the hand point) cover the object's lower part
 )
@@ -54,6 +55,8 @@ IK_START_SPREAD = 0.4  # rad: their spread around the current posture
 IK_DOWN_WEIGHT = 0.05  # the IK's weight on pointing the hand straight down
 IK_TOLERANCE = 0.003  # m
 POSTURE_GAIN = 0.5  # null-space pull toward the chosen branch, per policy period
+HAND_GAIN = 0.5  # of the hand's error the camera shows, corrected in one policy period (a whole
+# step, with the camera's frame of latency in the loop, rang at 3 Hz while holding the object)
 CLEARANCE_WANTED = 0.03  # m: link distances the chosen posture keeps (and the null space strives for)
 OBSERVER_HZ = 10.0  # the joint-torque disturbance observer while grasping (contact loads on the wrist)
 LIFT = 0.08  # m the hand rises
@@ -240,7 +243,7 @@ class Grasp:
         preferred[held] = 0.0
         q = OBS.joints(obs) + arm.hand_step(
             qm,
-            hand_goal - OBS.hand_position(obs),
+            HAND_GAIN * (hand_goal - OBS.hand_position(obs)),
             locked=self.locked,
             align=(0, self.rotation[:, 0]),
             preferred=preferred,
