@@ -86,7 +86,7 @@ class QPConfig:
 
     # --- gripper --------------------------------------------------------------------------------
     gripper_speed_scale: float = 0.3
-    """Fraction of the jaw's speed limit the QP plans with: the 15 g jaw feels every error in the
+    """Fraction of the jaw's speed limit the QP plans with: the light jaw feels every error in the
     arm's model (an imprecise draw, an unannounced freeze) and needs the headroom."""
     gripper_servo: bool = False
     """Drive the jaws with the gripper servo's own loop, squeezing with its force limit, instead of

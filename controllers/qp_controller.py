@@ -179,7 +179,7 @@ class QPController:
 
     def use_grasp_mode(self, disturbance_observer_hz: float) -> None:
         """Grasping: the gripper servo's own loop drives the jaws with its force (computed torque on
-        a 15 g jaw never squeezes), and the joint-torque disturbance observer at this bandwidth (Hz)
+        the jaw's model never squeezes), and the joint-torque disturbance observer at this bandwidth (Hz)
         plans with the contact load the model does not explain."""
         if not (np.isfinite(disturbance_observer_hz) and disturbance_observer_hz > 0):
             raise ValueError(f"disturbance_observer_hz must be positive, got {disturbance_observer_hz!r}")
@@ -490,14 +490,14 @@ class QPController:
         c = self.config
         g = GRIPPER
         if self._planned_jaw_speed is not None:
-            # The 15 g jaw feels every error of the arm's model; half a deadbeat correction of the
+            # The light jaw feels every error of the arm's model; half a deadbeat correction of the
             # speed error it shows keeps it near the speed it was planned to have.
             tau[g] += JAW_FEEDBACK * M[g, g] / self.dt * (self._planned_jaw_speed - dq[g])
         self._planned_jaw_speed = dq[g] + x[g] * self.dt
         tau = clamp(tau, -self._tau_max, self._tau_max)
         if c.gripper_servo:
             # the gripper servo's own loop (blocked by an object it squeezes, which computed torque
-            # on a 15 g jaw never does), on a goal profiled at the jaw's speed: an unprofiled goal
+            # on the jaw's model never does), on a goal profiled at the jaw's speed: an unprofiled goal
             # slams the jaw at full force, and the reaction at the wrist outweighs joint 7's limit
             tau[g] = self._gripper.force(q[g], dq[g], q_star[g], self.dt, c.gripper_force)
         else:
