@@ -275,14 +275,16 @@ class DartPlant:
         implicit = self.skeleton.getMassMatrix()
         implicit.flat[self._diagonal] += h * D + h * h * K
         frozen = self._schedule.frozen
-        free = np.flatnonzero(~frozen)
-        M = implicit[np.ix_(free, free)]
+        free: slice | np.ndarray = slice(None)  # the joints that move: all but the locked ones
+        M, armature = implicit, self._armature
+        if frozen.any():
+            free = np.flatnonzero(~frozen)
+            M, armature = implicit[np.ix_(free, free)], armature[free]
         A = M.copy()
-        A.flat[:: len(free) + 1] += self._armature[free]
-        armature = self._armature[free]
+        A.flat[:: len(armature) + 1] += armature
         start = self._snapshot(q, v)
         guess = solve(A, (tau + self._constraint_force + passive)[free])
-        jacobian = np.zeros((len(free), len(free)))  # of the miss q̈ − g in g: −M⁻¹A while nothing binds
+        jacobian = np.zeros_like(A)  # of the miss q̈ − g in g: −M⁻¹A while nothing binds
         best: tuple[float, np.ndarray] | None = None
         previous: tuple[np.ndarray, np.ndarray] | None = None
         for attempt in range(ARMATURE_ITERATIONS):
@@ -311,7 +313,9 @@ class DartPlant:
         found[frozen] = 0.0
         self._constraint_force = found
 
-    def _apply_rotors(self, tau: np.ndarray, free: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+    def _apply_rotors(
+        self, tau: np.ndarray, free: slice | np.ndarray, acceleration: np.ndarray
+    ) -> np.ndarray:
         """One DART step with the links given τ less the rotors' reaction at this acceleration of
         the free joints; the forces applied."""
         applied = tau.copy()
