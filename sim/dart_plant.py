@@ -262,8 +262,8 @@ class DartPlant:
         (a blocked jaw does not move whatever it is given), so a step whose q̈ misses g is taken
         again from the same state, up to `ARMATURE_ITERATIONS` times, by Broyden's method from the
         free Jacobian (its first retry is the plain f_c update; the secant learns the constrained
-        directions, where that update alone would creep: by 1 − I_a/(m + I_a), 4e-4 a step, for
-        the jaw and its rotor). The step kept is the one whose force error I_a·(q̈ − g) and
+        directions, where that update alone would creep: by 1 − I_a/(m + I_a), 3 % a try for the
+        jaw and its rotor). The step kept is the one whose force error I_a·(q̈ − g) and
         M·(q̈ − g) is least. Locked joints do not accelerate."""
         if not self._has_armature:
             self.skeleton.setForces(tau)  # DART clears forces after every step
@@ -297,21 +297,43 @@ class DartPlant:
                 best = (error, guess)
             if error <= CONSTRAINT_FORCE_TOLERANCE:
                 break
-            if attempt == ARMATURE_ITERATIONS - 1:
+            next_guess = None
+            if attempt < ARMATURE_ITERATIONS - 1:
+                jacobian, next_guess = self._broyden(jacobian, previous, guess, miss, M, A)
+            if next_guess is None:
                 if best[1] is not guess:  # out of tries: end on the best of them
                     self._restore(start)
                     applied = self._apply_rotors(tau, free, best[1])
                 break
-            if previous is None:
-                jacobian = -solve(M, A)
-            else:
-                step, change = guess - previous[0], miss - previous[1]
-                jacobian += np.outer(change - jacobian @ step, step) / (step @ step)
-            previous = (guess, miss)
-            guess = guess - np.linalg.solve(jacobian, miss)
+            previous, guess = (guess, miss), next_guess
         found = implicit @ ((self.skeleton.getVelocities() - v) / h) - (applied + passive)
         found[frozen] = 0.0
         self._constraint_force = found
+
+    @staticmethod
+    def _broyden(
+        jacobian: np.ndarray,
+        previous: tuple[np.ndarray, np.ndarray] | None,
+        guess: np.ndarray,
+        miss: np.ndarray,
+        M: np.ndarray,
+        A: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Broyden's good method on the miss q̈ − g: its Jacobian in g (the free one, −M⁻¹A, first;
+        then updated by the last secant) and the next guess at the rotors' acceleration, None where
+        the secant has nothing to learn from or the Jacobian is singular."""
+        if previous is None:
+            jacobian = -solve(M, A)
+        else:
+            step, change = guess - previous[0], miss - previous[1]
+            length = float(step @ step)
+            if length == 0.0:
+                return jacobian, None
+            jacobian += np.outer(change - jacobian @ step, step) / length
+        try:
+            return jacobian, guess - np.linalg.solve(jacobian, miss)
+        except np.linalg.LinAlgError:
+            return jacobian, None
 
     def _apply_rotors(
         self, tau: np.ndarray, free: slice | np.ndarray, acceleration: np.ndarray

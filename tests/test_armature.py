@@ -22,6 +22,8 @@ def test_each_joint_carries_its_servos_reflected_rotor_inertia(arm):
     M_links = arm.mass_matrix(np.zeros(8)) - np.diag(arm.armature)
     light = [3, 5, 6, 7]  # joints 4, 6, 7 and the jaw: the rotors outweigh what they move many times
     assert (arm.armature[light] > 5 * np.diag(M_links)[light]).all()
+    with pytest.raises(ValueError, match="jaw_force_limit must be finite and > 0, got 0.0"):
+        jaw_lever(0.0)
 
 
 def test_dart_accelerates_as_pinocchios_aba_with_armature_at_random_states(arm):

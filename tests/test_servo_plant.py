@@ -107,6 +107,8 @@ def test_the_gripper_servo_profiles_its_goal_and_squeezes_when_blocked():
     assert f == pytest.approx(5.0)
     with pytest.raises(ValueError, match="speed"):
         GripperServo(speed=float("nan"))
+    with pytest.raises(ValueError, match="acceleration must be finite and > 0, got -1.0"):
+        GripperServo(speed=0.05, acceleration=-1.0)
 
 
 def test_a_controller_made_for_a_servo_plant_tracks_it_and_one_made_for_torque_is_refused(arm):
