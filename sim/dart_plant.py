@@ -108,7 +108,6 @@ class DartPlant:
         self._spring = np.zeros(self.arm.nq)  # the servo loops' joint springs (stiffness, rest on the link)
         self._spring_rest = np.zeros(self.arm.nq)
         self._armature = self.arm.armature
-        self._has_armature = bool(self._armature.any())
         self._diagonal = slice(None, None, self.arm.nq + 1)  # a square matrix's diagonal in .flat
         self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
         self.reset()
@@ -265,10 +264,6 @@ class DartPlant:
         directions, where that update alone would creep: by 1 − I_a/(m + I_a), 3 % a try for the
         jaw and its rotor). The step kept is the one whose force error I_a·(q̈ − g) and
         M·(q̈ − g) is least. Locked joints do not accelerate."""
-        if not self._has_armature:
-            self.skeleton.setForces(tau)  # DART clears forces after every step
-            self.world.step()
-            return
         h, K, D = self.world.getTimeStep(), self._spring, self._damping
         q, v = self.skeleton.getPositions(), self.skeleton.getVelocities()
         passive = -D * v - K * (q + h * v - self._spring_rest) - self.skeleton.getCoriolisAndGravityForces()
