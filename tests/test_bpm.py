@@ -606,3 +606,31 @@ def test_the_belief_fault_model_follows_the_estimators_belief_not_the_injected_f
     told.frozen_probability[5] = 0.9  # what the estimator says is what the model plans with
     env.controller.last_result.belief = told
     assert str(model(obs[:8]).fault_set()) == "frozen:6"
+
+
+@pytest.mark.parametrize("target", [(0.18, -0.106, 0.05), (0.292, 0.15, 0.05), (0.233, 0.047, 0.05)])
+def test_goal_poses_near_the_base_come_from_least_squares_without_ipopt(target):
+    """Targets on the table near the base, from the posture an offset:3@45 arm starts in (its servo
+    3 at HOME's link angle less 45°), planned on a healthy model (the estimator's belief before its
+    first frame): from HOME's branch, least squares folded link 2 onto the base (12.2–12.9 mm, inside
+    the 13 mm wanted) and IPOPT's random starts were needed (about a second a target). A seeded
+    start that keeps its own branch finds a clear pose first."""
+    from bpm_control.learning import ReachEnv
+    from bpm_control.learning.baselines.oracle import Oracle, TrueFaultModel
+    from bpm_control.learning.tasks.success import SUCCESS_POSITION_M
+    from bpm_control.models import HOME
+
+    env = ReachEnv(fault_model=TrueFaultModel)
+    env.reset(seed=0)
+    oracle = Oracle(env)
+    asked = []
+    for ik in (oracle.ik, oracle.tilt_ik):
+        ik.candidates = lambda *a, **k: asked.append(a) or []
+    start = HOME.copy()
+    start[2] -= np.radians(45.0)
+    model = oracle.fault_model(start)
+    pose = oracle.goal_pose(np.array(target), model, start)
+    on_target, clearance, error = oracle._score(pose, model.offsets, np.array(target))
+    assert not asked  # IPOPT was never asked
+    assert on_target and -error <= SUCCESS_POSITION_M / 4
+    assert clearance >= oracle.clearance

@@ -13,22 +13,11 @@ def policy():
     return load_pretrained().act
 
 
-# 1: the learned reach stops 4 cm short of the pre-grasp point; 4: it ends on a branch whose shoulder
-# meets the base before the jaws reach the object (the transit's IK posture is needed)
-@pytest.mark.parametrize(
-    "seed",
-    [
-        1,
-        pytest.param(
-            4,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="the object, squeezed at 5 N, turns out of the jaws during the lift since the jaw "
-                "carries its servo's rotor (it holds at 8 N)",
-            ),
-        ),
-    ],
-)
+# 1: the learned reach stops 4 cm short of the pre-grasp point (the transit's IK posture is needed).
+# Placement 4 is left to the rate test below: whether its object, squeezed at 5 N, turns out of the
+# jaws during the lift is decided by the last bits of the floating point (it held on one x86 CPU
+# model and slipped on another, with the same packages)
+@pytest.mark.parametrize("seed", [1])
 def test_the_healthy_arm_lifts_the_object_and_holds_it(policy, seed):
     r = grasp_and_lift(policy, FaultSet(), seed=seed)
     assert r["object_rise_m"] >= LIFTED  # measured on DART's object after the one-second hold

@@ -10,9 +10,10 @@ The goal pose puts the hand on the target within the success tilt with every lin
 `CLEARANCE_SLACK_M` beyond the QP's margin; a pose inside the margin is first slid along the hand's
 null space out of it. A goal inside the margin is one the safety layer never lets the arm reach (the
 arm stops short of the target). It is searched first by damped least squares on Pinocchio from the
-current posture and from HOME, and only when that fails by IPOPT: the nearest
-(in joint space) of the orientation-weighted and tilt-bounded IK solutions from the current posture
-and HOME, then from seeded random starts.
+current posture and from HOME (their null space drawn toward HOME), then from seeded random starts
+(each drawn toward itself, so that each keeps its own elbow branch), and only when all of those fail
+by IPOPT: the nearest (in joint space) of the orientation-weighted and tilt-bounded IK solutions from
+the current posture and HOME, then from seeded random starts.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from bpm_control.learning.tasks.success import SUCCESS_ANGLE_DEG, SUCCESS_POSITI
 from bpm_control.models import HOME, NQ, Fault, FaultSet
 
 IK_RANDOM_STARTS = 24  # seeded starts tried after the current posture and HOME
+DLS_RANDOM_STARTS = 8  # of those, the first ones least squares tries before IPOPT is asked
 IK_START_SEED = 0
 CLEARANCE_SLACK_M = (
     0.003  # a goal pose this far beyond the QP's margin, so the dampers let the arm settle there
@@ -35,7 +37,8 @@ CLEARANCE_SLACK_M = (
 CLEARING_STEPS, CLEARING_GAIN = 40, 2.0
 DLS_ITERATIONS = 60  # damped least-squares steps from a start before IPOPT is asked
 DLS_STEP_M = 0.05  # the most one step asks the hand to move (the linearisation holds that far)
-POSTURE_GAIN = 0.1  # the pull toward HOME in the hand's null space, per step
+POSTURE_GAIN = 0.1  # the pull toward the anchor posture in the hand's null space, per step
+CLEARANCE_DAMPING = 1e-4  # m²: the Gauss-Newton clearance step's damping where near pairs conflict
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
@@ -117,16 +120,20 @@ class ModelReach:
 
     def _candidate_poses(self, target: np.ndarray, model: FaultModel, q: np.ndarray) -> Iterator[np.ndarray]:
         """Goal-pose candidates in the order they are tried, each followed by the same slid clear (with
-        few free joints the slide can cost the tilt): least squares from `q` and from HOME, then IPOPT's
-        solutions nearest `q` first, from `q` and HOME, then from seeded random starts. A generator:
-        the IPOPT solves run only if no earlier candidate is taken."""
+        few free joints the slide can cost the tilt): least squares from `q` and from HOME, then from
+        the first seeded random starts, then IPOPT's solutions nearest `q` first, from `q` and HOME,
+        then from all the seeded starts. A generator: the IPOPT solves run only if no earlier
+        candidate is taken."""
         arm, faults = self.env.arm, model.fault_set()
-        for start in (q, HOME):
-            near = self._least_squares_pose(target, model, start)
+        random_starts = np.random.default_rng(IK_START_SEED).uniform(
+            arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)
+        )
+        dls_starts = [(q, HOME), (HOME, HOME), *((s, s) for s in random_starts[:DLS_RANDOM_STARTS])]
+        for start, anchor in dls_starts:
+            near = self._least_squares_pose(target, model, start, anchor)
             yield near
             yield self._clear(near, model, target)
-        rng = np.random.default_rng(IK_START_SEED)
-        for starts in ((), tuple(rng.uniform(arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)))):
+        for starts in ((), tuple(random_starts)):
             found = [
                 c
                 for ik in (self.ik, self.tilt_ik)
@@ -137,13 +144,17 @@ class ModelReach:
                 yield ik_pose
                 yield self._clear(ik_pose, model, target)
 
-    def _least_squares_pose(self, target: np.ndarray, model: FaultModel, start: np.ndarray) -> np.ndarray:
+    def _least_squares_pose(
+        self, target: np.ndarray, model: FaultModel, start: np.ndarray, anchor: np.ndarray
+    ) -> np.ndarray:
         """Servo angles from `start` by damped least squares on the model's links: the hand onto the
         target with its approach axis turned down, and in what that leaves free, every link pushed
-        beyond the margin and the posture drawn toward HOME (away from the joints' extremes, where
-        links fold onto the base); frozen joints held where the model holds them; within the servo
-        and link limits."""
+        beyond the margin (a Gauss-Newton step on the near pairs' distances) and, in what the pairs
+        leave free, the posture drawn toward `anchor` (HOME keeps away from the joints' extremes,
+        where links fold onto the base; a start as its own anchor keeps its elbow branch); frozen
+        joints held where the model holds them; within the servo and link limits."""
         arm, delta, locked = self.env.arm, model.offsets, sorted(model.frozen_at)
+        wanted = self.clearance + CLEARANCE_SLACK_M
         held = [j - 1 for j in locked]
         lo, hi = np.maximum(arm.lower, arm.lower - delta), np.minimum(arm.upper, arm.upper - delta)
         q = np.clip(start, lo, hi)
@@ -153,8 +164,15 @@ class ModelReach:
             links = q + delta
             error = target - arm.frame_placement(links).translation
             step = error * min(1.0, DLS_STEP_M / max(float(np.linalg.norm(error)), 1e-12))
-            prefer = arm.clearance_step(links, self.clearance + CLEARANCE_SLACK_M, gain=CLEARING_GAIN)
-            prefer += POSTURE_GAIN * (HOME - q)
+            prefer = POSTURE_GAIN * (anchor - q)
+            near = arm.distance_rows(links, wanted)
+            if len(near.distance):
+                # the gradient of Σ (wanted − d)₊² / 2 is millimetres against the posture's radians:
+                # a Gauss-Newton step opens the pairs at the rate the posture moves, and the posture
+                # only takes what the near pairs leave free
+                J = near.jacobian
+                gram = J @ J.T + CLEARANCE_DAMPING * np.eye(len(J))
+                prefer += J.T @ np.linalg.solve(gram, (wanted - near.distance) - J @ prefer)
             moved = np.clip(q + arm.hand_step(links, step, locked, align=(2, DOWN), preferred=prefer), lo, hi)
             moved[held] = q[held]
             q = moved
