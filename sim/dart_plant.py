@@ -116,6 +116,7 @@ class DartPlant:
         """DART's world: the arm, the table and (optionally) the object, the checked pairs only."""
         self.world = dart.simulation.World()
         self.world.setTimeStep(sim_dt)
+        self._sim_dt = self.world.getTimeStep()  # read once: a dartpy call costs more than the arithmetic
         self.world.setGravity(np.array([0.0, 0.0, -9.81]))
         self.skeleton = load_arm_skeleton(self.arm)
         self.table = make_table()
@@ -193,7 +194,7 @@ class DartPlant:
                     float(links[GRIPPER]),
                     float(self.skeleton.getVelocities()[GRIPPER]),
                     self._command.q_des[GRIPPER],
-                    self.world.getTimeStep(),
+                    self._sim_dt,
                 )
             tau[self._schedule.frozen] = 0.0
             self._step_with_armature(tau)
@@ -264,7 +265,7 @@ class DartPlant:
         directions, where that update alone would creep: by 1 − I_a/(m + I_a), 3 % a try for the
         jaw and its rotor). The step kept is the one whose force error I_a·(q̈ − g) and
         M·(q̈ − g) is least. Locked joints do not accelerate."""
-        h, K, D = self.world.getTimeStep(), self._spring, self._damping
+        h, K, D = self._sim_dt, self._spring, self._damping
         q, v = self.skeleton.getPositions(), self.skeleton.getVelocities()
         passive = -D * v - K * (q + h * v - self._spring_rest) - self.skeleton.getCoriolisAndGravityForces()
         implicit = self.skeleton.getMassMatrix()
@@ -279,7 +280,7 @@ class DartPlant:
         A.flat[:: len(armature) + 1] += armature
         start = self._snapshot(q, v)
         guess = solve(A, (tau + self._constraint_force + passive)[free])
-        jacobian = np.zeros_like(A)  # of the miss q̈ − g in g: −M⁻¹A while nothing binds
+        jacobian: np.ndarray | None = None  # of the miss q̈ − g in g: −M⁻¹A while nothing binds
         best: tuple[float, np.ndarray] | None = None
         previous: tuple[np.ndarray, np.ndarray] | None = None
         for attempt in range(ARMATURE_ITERATIONS):
@@ -307,7 +308,7 @@ class DartPlant:
 
     @staticmethod
     def _broyden(
-        jacobian: np.ndarray,
+        jacobian: np.ndarray | None,
         previous: tuple[np.ndarray, np.ndarray] | None,
         guess: np.ndarray,
         miss: np.ndarray,
@@ -317,7 +318,7 @@ class DartPlant:
         """Broyden's good method on the miss q̈ − g: its Jacobian in g (the free one, −M⁻¹A, first;
         then updated by the last secant) and the next guess at the rotors' acceleration, None where
         the secant has nothing to learn from or the Jacobian is singular."""
-        if previous is None:
+        if previous is None or jacobian is None:
             jacobian = -solve(M, A)
         else:
             step, change = guess - previous[0], miss - previous[1]
@@ -365,9 +366,7 @@ class DartPlant:
         hidden = self._schedule.hidden[:n]
         encoder = links[:n] - hidden
         c = self._command
-        drive = self.servos.drive(
-            np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self.world.getTimeStep()
-        )
+        drive = self.servos.drive(np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self._sim_dt)
         rest = drive.rest + hidden  # the spring acts on the link angle
         for i in range(n):
             dof = self._dofs[i]
