@@ -140,7 +140,6 @@ class QPController:
         self._brake_travel: np.ndarray | None = None
         self._since_brake = 0
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
-        self._servo_reference: np.ndarray | None = None  # where each servo's own reference is (emulated)
         self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
         self.last_result: ControlResult | None = None
         self.bound_families, self.row_families = self._families()
@@ -203,7 +202,6 @@ class QPController:
         self._observer = None
         self._brake_travel, self._since_brake = None, 0
         self._setpoint = None
-        self._servo_reference = None
         self.hidden_response.reset()
         self.qp.warm_start = None
         self.last_result = None
@@ -510,8 +508,12 @@ class QPController:
             feedforward = (
                 tau if c.setpoint_feedforward == "planned" else clamp(h, -self._tau_max, self._tau_max)
             )
-            q_des = self._leading_setpoint(q, v_next, feedforward, braking)
-            return Command(q_des=q_des, dq_des=self._moving_speed(q, q_des, velocity_cap), tau=tau, goal=goal)
+            return Command(
+                q_des=self._leading_setpoint(q, v_next, feedforward, braking),
+                dq_des=velocity_cap.copy(),
+                tau=tau,
+                goal=goal,
+            )
         if braking:
             return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau, goal=goal)
         return Command(q_des=q + v_next * self.dt, dq_des=v_next, tau=tau, goal=goal)
@@ -526,25 +528,6 @@ class QPController:
             observed[GRIPPER] = False  # the jaw's load is the gripper servo's business
             self._observer = DisturbanceObserver(self.arm.model.nv, self.dt, hz, observed, self._tau_max)
         return self._observer
-
-    def _moving_speed(self, q: np.ndarray, q_des: np.ndarray, velocity_cap: np.ndarray) -> np.ndarray:
-        """The moving-speed register of each servo: the velocity cap, or, where the servo's own
-        reference would not reach this set-point within the period at that speed, as fast as it must
-        go to (at most its no-load speed). A servo's reference moves toward its goal at the moving
-        speed: capped, a jump of the planned torque's error (0.4–0.65 rad on the shoulder for a far
-        target) reached the links up to 200 ms late, in a combination of joints the QP never
-        planned, and drove the hand into the frame while the plan kept the margin. The reference is
-        followed as the servo moves it (from the encoders at the first command)."""
-        n = len(self._servo_stiffness)
-        speed = velocity_cap.copy()
-        if self._servo_reference is None:
-            self._servo_reference = q[:n].copy()
-        reference = self._servo_reference
-        needed = np.abs(q_des[:n] - reference) / self.dt
-        speed[:n] = np.minimum(np.maximum(needed, velocity_cap[:n]), self._speed_limit[:n])
-        step = speed[:n] * self.dt
-        self._servo_reference = reference + clamp(q_des[:n] - reference, -step, step)
-        return speed
 
     def _leading_setpoint(
         self, q: np.ndarray, v_next: np.ndarray, tau: np.ndarray, braking: bool
