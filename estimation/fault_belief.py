@@ -52,18 +52,29 @@ class FaultBelief:
 
     __hash__ = None  # type: ignore[assignment]  # mutable: unhashable, as a dataclass with eq is
 
+    def _stale_interval(self) -> tuple[np.ndarray, np.ndarray]:
+        """A stale joint's error lies within ±imprecision if it was redrawn, or at the fitted offset if
+        it was not (a joint the fit's wandering estimates made look imprecise is an offset joint):
+        the lowest and highest of the two, per joint (an estimate within the bound gives ±bound)."""
+        bound, offset = self.imprecision_rad, self.offset_rad
+        return np.minimum(-bound, offset), np.maximum(bound, offset)
+
     def model_offset(self) -> np.ndarray:
         """The angle to add to the encoders (8 entries, gripper 0) for the model the QP plans with."""
         out = np.zeros(NQ)
         out[:FAULTABLE] = self.offset_rad
-        out[:FAULTABLE][self.stale] = 0.0  # a redrawn error is centred on 0
+        if self.stale.any():  # a redrawn error is centred on 0, or on the middle of the interval
+            low, high = self._stale_interval()
+            out[:FAULTABLE][self.stale] = (0.5 * (low + high))[self.stale]
         return out
 
     def uncertainty(self) -> np.ndarray:
         """How far (rad, 8 entries) the true link angle may be from the planning model's."""
         out = np.zeros(NQ)
         out[:FAULTABLE] = UNCERTAINTY_SIGMAS * self.offset_std_rad
-        out[:FAULTABLE][self.stale] += self.imprecision_rad[self.stale]
+        if self.stale.any():
+            low, high = self._stale_interval()
+            out[:FAULTABLE][self.stale] += (0.5 * (high - low))[self.stale]
         return out
 
     def faults(self) -> FaultSet:

@@ -194,6 +194,22 @@ def test_belief_best_guess_and_planning_model():
     assert belief.uncertainty() == pytest.approx([0, 0, 0, 0.03, 0, math.radians(10), 0, 0])
 
 
+def test_a_stale_joint_plans_over_its_redraws_and_its_fitted_offset_alike():
+    """Fuzzer seed 3 case 34 (torque plant): a 34.8° offset on joint 3 whose first fits wandered
+    (5.5°, 12.7°, 5.7°, 0°) looked imprecise with a 21.5° bound. Moving, it went stale, and the plan
+    put its link at the encoder angle with ±21.5°: 35° from the truth, which drove link 4 into link 2
+    with every step "ok". A stale joint's interval now covers ±bound and the fitted offset alike."""
+    belief = FaultBelief()
+    belief.imprecision_rad[2] = math.radians(21.5)
+    belief.offset_rad[2] = math.radians(35.0)
+    belief.offset_std_rad[2] = math.radians(0.2)
+    belief.stale[2] = True
+    low = belief.model_offset()[2] - belief.uncertainty()[2]
+    high = belief.model_offset()[2] + belief.uncertainty()[2]
+    assert low <= math.radians(-21.5) and high >= math.radians(35.0 + 0.6)  # both, with 3σ of the fit
+    assert high - low == pytest.approx(math.radians(35.0 + 21.5 + 2 * 0.6))  # and no wider
+
+
 def _pi0_episodes(spec: str) -> tuple[str, int, int]:
     import torch
 
