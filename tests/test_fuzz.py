@@ -178,3 +178,21 @@ def test_an_offset_joint_that_looked_imprecise_keeps_its_offset_in_the_plan():
     faults, contacts = _run_fuzz_case(3, 34, "dart", 10_000, 1_500)
     assert faults == "offset:2@-14+offset:3@34.8+frozen:6:t=19.68+imprecise:7@22.3:t=22.16"
     assert contacts == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (34, "offset:2@-14+offset:3@34.8+frozen:6:t=19.68+imprecise:7@22.3:t=22.16"),
+        (158, "imprecise:2@11.8+offset:3@-18.2+imprecise:5@24.3:t=12.11+imprecise:6@5.9"),
+    ],
+)
+def test_seed3_cases_a_stale_joint_broke_pass_in_full(index, faults):
+    """Fuzzer seed 3 (the reporting seed), torque plant, 10,000 steps: a joint taken for imprecise
+    and stale was planned at its encoder angle ±bound, its fitted offset outside that (case 34: 72
+    self and 17 table contacts; case 158: 2 self contacts and joint 6 at 1.43× on one CPU, 24 self
+    contacts on another). Both pass with the stale joint planned over its redraws and its offset."""
+    result = _fuzz("--case", str(index), "--seed", "3", "--steps", "10000", "--workers", "1")["results"][0]
+    assert result["faults"] == faults
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result
