@@ -110,13 +110,13 @@ def make_case(index: int, seed: int, steps: int, plant: str, velocity_clamp: boo
     return Case(index, seed, str(random_faults(rng, steps, DEFAULT_DT)), steps, PLANTS[plant], velocity_clamp)
 
 
-def run_case(case: Case) -> dict:
+def run_case(case: Case, run_steps: int | None = None) -> dict:
     """The default controller on DART under the case's faults (injected at reset, not declared) and
-    its target sequence; the physical figures."""
+    its target sequence (its first `run_steps` targets when given); the physical figures."""
     arm = Arm.default()
     rng = case_rng(case.seed, case.index)
     random_faults(rng, case.steps, DEFAULT_DT)  # the same draws as make_case: the targets come after
-    targets = random_targets(arm, rng, case.steps)
+    targets = random_targets(arm, rng, case.steps)[:run_steps]
     plant = DartPlant(
         arm, with_object=False, seed=case.index, actuation=case.actuation, velocity_clamp=case.velocity_clamp
     )

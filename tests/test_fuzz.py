@@ -142,42 +142,26 @@ def test_a_fit_lost_on_a_far_branch_is_found_again(index, faults):
     _assert_seed0_case_passes(index, faults)
 
 
-def _run_fuzz_case(seed, index, plant, steps, run_steps):
-    """The fuzzer's case (drawn for `steps`) for its first `run_steps` inner steps: DART's contacts."""
+def _fuzz_module():
+    """scripts/fuzz_safety.py imported (it is a script, not a package module)."""
     import importlib.util
-
-    from bpm_control.controllers import QPController
-    from bpm_control.models import DEFAULT_DT, Arm, FaultSet
-    from bpm_control.sim import DartPlant
 
     spec = importlib.util.spec_from_file_location("fuzz_safety", SCRIPT)
     fuzz = importlib.util.module_from_spec(spec)
     sys.modules.setdefault("fuzz_safety", fuzz)  # its dataclasses look their module up
     spec.loader.exec_module(fuzz)
-    case = fuzz.make_case(index, seed, steps, plant)
-    arm = Arm.default()
-    rng = fuzz.case_rng(seed, index)
-    fuzz.random_faults(rng, steps, DEFAULT_DT)
-    targets = fuzz.random_targets(arm, rng, steps)[:run_steps]
-    dart = DartPlant(arm, with_object=False, seed=index, actuation=case.actuation)
-    dart.reset()
-    dart.inject(FaultSet.parse(case.faults))
-    controller = QPController.for_plant(arm, dart)
-    m, contacts = dart.step(), 0
-    for target in targets:
-        dart.apply(controller.command(m, target))
-        m = dart.step()
-        contacts += m.self_contacts + m.table_contacts
-    return case.faults, contacts
+    return fuzz
 
 
 def test_an_offset_joint_that_looked_imprecise_keeps_its_offset_in_the_plan():
     """Fuzzer seed 3 case 34 on the torque plant, its first 1,500 steps: joint 3's 34.8° offset was
     taken for an imprecise joint (its first fits wandered); stale while it moved, it was planned at
     its encoder angle ±21.5°, and link 4 met link 2 at step 1277 (every step "ok")."""
-    faults, contacts = _run_fuzz_case(3, 34, "dart", 10_000, 1_500)
-    assert faults == "offset:2@-14+offset:3@34.8+frozen:6:t=19.68+imprecise:7@22.3:t=22.16"
-    assert contacts == 0
+    fuzz = _fuzz_module()
+    result = fuzz.run_case(fuzz.make_case(34, 3, 10_000, "dart"), run_steps=1_500)
+    assert result["faults"] == "offset:2@-14+offset:3@34.8+frozen:6:t=19.68+imprecise:7@22.3:t=22.16"
+    assert result["steps"] == 1_500
+    assert result["self_contacts"] + result["table_contacts"] == 0
 
 
 @pytest.mark.slow

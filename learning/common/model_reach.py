@@ -75,6 +75,10 @@ class ModelReach:
         self.replan_tolerance = replan_tolerance_rad  # None: the model is asked once per target
         self.ik = FaultAwareIK(self.env.arm)
         self.tilt_ik = FaultAwareIK(self.env.arm, max_tilt_deg=SUCCESS_ANGLE_DEG)
+        arm = self.env.arm  # the seeded starts, the same for every target
+        self._random_starts = np.random.default_rng(IK_START_SEED).uniform(
+            arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)
+        )
         self.clearance = self.env.qp_config.margin + CLEARANCE_SLACK_M
         self.gain = correction_gain
         self._goal: np.ndarray | None = None
@@ -124,10 +128,7 @@ class ModelReach:
         the first seeded random starts, then IPOPT's solutions nearest `q` first, from `q` and HOME,
         then from all the seeded starts. A generator: the IPOPT solves run only if no earlier
         candidate is taken."""
-        arm, faults = self.env.arm, model.fault_set()
-        random_starts = np.random.default_rng(IK_START_SEED).uniform(
-            arm.lower, arm.upper, (IK_RANDOM_STARTS, arm.nq)
-        )
+        faults, random_starts = model.fault_set(), self._random_starts
         dls_starts = [(q, HOME), (HOME, HOME), *((s, s) for s in random_starts[:DLS_RANDOM_STARTS])]
         for start, anchor in dls_starts:
             near = self._least_squares_pose(target, model, start, anchor)
