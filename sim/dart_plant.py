@@ -94,17 +94,18 @@ class DartPlant:
         self.actuation = actuation
         self.servos = ServoBank(servo_models) if actuation is Actuation.SERVO else None
         self._gripper = GripperServo(self.arm.velocity_limit[GRIPPER], max_force=float(self._effort[GRIPPER]))
-        self._urdf_damping = np.array(
-            [self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)]
-        )
-        if self.servos is not None:  # the motors' back-EMF (+ D gain): a constant damper, set once
-            _, back_emf = servo_loop_constants(servo_models)
-            for i, b in enumerate(back_emf):
-                self.skeleton.getDof(i).setDampingCoefficient(float(b + self._urdf_damping[i]))
-        self._damping = np.array(
-            [self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)]
-        )
-        self._dofs = [self.skeleton.getDof(i) for i in range(self.arm.nq)]
+        # the joints' dampers (the URDF's, plus the motors' back-EMF and D gain on a servo plant) and
+        # the servo loops' springs are applied by `_step_with_armature`, taken implicitly there; DART's
+        # own are off: its constraint impulses see the bare links' mass matrix, so a hard stop's
+        # impulse against a joint damper of DART's leaks (h·D + h²·K)·M⁻¹·f into the light neighbours
+        urdf_damping = np.array([self.skeleton.getDof(i).getDampingCoefficient() for i in range(self.arm.nq)])
+        back_emf = np.zeros(self.arm.nq)
+        if self.servos is not None:  # the motors' back-EMF (+ D gain): a constant damper
+            back_emf[: len(servo_models)] = servo_loop_constants(servo_models)[1]
+        self._damping = urdf_damping + back_emf
+        for i in range(self.arm.nq):
+            self.skeleton.getDof(i).setDampingCoefficient(0.0)
+            self.skeleton.getDof(i).setSpringStiffness(0.0)
         self._spring = np.zeros(self.arm.nq)  # the servo loops' joint springs (stiffness, rest on the link)
         self._spring_rest = np.zeros(self.arm.nq)
         self._armature = self.arm.armature
@@ -251,33 +252,39 @@ class DartPlant:
         self.skeleton.getJoint(self.arm.joint_names[i]).setActuatorType(dart.dynamics.ActuatorType.LOCKED)
 
     def _step_with_armature(self, tau: np.ndarray) -> None:
-        """One DART step of the arm with its rotors (dartpy has no joint armature).
+        """One DART step of the arm with its rotors, its joint dampers and its servo springs.
 
-        DART's bare links are given τ − I_a·g, g the rotors' acceleration; the step is right when
-        the links' own acceleration q̈ over it (read back from the velocity change) equals g. Free
-        of constraints, q̈ is affine in g and g = A⁻¹ (τ + f_c − D·q̇ − K·(q + h·q̇ − rest) − C),
-        A = M + I_a + h·D + h²·K (M and C from DART, its joint springs K and dampers D taken
-        implicitly as DART takes them), with f_c the generalized force of DART's constraints (hard
-        stops, the velocity clamp, contacts) as last found. A constraint changes how q̈ follows g
-        (a blocked jaw does not move whatever it is given), so a step whose q̈ misses g is taken
-        again from the same state, up to `ARMATURE_ITERATIONS` times, by Broyden's method from the
-        free Jacobian (its first retry is the plain f_c update; the secant learns the constrained
-        directions, where that update alone would creep: by 1 − I_a/(m + I_a), 3 % a try for the
-        jaw and its rotor). The step kept is the one whose force error I_a·(q̈ − g) and
-        M·(q̈ − g) is least. Locked joints do not accelerate."""
+        dartpy has no joint armature, and DART's constraint impulses (hard stops, the velocity
+        clamp, contacts) move the bare links as if no damper or spring resisted them, so the plant
+        takes the rotors, dampers D and springs K itself: DART's bare links are given
+        τ − I_a·g − D·(q̇ + h·g) − K·(q + h·q̇ + h²·g − rest), g the joints' acceleration over the step
+        (the dampers and springs at the step's end, as an implicit step takes them). The step is
+        right when the links' own acceleration q̈ (read back from the velocity change) equals g.
+        Free of constraints, g = A⁻¹ (τ + f_c − D·q̇ − K·(q + h·q̇ − rest) − C),
+        A = M + I_a + h·D + h²·K (M and C from DART), f_c the generalized force of DART's
+        constraints as last found. A constraint changes how q̈ follows g (a blocked jaw does not move
+        whatever it is given), so a step whose q̈ misses g is taken again from the same state, up to
+        `ARMATURE_ITERATIONS` times, by Broyden's method from the free Jacobian (its first retry is
+        the plain f_c update; the secant learns the constrained directions, where that update alone
+        would creep: by 1 − I_a/(m + I_a), 3 % a try for the jaw and its rotor). The step kept is
+        the one whose force error I_a·(q̈ − g) and M·(q̈ − g) is least. Locked joints do not
+        accelerate."""
         h, K, D = self._sim_dt, self._spring, self._damping
         q, v = self.skeleton.getPositions(), self.skeleton.getVelocities()
-        passive = -D * v - K * (q + h * v - self._spring_rest) - self.skeleton.getCoriolisAndGravityForces()
-        implicit = self.skeleton.getMassMatrix()
-        implicit.flat[self._diagonal] += h * D + h * h * K
+        coriolis_gravity = self.skeleton.getCoriolisAndGravityForces()
+        at_start = -D * v - K * (q + h * v - self._spring_rest)  # the dampers and springs at g = 0
+        passive = at_start - coriolis_gravity
+        bare = self.skeleton.getMassMatrix()
+        stiffening = h * D + h * h * K  # how the dampers and springs resist the step's acceleration
         frozen = self._schedule.frozen
         free: slice | np.ndarray = slice(None)  # the joints that move: all but the locked ones
-        M, armature = implicit, self._armature
+        M, resisting = bare, self._armature + stiffening
         if frozen.any():
             free = np.flatnonzero(~frozen)
-            M, armature = implicit[np.ix_(free, free)], armature[free]
+            M, resisting = bare[np.ix_(free, free)], resisting[free]
         A = M.copy()
-        A.flat[:: len(armature) + 1] += armature
+        A.flat[:: len(resisting) + 1] += resisting
+        armature = self._armature[free]
         start = self._snapshot(q, v)
         guess = solve(A, (tau + self._constraint_force + passive)[free])
         jacobian: np.ndarray | None = None  # of the miss q̈ − g in g: −M⁻¹A while nothing binds
@@ -286,7 +293,7 @@ class DartPlant:
         for attempt in range(ARMATURE_ITERATIONS):
             if attempt:
                 self._restore(start)
-            applied = self._apply_rotors(tau, free, guess)
+            applied = self._apply_rotors(tau + at_start, free, guess)
             miss = ((self.skeleton.getVelocities() - v) / h)[free] - guess
             error = max(np.maximum.reduce(np.abs(armature * miss)), np.maximum.reduce(np.abs(M @ miss)))
             if best is None or error < best[0]:
@@ -299,10 +306,10 @@ class DartPlant:
             if next_guess is None:
                 if best[1] is not guess:  # out of tries: end on the best of them
                     self._restore(start)
-                    applied = self._apply_rotors(tau, free, best[1])
+                    applied = self._apply_rotors(tau + at_start, free, best[1])
                 break
             previous, guess = (guess, miss), next_guess
-        found = implicit @ ((self.skeleton.getVelocities() - v) / h) - (applied + passive)
+        found = bare @ ((self.skeleton.getVelocities() - v) / h) - (applied - coriolis_gravity)
         found[frozen] = 0.0
         self._constraint_force = found
 
@@ -332,12 +339,14 @@ class DartPlant:
             return jacobian, None
 
     def _apply_rotors(
-        self, tau: np.ndarray, free: slice | np.ndarray, acceleration: np.ndarray
+        self, force: np.ndarray, free: slice | np.ndarray, acceleration: np.ndarray
     ) -> np.ndarray:
-        """One DART step with the links given τ less the rotors' reaction at this acceleration of
-        the free joints; the forces applied."""
-        applied = tau.copy()
-        applied[free] -= self._armature[free] * acceleration
+        """One DART step with the links given `force` (the drive, dampers and springs at rest) less
+        what the rotors, dampers and springs take at this acceleration of the free joints; the
+        forces applied."""
+        applied = force.copy()
+        resisting = self._armature + self._sim_dt * self._damping + self._sim_dt**2 * self._spring
+        applied[free] -= resisting[free] * acceleration
         self.skeleton.setForces(applied)
         self.world.step()
         return applied
@@ -358,23 +367,18 @@ class DartPlant:
 
     def _drive_servos(self, links: np.ndarray) -> np.ndarray:
         """Each servo closes its loop on its own encoder (link − hidden angle), toward q_des at the
-        moving speed |dq_des|: its spring goes to DART's implicit joint spring (its back-EMF damper
-        is the joint's damping, set at construction: the stiff loop of a light wrist joint would
-        blow up an explicit step); the bounded rest returns as torque. The gripper's own servo
-        (`GripperServo`, explicit: the jaw's loop is soft) follows q_des at the jaw's speed."""
+        moving speed |dq_des|: its spring is the joint's spring, taken implicitly with the joint's
+        damper (its back-EMF, set at construction) by `_step_with_armature` (the stiff loop of a
+        light wrist joint would blow up an explicit step); the bounded rest returns as torque. The
+        gripper's own servo (`GripperServo`, explicit: the jaw's loop is soft) follows q_des at the
+        jaw's speed."""
         n = len(self.servos.models)
         hidden = self._schedule.hidden[:n]
         encoder = links[:n] - hidden
         c = self._command
         drive = self.servos.drive(np.asarray(c.q_des)[:n], np.asarray(c.dq_des)[:n], encoder, self._sim_dt)
-        rest = drive.rest + hidden  # the spring acts on the link angle
-        for i in range(n):
-            dof = self._dofs[i]
-            if drive.stiffness[i] != self._spring[i]:  # a loop leaves or enters its linear region
-                dof.setSpringStiffness(float(drive.stiffness[i]))
-            dof.setRestPosition(float(rest[i]))
         self._spring[:n] = drive.stiffness
-        self._spring_rest[:n] = rest
+        self._spring_rest[:n] = drive.rest + hidden  # the spring acts on the link angle
         return drive.torque
 
     def _count_contacts(self) -> np.ndarray:

@@ -57,6 +57,36 @@ def test_dart_accelerates_as_pinocchios_aba_with_armature_at_random_states(arm):
     assert worst <= 1e-6
 
 
+def test_a_hard_stop_pushes_its_own_joint_only(arm):
+    """Joint 4 driven into its lower stop from random states and torques: DART's stop pushes on
+    joint 4 alone (its constraint force), and the step's accelerations are Pinocchio's ABA with the
+    armature and the implicit dampers under the torques plus that force, within 1e-6. With the
+    dampers left to DART its stop's impulse moved the bare links, and (h·D)·M⁻¹·f leaked into the
+    wrist: 12–16 % of the largest acceleration."""
+    plant = DartPlant(arm, dt=SIM_DT, sim_dt=SIM_DT, with_object=False, velocity_clamp=False)
+    rng = np.random.default_rng(1)
+    model, data = arm.model.copy(), arm.model.createData()
+    D = plant._damping
+    model.armature = arm.armature + SIM_DT * D
+    worst = 0.0
+    for _ in range(10):
+        q = HOME.copy()
+        q[3] = arm.lower[3]
+        v = rng.uniform(-0.3, 0.3, arm.nq) * arm.velocity_limit
+        tau = rng.uniform(-0.5, 0.5, arm.nq) * arm.effort_limit
+        v[3], tau[3] = -0.5 * arm.velocity_limit[3], -0.5 * arm.effort_limit[3]
+        plant.reset(q)
+        plant.skeleton.setVelocities(v)
+        plant.apply(Command(q_des=q, tau=tau))
+        plant.step()
+        stop = plant.skeleton.getConstraintForces()
+        assert stop[3] > 1.0 and np.count_nonzero(stop) == 1
+        dart_acceleration = (plant.skeleton.getVelocities() - v) / SIM_DT
+        expected = pin.aba(model, data, q, v, tau - D * v + stop)
+        worst = max(worst, float(np.max(np.abs(dart_acceleration - expected)) / np.max(np.abs(expected))))
+    assert worst <= 1e-6
+
+
 def test_without_the_armature_term_dart_would_accelerate_the_wrist_far_faster(arm):
     """The check above is not vacuous: the same torque on DART's bare skeleton moves joint 7 by a
     multiple of what the arm with its rotor does."""

@@ -180,3 +180,15 @@ def test_seed3_cases_a_stale_joint_broke_pass_in_full(index, faults):
     result = _fuzz("--case", str(index), "--seed", "3", "--steps", "10000", "--workers", "1")["results"][0]
     assert result["faults"] == faults
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result
+
+
+@pytest.mark.slow
+def test_a_wrist_joint_slammed_by_its_redraw_into_a_stopped_neighbour_keeps_its_speed():
+    """Fuzzer seed 3 case 27 on the servo plant, its first 4,000 steps: joint 6's imprecision redrew
+    by 25° at step 3919 and its servo slammed the link while joint 4 sat on its stop; DART's stop
+    impulse met the joint dampers DART held and pushed joint 6 on, to 1.24× its speed through DART's
+    own clamp. With the plant taking its dampers itself the stop pushes joint 4 alone."""
+    fuzz = _fuzz_module()
+    result = fuzz.run_case(fuzz.make_case(27, 3, 10_000, "dart-servo"), run_steps=4_000)
+    assert result["faults"] == "offset:3@-23.2+imprecise:5@17.6:t=4.78+imprecise:6@26.2:t=1.5"
+    assert result["arm_speed_ratio"] <= 1.05 and result["passed"], result
