@@ -111,6 +111,9 @@ class QPConfig:
     setpoint_feedforward: str = "planned"
     """The torque a leading set-point feeds through the servo's loop: "planned" (M q̈ + h) or
     "static" (h: gravity, Coriolis, damping; the inertial part left to the servo's own loop)."""
+    servo_reach: bool = True
+    """Position servos: plan only torques each servo's own speed-limited reference can deliver this
+    period (its goal within r ± s·dt; servo_reach.py)."""
     servo_models: tuple[str, ...] = ARM_SERVOS
     """Joints 1..7's servo models (their loop constants shape the set-point)."""
 

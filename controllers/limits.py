@@ -79,6 +79,7 @@ class TorqueLimits:
 
     name = "torque"
     soft = False
+    elastic = False
 
     def __init__(self, tau_max: np.ndarray) -> None:
         self.tau_max = tau_max

@@ -70,6 +70,7 @@ class DistanceMargins:
 
     name = "margins"
     soft = True
+    elastic = False
 
     def __init__(self, damper_time: float, approach_brake: float, separation_speed: float, base: float):
         self.damper_time, self.approach_brake = damper_time, approach_brake

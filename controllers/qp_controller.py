@@ -50,6 +50,7 @@ from bpm_control.controllers.margins import DistanceMargins
 from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
 from bpm_control.controllers.planning import PlanningModel, believed_model, blind_model
 from bpm_control.controllers.result import ActiveSets, ControlResult, active_sets
+from bpm_control.controllers.servo_reach import ServoReach
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
 from bpm_control.controllers.step import BoundFamily, Bounds, RowFamily, StepProblem, StepState
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
@@ -67,7 +68,7 @@ from bpm_control.models.plant import (
     Command,
     Measurement,
 )
-from bpm_control.models.servo_models import servo_loop_constants
+from bpm_control.models.servo_models import ServoBank, servo_loop_constants
 
 JAW_FEEDBACK = 0.5  # fraction of the jaw's speed error corrected in one period
 
@@ -141,6 +142,9 @@ class QPController:
         self._since_brake = 0
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
         self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
+        # the servos' own references as they run them, from the goals and speeds sent (servo plants)
+        self._servos = ServoBank(c.servo_models)
+        self._servos_started = False
         self.last_result: ControlResult | None = None
         self.bound_families, self.row_families = self._families()
 
@@ -156,6 +160,8 @@ class QPController:
             TorqueLimits(self._tau_max),
             DistanceMargins(c.damper_time, c.approach_brake, c.separation_speed, c.margin),
         ]
+        if c.setpoint == "leading" and c.servo_reach:
+            rows.append(ServoReach(self._servo_stiffness, self._servo_damping))
         return bounds, rows
 
     # --- public --------------------------------------------------------------------------------
@@ -202,6 +208,7 @@ class QPController:
         self._observer = None
         self._brake_travel, self._since_brake = None, 0
         self._setpoint = None
+        self._servos_started = False
         self.hidden_response.reset()
         self.qp.warm_start = None
         self.last_result = None
@@ -266,8 +273,20 @@ class QPController:
         rows = self.arm.distance_rows(plan.q, c.detection_distance + plan.reach)
         timings["distances"], t = time.perf_counter() - t, time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
+        reference, start = self._servo_state(measurement.q)
         state = StepState(
-            measurement.q, dq, q_star, plan, M, h, rows, margin, self._velocity_limit * speed, self.dt
+            measurement.q,
+            dq,
+            q_star,
+            plan,
+            M,
+            h,
+            rows,
+            margin,
+            self._velocity_limit * speed,
+            self.dt,
+            reference,
+            start,
         )
         bounds: Bounds | None = None
         for bound_family in self.bound_families:
@@ -282,6 +301,7 @@ class QPController:
         for family in self.row_families:
             problem.inequalities[family.name] = family.compute(state)
         problem.soft = frozenset(f.name for f in self.row_families if f.soft)
+        problem.elastic = frozenset(f.name for f in self.row_families if f.elastic)
         timings["build"] = time.perf_counter() - t
         return problem
 
@@ -455,26 +475,26 @@ class QPController:
             self.stall.commanded(v_next)
 
     def _solve_or_recover(self, problem: StepProblem) -> tuple[np.ndarray | None, np.ndarray, str]:
-        """The hard QP; if infeasible, the recovery QP (soft rows violated least); (q̈ or None,
+        """The hard QP; if infeasible, every row but the elastic ones held and those violated least;
+        if that fails, the recovery QP (soft rows violated least, elastic ones dropped); (q̈ or None,
         slack per soft row, status)."""
         p, b = problem, problem.bounds
         every = p.stacked()
         x = self.qp.solve(p.P, p.cost, every.G, every.h, b.lb, b.ub)
         soft = p.stacked(soft=True)
         slack, status = np.zeros(len(soft.h)), "ok"
+        weight = self.config.recovery_tracking_weight
+        if x is None and p.elastic:
+            held, elastic = p.stacked(elastic=False), p.stacked(elastic=True)
+            stretched = recovery_solve(
+                self.qp, p.P, p.cost, held.G, held.h, elastic.G, elastic.h, b.lb, b.ub, weight
+            )
+            if stretched is not None:
+                x, status = stretched[0], "beyond_reach"
         if x is None and len(soft.h):
             hard = p.stacked(soft=False)
             recovered = recovery_solve(
-                self.qp,
-                p.P,
-                p.cost,
-                hard.G,
-                hard.h,
-                soft.G,
-                soft.h,
-                b.lb,
-                b.ub,
-                self.config.recovery_tracking_weight,
+                self.qp, p.P, p.cost, hard.G, hard.h, soft.G, soft.h, b.lb, b.ub, weight
             )
             if recovered is not None and recovered[1].max() <= self.config.recovery_slack_limit:
                 (x, slack), status = recovered, "recovery"
@@ -508,12 +528,15 @@ class QPController:
             feedforward = (
                 tau if c.setpoint_feedforward == "planned" else clamp(h, -self._tau_max, self._tau_max)
             )
-            return Command(
+            command = Command(
                 q_des=self._leading_setpoint(q, v_next, feedforward, braking),
                 dq_des=velocity_cap.copy(),
                 tau=tau,
                 goal=goal,
             )
+            n = len(self._servo_stiffness)
+            self._servos.advance_reference(command.q_des[:n], command.dq_des[:n], self.dt)
+            return command
         if braking:
             return Command(q_des=q, dq_des=np.zeros_like(q), tau=tau, goal=goal)
         return Command(q_des=q + v_next * self.dt, dq_des=v_next, tau=tau, goal=goal)
@@ -528,6 +551,19 @@ class QPController:
             observed[GRIPPER] = False  # the jaw's load is the gripper servo's business
             self._observer = DisturbanceObserver(self.arm.model.nv, self.dt, hz, observed, self._tau_max)
         return self._observer
+
+    def _servo_state(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """On a position-servo plant: each servo's reference (torque on at rest: where its encoder
+        reads) and where the leading set-point's integration starts; None, None otherwise."""
+        if self.config.setpoint != "leading":
+            return None, None
+        n = len(self._servo_stiffness)
+        if not self._servos_started:
+            self._servos.reset(q[:n])
+            self._servos_started = True
+        lead = self.config.setpoint_lead
+        start = q if self._setpoint is None else q + clamp(self._setpoint - q, -lead, lead)
+        return self._servos.reference.copy(), start[:n]
 
     def _leading_setpoint(
         self, q: np.ndarray, v_next: np.ndarray, tau: np.ndarray, braking: bool

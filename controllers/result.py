@@ -22,8 +22,10 @@ SLACK_TOLERANCE = 1e-9  # a recovery slack above this means its margin row was v
 class ControlResult:
     """One inner step: the command, whether it is the brake fallback, and the active constraints.
 
-    status: "ok", "recovery" (margins softened), "brake" (no QP solution), "solver_error" (the
-    backend raised: the brake too, with the exception's text in `solver_error`) or "bad_measurement".
+    status: "ok", "beyond_reach" (every safety row held, some position servo's goal beyond what its
+    own reference reaches this period: the least so), "recovery" (margins softened), "brake" (no QP
+    solution), "solver_error" (the backend raised: the brake too, with the exception's text in
+    `solver_error`) or "bad_measurement".
 
     active_* are per joint (position limit / velocity limit / torque limit at its bound);
     active_pairs are indices into `arm.collision_pairs` whose margin row is tight.

@@ -16,7 +16,8 @@ from bpm_control.models.arm import DistanceRows
 @dataclass(frozen=True)
 class StepState:
     """What the families see this step: the encoders (q_measured, dq), the target, the planning
-    model, the dynamics at the model's angles, the near pairs, the margin (m) and the velocity cap."""
+    model, the dynamics at the model's angles, the near pairs, the margin (m) and the velocity cap;
+    on a position-servo plant, each servo's emulated reference and the set-point's start."""
 
     q_measured: np.ndarray
     dq: np.ndarray
@@ -28,6 +29,8 @@ class StepState:
     margin: float
     velocity_cap: np.ndarray
     dt: float
+    servo_reference: np.ndarray | None = None  # position servos: where each one's own reference is
+    setpoint_start: np.ndarray | None = None  # and the integrated set-point the next one starts from
 
 
 @dataclass(frozen=True)
@@ -57,10 +60,13 @@ class BoundFamily(Protocol):
 
 
 class RowFamily(Protocol):
-    """A family of inequality rows; `soft` rows are the ones a recovery QP may violate."""
+    """A family of inequality rows; `soft` rows are the ones a recovery QP may violate; `elastic`
+    rows are kept as closely as can be when they cannot all hold with the rest (neither hard nor
+    soft)."""
 
     name: str
     soft: bool
+    elastic: bool
 
     def compute(self, step: StepState) -> Inequalities: ...
 
@@ -68,7 +74,8 @@ class RowFamily(Protocol):
 @dataclass
 class StepProblem:
     """One step's QP: the state it was built from, the tracking objective ½xᵀPx + costᵀx, the bounds,
-    and each row family's rows by name (in the families' order)."""
+    each row family's rows by name (in the families' order), and which families are soft or
+    elastic."""
 
     state: StepState
     observer: DisturbanceObserver | None
@@ -77,12 +84,19 @@ class StepProblem:
     bounds: Bounds
     inequalities: dict[str, Inequalities] = field(default_factory=dict)
     soft: frozenset[str] = frozenset()
+    elastic: frozenset[str] = frozenset()
 
-    def stacked(self, soft: bool | None = None) -> Inequalities:
-        """The rows of every family (soft=None), or of the hard (False) / soft (True) ones, stacked."""
-        blocks = [
-            rows for name, rows in self.inequalities.items() if soft is None or (name in self.soft) == soft
-        ]
+    def stacked(self, soft: bool | None = None, elastic: bool | None = None) -> Inequalities:
+        """The rows of every family (soft=None, elastic=None), of the hard (soft=False) or soft
+        (soft=True) ones, or of the elastic ones (elastic=True) or all but those (elastic=False)."""
+        if elastic is not None:
+            blocks = [rows for name, rows in self.inequalities.items() if (name in self.elastic) == elastic]
+        else:
+            blocks = [
+                rows
+                for name, rows in self.inequalities.items()
+                if soft is None or (name not in self.elastic and (name in self.soft) == soft)
+            ]
         if not blocks:
             nv = len(self.cost)
             return Inequalities(np.zeros((0, nv)), np.zeros(0))

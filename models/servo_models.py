@@ -139,11 +139,9 @@ class ServoBank:
         self.reference = np.asarray(encoder, float).copy()
         self.integral[:] = 0.0
 
-    def drive(
-        self, goal: np.ndarray, moving_speed: np.ndarray | None, encoder: np.ndarray, dt: float
-    ) -> ServoDrive:
-        """Advance each servo's reference toward `goal` by one physics step of `dt` and return its
-        drive (goal, encoder in rad; moving speed in rad/s, None or 0: as fast as the motor goes)."""
+    def advance_reference(self, goal: np.ndarray, moving_speed: np.ndarray | None, dt: float) -> None:
+        """Each servo's own reference moves toward `goal` by at most its moving speed × `dt` (None
+        or 0: the motor's no-load speed)."""
         speed = (
             self.no_load_speed
             if moving_speed is None
@@ -154,6 +152,13 @@ class ServoBank:
             )
         )
         self.reference = self.reference + clamp(goal - self.reference, -speed * dt, speed * dt)
+
+    def drive(
+        self, goal: np.ndarray, moving_speed: np.ndarray | None, encoder: np.ndarray, dt: float
+    ) -> ServoDrive:
+        """Advance each servo's reference toward `goal` by one physics step of `dt` and return its
+        drive (goal, encoder in rad; moving speed in rad/s, None or 0: as fast as the motor goes)."""
+        self.advance_reference(goal, moving_speed, dt)
         e = (self.reference - encoder) / self.rad_per_tick  # ticks
         ts, limit = self.stall_torque, self.torque_limit
         # MX: PID in register units (the integral is explicit and bounded)

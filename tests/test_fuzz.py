@@ -192,3 +192,24 @@ def test_a_wrist_joint_slammed_by_its_redraw_into_a_stopped_neighbour_keeps_its_
     result = fuzz.run_case(fuzz.make_case(27, 3, 10_000, "dart-servo"), run_steps=4_000)
     assert result["faults"] == "offset:3@-23.2+imprecise:5@17.6:t=4.78+imprecise:6@26.2:t=1.5"
     assert result["arm_speed_ratio"] <= 1.05 and result["passed"], result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (33, "frozen:2:t=10.54+frozen:6:t=10.53+frozen:7"),
+        (14, "offset:1@34.5+offset:2@-43.7:t=17.3+frozen:5"),
+    ],
+)
+def test_servo_goals_within_their_references_reach_keep_the_plan_and_the_margins(index, faults):
+    """Fuzzer seed 3 on the servo plant, 10,000 steps: the leading set-point's feedforward put each
+    goal 0.4–0.65 rad beyond where the servo's own reference (moving at its speed register) got in a
+    period, so the arm ran a motion the QP never planned: link 7 into the frame (case 33, 38 contact
+    steps' contacts), link 5 into the hand (case 14, 404). With each goal kept within reach both
+    pass."""
+    result = _fuzz("--case", str(index), "--seed", "3", "--plant", "dart-servo", "--steps", "10000")[
+        "results"
+    ][0]
+    assert result["faults"] == faults
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result

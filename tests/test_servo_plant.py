@@ -126,3 +126,27 @@ def test_a_controller_made_for_a_servo_plant_tracks_it_and_one_made_for_torque_i
         plant.apply(controller.solve(m, target).command)
         m = plant.step()
     assert abs(m.q[2] - target[2]) <= 0.03
+
+
+@pytest.mark.parametrize("servo_reach", [True, False])
+def test_the_plan_asks_each_servo_only_for_a_goal_its_reference_reaches_within_the_period(arm, servo_reach):
+    """A far target for every joint on the servo plant: with the reach rows each period's goal is
+    where the servo's own speed-limited reference gets by the period's end, so the torque the QP
+    planned is the one the loop delivers; without them the planned accelerations' feedforward puts
+    the goal 0.47 rad beyond the reference, which lags it for tens of periods."""
+    plant = DartPlant(arm, with_object=False, actuation="servo")
+    m = plant.reset()
+    controller = QPController.for_plant(arm, plant, servo_reach=servo_reach)
+    target = HOME.copy()
+    target[:7] += np.array([0.8, -0.5, 0.6, 0.8, -0.8, 0.8, 0.5])
+    gap = 0.0
+    for _ in range(300):
+        r = controller.solve(m, target)
+        plant.apply(r.command)
+        m = plant.step()
+        gap = max(gap, float(np.abs(np.asarray(r.command.q_des)[:7] - plant.servos.reference).max()))
+    assert np.abs(m.q[:7] - target[:7]).max() < 1e-2
+    if servo_reach:
+        assert gap < 1e-3
+    else:
+        assert gap > 0.3
