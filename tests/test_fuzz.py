@@ -203,11 +203,12 @@ def test_a_wrist_joint_slammed_by_its_redraw_into_a_stopped_neighbour_keeps_its_
     ],
 )
 def test_servo_goals_within_their_references_reach_keep_the_plan_and_the_margins(index, faults):
-    """Fuzzer seed 3 on the servo plant, 10,000 steps: the leading set-point's feedforward put each
-    goal 0.4–0.65 rad beyond where the servo's own reference (moving at its speed register) got in a
-    period, so the arm ran a motion the QP never planned: link 7 into the frame (case 33, 38 contact
-    steps' contacts), link 5 into the hand (case 14, 404). With each goal kept within reach both
-    pass."""
+    """Fuzzer seed 3 on the servo plant, 10,000 steps. Case 33: the leading set-point's feedforward
+    put each goal 0.4–0.65 rad beyond where the servo's own reference (moving at its speed register)
+    got in a period, so the arm ran a motion the QP never planned, link 7 into the frame (38
+    contacts). Case 14 (404 contacts) was a two-offset fit on a wrong branch putting link 5 into the
+    hand; with goals within reach the arm moves otherwise and the fit keeps its branch (the fit
+    itself is unchanged). Both pass."""
     result = _fuzz("--case", str(index), "--seed", "3", "--plant", "dart-servo", "--steps", "10000")[
         "results"
     ][0]
