@@ -161,7 +161,7 @@ class QPController:
             DistanceMargins(c.damper_time, c.approach_brake, c.separation_speed, c.margin),
         ]
         if c.setpoint == "leading" and c.servo_reach:
-            rows.append(ServoReach(self._servo_stiffness, self._servo_damping))
+            rows.append(ServoReach(self._servos))
         return bounds, rows
 
     # --- public --------------------------------------------------------------------------------
@@ -412,6 +412,9 @@ class QPController:
             pin.computeGeneralizedGravity(self.arm.model, self.arm.data, q), -self._tau_max, self._tau_max
         )
         none = np.zeros(nv, dtype=bool)
+        if self._servos_started:  # a position servo heads there at full speed (a moving speed of 0)
+            n = len(self._servo_stiffness)
+            self._servos.advance_reference(q[:n], np.zeros(n), self.dt)
         self.last_result = ControlResult(
             command=Command(q_des=q, dq_des=np.zeros(nv), tau=tau),
             qdd=np.zeros(nv),

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from bpm_control.controllers.step import Inequalities, StepState
+from bpm_control.models.servo_models import ServoBank
 
 
 class ServoReach:
@@ -31,8 +32,9 @@ class ServoReach:
     soft = False
     elastic = True
 
-    def __init__(self, stiffness: np.ndarray, damping: np.ndarray) -> None:
-        self.stiffness, self.damping = stiffness, damping
+    def __init__(self, servos: ServoBank) -> None:
+        self.servos = servos  # the servos' loop constants and their references' ramp speeds
+        self.stiffness, self.damping = servos.stiffness, servos.damping
 
     def compute(self, step: StepState) -> Inequalities:
         n, nv = len(self.stiffness), len(step.dq)
@@ -45,7 +47,7 @@ class ServoReach:
         G = step.M[free] / k[:, None]
         G[np.arange(len(free)), free] += dt * dt + b * dt / k
         goal_at_rest = start[free] + dq * dt + (step.h[free] + b * dq) / k  # the goal at q̈ = 0
-        reach = step.velocity_cap[free] * dt
+        reach = self.servos.ramp_speed(step.velocity_cap[:n])[free] * dt  # the speed the command sends
         upper = reference[free] + reach - goal_at_rest
         lower = reference[free] - reach - goal_at_rest
         return Inequalities(np.vstack([G, -G]), np.concatenate([upper, -lower]))

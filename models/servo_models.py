@@ -139,19 +139,21 @@ class ServoBank:
         self.reference = np.asarray(encoder, float).copy()
         self.integral[:] = 0.0
 
-    def advance_reference(self, goal: np.ndarray, moving_speed: np.ndarray | None, dt: float) -> None:
-        """Each servo's own reference moves toward `goal` by at most its moving speed × `dt` (None
-        or 0: the motor's no-load speed)."""
-        speed = (
-            self.no_load_speed
-            if moving_speed is None
-            else np.where(
-                np.abs(moving_speed) > 0,
-                clamp(np.abs(moving_speed), self.min_speed, self.no_load_speed),
-                self.no_load_speed,
-            )
+    def ramp_speed(self, moving_speed: np.ndarray | None) -> np.ndarray:
+        """rad/s: how fast each servo's own reference moves for this moving-speed command (None or
+        0: the motor's no-load speed; else within the register's least unit and the no-load speed)."""
+        if moving_speed is None:
+            return self.no_load_speed
+        return np.where(
+            np.abs(moving_speed) > 0,
+            clamp(np.abs(moving_speed), self.min_speed, self.no_load_speed),
+            self.no_load_speed,
         )
-        self.reference = self.reference + clamp(goal - self.reference, -speed * dt, speed * dt)
+
+    def advance_reference(self, goal: np.ndarray, moving_speed: np.ndarray | None, dt: float) -> None:
+        """Each servo's own reference moves toward `goal` by at most its ramp speed × `dt`."""
+        step = self.ramp_speed(moving_speed) * dt
+        self.reference = self.reference + clamp(goal - self.reference, -step, step)
 
     def drive(
         self, goal: np.ndarray, moving_speed: np.ndarray | None, encoder: np.ndarray, dt: float
