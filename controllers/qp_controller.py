@@ -68,7 +68,7 @@ from bpm_control.models.plant import (
     Command,
     Measurement,
 )
-from bpm_control.models.servo_models import ServoBank, servo_loop_constants
+from bpm_control.models.servo_models import ServoBank
 
 JAW_FEEDBACK = 0.5  # fraction of the jaw's speed error corrected in one period
 
@@ -141,9 +141,10 @@ class QPController:
         self._brake_travel: np.ndarray | None = None
         self._since_brake = 0
         self._setpoint: np.ndarray | None = None  # the leading set-point (servo plants)
-        self._servo_stiffness, self._servo_damping = servo_loop_constants(c.servo_models)
-        # the servos' own references as they run them, from the goals and speeds sent (servo plants)
+        # the servos' loop constants, and their own references as they run them, from the goals and
+        # speeds sent (servo plants)
         self._servos = ServoBank(c.servo_models)
+        self._servo_stiffness, self._servo_damping = self._servos.stiffness, self._servos.damping
         self._servos_started = False
         self.last_result: ControlResult | None = None
         self.bound_families, self.row_families = self._families()
@@ -275,18 +276,18 @@ class QPController:
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         reference, start = self._servo_state(measurement.q)
         state = StepState(
-            measurement.q,
-            dq,
-            q_star,
-            plan,
-            M,
-            h,
-            rows,
-            margin,
-            self._velocity_limit * speed,
-            self.dt,
-            reference,
-            start,
+            q_measured=measurement.q,
+            dq=dq,
+            q_target=q_star,
+            plan=plan,
+            M=M,
+            h=h,
+            rows=rows,
+            margin=margin,
+            velocity_cap=self._velocity_limit * speed,
+            dt=self.dt,
+            servo_reference=reference,
+            setpoint_start=start,
         )
         bounds: Bounds | None = None
         for bound_family in self.bound_families:

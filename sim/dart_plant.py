@@ -109,7 +109,6 @@ class DartPlant:
         self._spring = np.zeros(self.arm.nq)  # the servo loops' joint springs (stiffness, rest on the link)
         self._spring_rest = np.zeros(self.arm.nq)
         self._armature = self.arm.armature
-        self._diagonal = slice(None, None, self.arm.nq + 1)  # a square matrix's diagonal in .flat
         self._schedule = FaultSchedule(self.arm.lower, self.arm.upper, self._rng, deadband)
         self.reset()
 
@@ -275,15 +274,16 @@ class DartPlant:
         at_start = -D * v - K * (q + h * v - self._spring_rest)  # the dampers and springs at g = 0
         passive = at_start - coriolis_gravity
         bare = self.skeleton.getMassMatrix()
-        stiffening = h * D + h * h * K  # how the dampers and springs resist the step's acceleration
+        # what the rotors, dampers and springs take per unit of the step's acceleration
+        resisting = self._armature + h * D + h * h * K
         frozen = self._schedule.frozen
         free: slice | np.ndarray = slice(None)  # the joints that move: all but the locked ones
-        M, resisting = bare, self._armature + stiffening
+        M, resisting_free = bare, resisting
         if frozen.any():
             free = np.flatnonzero(~frozen)
-            M, resisting = bare[np.ix_(free, free)], resisting[free]
+            M, resisting_free = bare[np.ix_(free, free)], resisting[free]
         A = M.copy()
-        A.flat[:: len(resisting) + 1] += resisting
+        A.flat[:: len(resisting_free) + 1] += resisting_free
         armature = self._armature[free]
         start = self._snapshot(q, v)
         guess = solve(A, (tau + self._constraint_force + passive)[free])
@@ -293,7 +293,7 @@ class DartPlant:
         for attempt in range(ARMATURE_ITERATIONS):
             if attempt:
                 self._restore(start)
-            applied = self._apply_rotors(tau + at_start, free, guess)
+            applied = self._apply_rotors(tau + at_start, resisting, free, guess)
             miss = ((self.skeleton.getVelocities() - v) / h)[free] - guess
             error = max(np.maximum.reduce(np.abs(armature * miss)), np.maximum.reduce(np.abs(M @ miss)))
             if best is None or error < best[0]:
@@ -306,7 +306,7 @@ class DartPlant:
             if next_guess is None:
                 if best[1] is not guess:  # out of tries: end on the best of them
                     self._restore(start)
-                    applied = self._apply_rotors(tau + at_start, free, best[1])
+                    applied = self._apply_rotors(tau + at_start, resisting, free, best[1])
                 break
             previous, guess = (guess, miss), next_guess
         found = bare @ ((self.skeleton.getVelocities() - v) / h) - (applied - coriolis_gravity)
@@ -339,13 +339,12 @@ class DartPlant:
             return jacobian, None
 
     def _apply_rotors(
-        self, force: np.ndarray, free: slice | np.ndarray, acceleration: np.ndarray
+        self, force: np.ndarray, resisting: np.ndarray, free: slice | np.ndarray, acceleration: np.ndarray
     ) -> np.ndarray:
         """One DART step with the links given `force` (the drive, dampers and springs at rest) less
-        what the rotors, dampers and springs take at this acceleration of the free joints; the
-        forces applied."""
+        what the rotors, dampers and springs take (`resisting` per unit) at this acceleration of the
+        free joints; the forces applied."""
         applied = force.copy()
-        resisting = self._armature + self._sim_dt * self._damping + self._sim_dt**2 * self._spring
         applied[free] -= resisting[free] * acceleration
         self.skeleton.setForces(applied)
         self.world.step()
