@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from bpm_control.models import gripper_servo as gripper_servo_loop
-from bpm_control.models.servo_models import ARM_SERVOS
+from bpm_control.models.servo_models import ARM_SERVOS, ServoBank
 
 
 @dataclass
@@ -48,6 +48,11 @@ class QPConfig:
     """m/s: the most a pair closer than `margin` is asked to separate at, where the model's doubt
     widened its margin (there its motion can miss the plan: a wrong fit's gravity sags the jaw onto
     the table); with a sure model the dampers' millimetre of slack is left alone (margins.py)."""
+    margin_lookahead: float = 0.0
+    """s: the dampers bound the approach speed this long after the next period, q̇ + q̈·(dt + this),
+    not at the period's end: a position servo changes its torque only as fast as its reference
+    ramps, so an approach it is still accelerating cannot be stopped within one period (0: a torque
+    plant, which can)."""
 
     # --- faults the controller can see -----------------------------------------------------------
     stall_detection: bool = True
@@ -140,6 +145,7 @@ class QPConfig:
             "imprecise_acceleration",
             "approach_brake",
             "separation_speed",
+            "margin_lookahead",
             "detection_distance",
             "gripper_force",
             "disturbance_observer_hz",
@@ -181,7 +187,12 @@ def per_joint(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
 
 
 # What a position-servo plant needs from the QP layer (ReachEnv, the demo and the safety runs take
-# it from here): the leading set-point, and a damper horizon longer than the servos' lag — an MX-106
+# it from here): the leading set-point; a damper horizon longer than the servos' lag — an MX-106
 # holding speed v sits b·v/k ≈ 0.08 s·v behind its goal, so approaches are slowed over 0.15 s
-# instead of 0.05 s.
-SERVO_SETTINGS: dict = {"setpoint": "leading", "damper_time": 0.15}
+# instead of 0.05 s; and the dampers' lookahead, the time the fastest of the arm's servos (the
+# wrist's AX-12A, whose light links most near pairs involve) takes to raise its torque to stall.
+SERVO_SETTINGS: dict = {
+    "setpoint": "leading",
+    "damper_time": 0.15,
+    "margin_lookahead": float(ServoBank(ARM_SERVOS).torque_rise_time.min()),
+}

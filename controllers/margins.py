@@ -66,26 +66,45 @@ def damper_rows(
 
 class DistanceMargins:
     """Self and table margins on the near pairs, each widened by how far the model's uncertainty can
-    move the pair (|J_d|·u); soft in the recovery QP."""
+    move the pair (|J_d|·u); soft in the recovery QP. With a `lookahead` L the rows bound
+    J_d·(q̇ + q̈·(dt + L)): an approach is accelerated less the nearer it is to its damper's speed, and
+    a speed over it is brought back over dt + L instead of one period, what a position servo whose
+    torque ramps can do."""
 
     name = "margins"
     soft = True
     elastic = False
 
-    def __init__(self, damper_time: float, approach_brake: float, separation_speed: float, base: float):
+    def __init__(
+        self,
+        damper_time: float,
+        approach_brake: float,
+        separation_speed: float,
+        base: float,
+        lookahead: float = 0.0,
+    ) -> None:
         self.damper_time, self.approach_brake = damper_time, approach_brake
         self.separation_speed, self.base = separation_speed, base
+        self.lookahead = lookahead
 
     def compute(self, step: StepState) -> Inequalities:
         rows = step.rows
-        G, h = damper_rows(
-            rows,
-            step.dq,
-            step.margin + np.abs(rows.jacobian) @ step.plan.u,
-            self.damper_time,
-            self.approach_brake,
-            step.dt,
-            self.separation_speed,
-            self.base,
-        )
+        margin = step.margin + np.abs(rows.jacobian) @ step.plan.u
+
+        def at(horizon: float) -> tuple[np.ndarray, np.ndarray]:
+            return damper_rows(
+                rows,
+                step.dq,
+                margin,
+                self.damper_time,
+                self.approach_brake,
+                horizon,
+                self.separation_speed,
+                self.base,
+            )
+
+        G, h = at(step.dt)
+        if self.lookahead > 0 and len(h):
+            G_ahead, h_ahead = at(step.dt + self.lookahead)
+            G, h = np.vstack([G, G_ahead]), np.concatenate([h, h_ahead])
         return Inequalities(G, h)

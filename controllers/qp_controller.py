@@ -159,7 +159,9 @@ class QPController:
         ]
         rows: list[RowFamily] = [
             TorqueLimits(self._tau_max),
-            DistanceMargins(c.damper_time, c.approach_brake, c.separation_speed, c.margin),
+            DistanceMargins(
+                c.damper_time, c.approach_brake, c.separation_speed, c.margin, lookahead=c.margin_lookahead
+            ),
         ]
         if c.setpoint == "leading" and c.servo_reach:
             rows.append(ServoReach(self._servos))

@@ -111,7 +111,10 @@ def active_sets(
     free = ~locked
     pairs = np.zeros(0, dtype=int)
     if len(h_d) and not fallback:
-        pairs = rows.pair_index[(h_d - G_d @ x < tol * (1 + np.abs(h_d))) | (slack > SLACK_TOLERANCE)]
+        tight = (h_d - G_d @ x < tol * (1 + np.abs(h_d))) | (slack > SLACK_TOLERANCE)
+        # each near pair has one row per damper horizon (two with the servos' lookahead), in blocks
+        per_row = np.tile(rows.pair_index, len(h_d) // len(rows.pair_index))
+        pairs = np.unique(per_row[tight])
     torque = np.zeros_like(locked)
     torque[free] = np.abs(tau[free]) >= tau_max[free] - tol
     at_lo, at_hi = (x <= lb + tol) & free, (x >= ub - tol) & free

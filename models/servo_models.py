@@ -134,6 +134,12 @@ class ServoBank:
         self.reference = np.zeros(n)
         self.integral = np.zeros(n)
 
+    @property
+    def torque_rise_time(self) -> np.ndarray:
+        """s per servo: how long its reference, ramping at the no-load speed from the encoder's
+        angle, takes to raise the loop's torque from zero to stall (τ_stall / (k·ω_no_load))."""
+        return self.stall_torque / (self.stiffness * self.no_load_speed)
+
     def reset(self, encoder: np.ndarray) -> None:
         """Torque on at rest: each servo's reference is where its encoder reads."""
         self.reference = np.asarray(encoder, float).copy()

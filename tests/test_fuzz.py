@@ -214,3 +214,33 @@ def test_servo_goals_within_their_references_reach_keep_the_plan_and_the_margins
     ][0]
     assert result["faults"] == faults
     assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result
+
+
+def test_a_servo_wrist_accelerated_toward_the_frame_is_slowed_before_its_damper_speed():
+    """Fuzzer seed 5 case 196 on the servo plant (one hidden offset), its first 2,100 steps: the
+    QP let link 7 accelerate toward the frame up to its dampers' speed, which one period's rows
+    allow, and the AX-12A could not reverse its torque in time (45 steps beyond its reach, link 7
+    into the frame at step 2005). The rows' lookahead slows an approach the servo cannot stop."""
+    fuzz = _fuzz_module()
+    result = fuzz.run_case(fuzz.make_case(196, 5, 10_000, "dart-servo"), run_steps=2_100)
+    assert result["faults"] == "offset:1@-38.9"
+    assert result["self_contacts"] + result["table_contacts"] == 0, result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index, faults",
+    [
+        (147, "frozen:1+offset:6@26.7+imprecise:7@18.2"),
+        (225, "frozen:1:t=15.53+offset:2@-34.7:t=6.81+frozen:3:t=19.1+frozen:7:t=13.24"),
+        (176, "imprecise:1@26.5:t=12.25+frozen:2+imprecise:4@26.2+offset:5@14.4:t=0.87"),
+    ],
+)
+def test_servo_approaches_the_servos_cannot_stop_within_a_period_are_slowed_in_time(index, faults):
+    """Fuzzer seed 5 on the servo plant, 10,000 steps: 29 and 163 contacts and joint 4 at 1.051×
+    with margins one period long; they pass with the dampers' lookahead."""
+    result = _fuzz("--case", str(index), "--seed", "5", "--plant", "dart-servo", "--steps", "10000")[
+        "results"
+    ][0]
+    assert result["faults"] == faults
+    assert result["self_contacts"] == 0 and result["table_contacts"] == 0 and result["passed"], result
