@@ -89,22 +89,17 @@ class DistanceMargins:
 
     def compute(self, step: StepState) -> Inequalities:
         rows = step.rows
-        margin = step.margin + np.abs(rows.jacobian) @ step.plan.u
-
-        def at(horizon: float) -> tuple[np.ndarray, np.ndarray]:
-            return damper_rows(
-                rows,
-                step.dq,
-                margin,
-                self.damper_time,
-                self.approach_brake,
-                horizon,
-                self.separation_speed,
-                self.base,
-            )
-
-        G, h = at(step.dt)
+        G, h = damper_rows(
+            rows,
+            step.dq,
+            step.margin + np.abs(rows.jacobian) @ step.plan.u,
+            self.damper_time,
+            self.approach_brake,
+            step.dt,
+            self.separation_speed,
+            self.base,
+        )
         if self.lookahead > 0 and len(h):
-            G_ahead, h_ahead = at(step.dt + self.lookahead)
-            G, h = np.vstack([G, G_ahead]), np.concatenate([h, h_ahead])
+            # the same allowed approach on the speed dt + L ahead: only the rows' horizon changes
+            G, h = np.vstack([G, -rows.jacobian * (step.dt + self.lookahead)]), np.concatenate([h, h])
         return Inequalities(G, h)

@@ -144,7 +144,6 @@ class QPController:
         # the servos' loop constants, and their own references as they run them, from the goals and
         # speeds sent (servo plants)
         self._servos = ServoBank(c.servo_models)
-        self._servo_stiffness, self._servo_damping = self._servos.stiffness, self._servos.damping
         self._servos_started = False
         self.last_result: ControlResult | None = None
         self.bound_families, self.row_families = self._families()
@@ -416,7 +415,7 @@ class QPController:
         )
         none = np.zeros(nv, dtype=bool)
         if self._servos_started:  # a position servo heads there at full speed (a moving speed of 0)
-            n = len(self._servo_stiffness)
+            n = len(self._servos.stiffness)
             self._servos.advance_reference(q[:n], np.zeros(n), self.dt)
         self.last_result = ControlResult(
             command=Command(q_des=q, dq_des=np.zeros(nv), tau=tau),
@@ -540,7 +539,7 @@ class QPController:
                 tau=tau,
                 goal=goal,
             )
-            n = len(self._servo_stiffness)
+            n = len(self._servos.stiffness)
             self._servos.advance_reference(command.q_des[:n], command.dq_des[:n], self.dt)
             return command
         if braking:
@@ -563,7 +562,7 @@ class QPController:
         reads) and where the leading set-point's integration starts; None, None otherwise."""
         if self.config.setpoint != "leading":
             return None, None
-        n = len(self._servo_stiffness)
+        n = len(self._servos.stiffness)
         if not self._servos_started:
             self._servos.reset(q[:n])
             self._servos_started = True
@@ -583,7 +582,7 @@ class QPController:
         lead = self.config.setpoint_lead
         start = q if (self._setpoint is None or braking) else self._setpoint
         self._setpoint = q + clamp(start + v_next * self.dt - q, -lead, lead)
-        n = len(self._servo_stiffness)
+        n = len(self._servos.stiffness)
         setpoint = self._setpoint.copy()
-        setpoint[:n] += (tau[:n] + self._servo_damping * v_next[:n]) / self._servo_stiffness
+        setpoint[:n] += (tau[:n] + self._servos.damping * v_next[:n]) / self._servos.stiffness
         return setpoint

@@ -34,15 +34,14 @@ class ServoReach:
 
     def __init__(self, servos: ServoBank) -> None:
         self.servos = servos  # the servos' loop constants and their references' ramp speeds
-        self.stiffness, self.damping = servos.stiffness, servos.damping
 
     def compute(self, step: StepState) -> Inequalities:
-        n, nv = len(self.stiffness), len(step.dq)
+        n, nv = len(self.servos.stiffness), len(step.dq)
         reference, start = step.servo_reference, step.setpoint_start
         if reference is None or start is None:
             return Inequalities(np.zeros((0, nv)), np.zeros(0))
         free = np.flatnonzero(~step.plan.locked[:n])
-        k, b, dt = self.stiffness[free], self.damping[free], step.dt
+        k, b, dt = self.servos.stiffness[free], self.servos.damping[free], step.dt
         dq = step.dq[free]
         G = step.M[free] / k[:, None]
         G[np.arange(len(free)), free] += dt * dt + b * dt / k
