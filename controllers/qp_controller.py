@@ -147,6 +147,8 @@ class QPController:
         self._servos_started = False
         self.last_result: ControlResult | None = None
         self.bound_families, self.row_families = self._families()
+        self._soft_families = frozenset(f.name for f in self.row_families if f.soft)
+        self._elastic_families = frozenset(f.name for f in self.row_families if f.elastic)
 
     def _families(self) -> tuple[list[BoundFamily], list[RowFamily]]:
         """The QP's constraint families, in the order they apply (bounds) and stack (rows)."""
@@ -302,8 +304,7 @@ class QPController:
         problem = StepProblem(state, observer, P, cost, bounds)
         for family in self.row_families:
             problem.inequalities[family.name] = family.compute(state)
-        problem.soft = frozenset(f.name for f in self.row_families if f.soft)
-        problem.elastic = frozenset(f.name for f in self.row_families if f.elastic)
+        problem.soft, problem.elastic = self._soft_families, self._elastic_families
         timings["build"] = time.perf_counter() - t
         return problem
 

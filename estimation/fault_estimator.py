@@ -157,12 +157,14 @@ class FaultEstimator:
         if logger.isEnabledFor(logging.DEBUG):
             self._log_changes(measurement.t)
         stale = self._stale(q)
-        for j in np.flatnonzero(stale):  # behind a servo a new goal redraws the error: the stop moved
-            self.fit.forget_stop(int(j))
+        if stale.any():
+            for j in stale.nonzero()[0]:  # behind a servo a new goal redraws the error: the stop moved
+                self.fit.forget_stop(int(j))
         fit = self.fit
         unexplained = fit.position_residual
-        if measurement.ee_pose is not None and not (
-            self._framed and all(np.isfinite(v).all() for v in measurement.ee_pose)
+        pose = measurement.ee_pose
+        if pose is not None and not (
+            self._framed and np.isfinite(pose[0]).all() and np.isfinite(pose[1]).all()
         ):  # a blind camera, or none of its frames yet, is no evidence of health
             unexplained = max(unexplained, LOST_CAMERA_RESIDUAL)
         self.belief = FaultBelief(

@@ -63,10 +63,18 @@ class Command:
     goal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for name in ("q_des", "dq_des", "tau"):
-            object.__setattr__(self, name, _vector(getattr(self, name), name, "Command"))
-        if self.goal is not None:
-            object.__setattr__(self, "goal", _vector(self.goal, "goal", "Command"))
+        names = ("q_des", "dq_des", "tau") if self.goal is None else ("q_des", "dq_des", "tau", "goal")
+        try:  # one copy and one check for every field (a command is made every control period)
+            rows = np.array([getattr(self, name) for name in names], dtype=float)
+        except (ValueError, TypeError):
+            rows = None
+        if rows is None or rows.shape != (len(names), NQ) or not np.isfinite(rows).all():
+            for name in names:  # the first bad field, named
+                object.__setattr__(self, name, _vector(getattr(self, name), name, "Command"))
+            return
+        rows.flags.writeable = False
+        for name, row in zip(names, rows, strict=True):
+            object.__setattr__(self, name, row)
 
     @classmethod
     def unchecked(
