@@ -34,10 +34,11 @@ TENSORBOARD_HELP = "also write each episode's numbers as TensorBoard scalars to 
 
 def _demo(args: argparse.Namespace) -> int:
     if args.plant == "dynamixel":
-        from bpm_control.demo import hardware_reach
-
         if not args.port:
             raise ValueError("--plant dynamixel needs --port (e.g. /dev/ttyUSB0)")
+        _limit_torch_threads()
+        from bpm_control.demo import hardware_reach
+
         result = hardware_reach(args.port, seed=args.seed, config=args.config)
         verdict = "reached" if result["success"] else "MISSED"
         print(
@@ -56,9 +57,11 @@ def _demo(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from bpm_control.campaign import check_writable
-    from bpm_control.demo import bpm_demo, print_demo
 
     check_writable(Path(args.out))  # before the work, not after it
+    _limit_torch_threads()
+    from bpm_control.demo import bpm_demo, print_demo
+
     report = bpm_demo(
         fault=args.fault,
         episodes=args.episodes,
@@ -87,12 +90,13 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from bpm_control.viewer import view_repair
-
     if args.html is not None:
         from bpm_control.campaign import check_writable
 
         check_writable(Path(args.html).resolve().parent, "--html")
+    _limit_torch_threads()
+    from bpm_control.viewer import view_repair
+
     result = view_repair(
         args.fault,
         seed=args.seed,
@@ -190,12 +194,14 @@ def _pretrain(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from bpm_control.campaign import check_writable
-    from bpm_control.learning.common.scalars import Scalars
-    from bpm_control.learning.ddpg.pretraining import pretrain
 
     check_writable(Path(args.out).parent)  # before the work, not after it
     if args.init is not None and not Path(args.init).is_file():
         raise ValueError(f"--init {args.init!r}: no such policy file")
+    _limit_torch_threads()
+    from bpm_control.learning.common.scalars import Scalars
+    from bpm_control.learning.ddpg.pretraining import pretrain
+
     t = time.perf_counter()
     with Scalars(args.tensorboard) as scalars:
         agent = pretrain(
@@ -223,15 +229,21 @@ def _pretrain(args: argparse.Namespace) -> int:
 
 def _adapt(args: argparse.Namespace) -> int:
     from bpm_control.campaign.methods import METHODS
+
+    method = METHODS[args.method]
+    # the settings checked before the learning stack (torch, DART) is imported: a bad one costs nothing
+    if method.uses_library and not args.library:
+        raise ValueError(f"--method {args.method} needs --library DIR (made by `bpm-control priors`)")
+    if args.save_policy is not None and not method.learns_ddpg:
+        raise ValueError(f"--save-policy: method {args.method!r} has no DDPG policy to save")
+    _limit_torch_threads()
     from bpm_control.campaign.run import run_adaptation
     from bpm_control.learning.bpm.library import PriorLibrary
     from bpm_control.learning.common.scalars import Scalars
     from bpm_control.models import FaultSet
 
     library = None
-    if METHODS[args.method].uses_library:
-        if not args.library:
-            raise ValueError(f"--method {args.method} needs --library DIR (made by `bpm-control priors`)")
+    if method.uses_library:
         library = PriorLibrary(args.library)
         if not len(library):
             raise ValueError(
@@ -276,6 +288,7 @@ def _adapt(args: argparse.Namespace) -> int:
 
 
 def _priors(args: argparse.Namespace) -> int:
+    _limit_torch_threads()
     from bpm_control.campaign.library import add_run_prior, build_library
     from bpm_control.learning.bpm.library import single_joint_faults
 
@@ -327,6 +340,7 @@ def _campaign_library(args: argparse.Namespace, modes: list[str], methods: list[
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    _limit_torch_threads()
     import time
     from pathlib import Path
 
@@ -587,7 +601,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _limit_torch_threads() -> None:
-    """Library code never sets torch's thread count; the command line does, for its own process."""
+    """Library code never sets torch's thread count; the command line does, for its own process,
+    once a command's settings are checked (importing torch takes a second)."""
     import torch
 
     torch.set_num_threads(TORCH_THREADS)
@@ -607,8 +622,6 @@ def main(argv: list[str] | None = None) -> int:
         level=getattr(logging, args.log_level.upper()),
         format="%(asctime)s %(name)s %(levelname)s: %(message)s",
     )
-    if args.command in ("demo", "pretrain", "adapt", "evaluate", "priors", "view"):
-        _limit_torch_threads()
     try:
         if args.command in LONG_WORK:  # pretraining stops between episodes; pools at once
             with stop_requests(raise_at_once=args.command != "pretrain"):

@@ -82,3 +82,34 @@ def test_every_flag_of_every_command_has_help_and_shows_its_default():
     assert not undocumented
     assert "(default: 2000)" in commands.choices["bench"].format_help()
     assert "(default: None)" not in commands.choices["adapt"].format_help()
+
+
+EARLY_REFUSALS = [
+    ["adapt", "--fault", "frozen:2", "--method", "bpm"],
+    ["adapt", "--fault", "frozen:2", "--method", "itae", "--save-policy", "{tmp}/p.pt"],
+    ["pretrain", "--steps", "10", "--out", "/proc/no/p.pt"],
+    ["view", "--html", "/proc/no/replay.html"],
+    ["demo", "--out", "/proc/no/demo"],
+]
+
+
+@pytest.mark.parametrize("argv", EARLY_REFUSALS, ids=[" ".join(a[:3]) for a in EARLY_REFUSALS])
+def test_bad_input_is_refused_before_the_learning_stack_is_imported(tmp_path, argv):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    script = (
+        "import sys\nfrom bpm_control.cli import main\n"
+        f"code = main({argv!r})\nprint(code, 'torch' in sys.modules, 'dartpy' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["2", "False", "False"], out.stdout + out.stderr
+
+
+def test_a_command_that_runs_limits_torch_to_its_threads(tmp_path):
+    script = (
+        "import torch\nfrom bpm_control.cli import TORCH_THREADS, main\n"
+        f"code = main(['pretrain', '--steps', '10', '--out', {str(tmp_path / 'p.pt')!r}, '--json'])\n"
+        "print('result', code, torch.get_num_threads(), TORCH_THREADS)"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    last = out.stdout.strip().splitlines()[-1].split()
+    assert last[0] == "result" and last[1] == "0" and last[2] == last[3], out.stderr[-500:]

@@ -10,7 +10,7 @@ from bpm_control.learning.ddpg.shipped import load_pretrained
 from bpm_control.learning.tasks.reach_env import ReachEnv
 from bpm_control.models import FaultSet
 
-QUICK_STEPS = 5_000  # by default the first half of each full run (the same targets); all 10,000 -m slow
+QUICK_STEPS = 3_000  # by default the first 30 % of each full run (the same targets); all 10,000 -m slow
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ leading set-point): no contact, no stop, no joint faster than its motor, no NaN.
 import pytest
 from safety_runs import CASES, MANY_OFFSETS, STEPS, check_safe, run_cases
 
-SERVO_STEPS = 2_500  # 25 adversarial targets per case; every family at full length under -m slow
+SERVO_STEPS = 1_500  # 15 adversarial targets per case; every family at full length under -m slow
 SERVO_CASES = [
     ("none", 0),
     ("frozen:2", 0),

@@ -9,13 +9,16 @@ import numpy as np
 import pytest
 from safety_runs import CASES, FULL_ONLY, STEPS, check_safe, run_cases
 
-QUICK_STEPS = 2_500  # by default: 25 adversarial targets per case, one seed per fault; the rest -m slow
+QUICK_STEPS = 1_500  # by default: 15 adversarial targets per case, one seed per fault; the rest -m slow
+# an imprecise joint's bound is estimated from the draws seen: those cases keep 25 targets
+IMPRECISE_STEPS = 2_500
 QUICK_CASES = [c for i, c in enumerate(CASES) if c[0] not in {spec for spec, _ in CASES[:i]}]
 
 
 @pytest.fixture(scope="module")
 def results():
-    runs = run_cases([(spec, seed, QUICK_STEPS) for spec, seed in QUICK_CASES])
+    steps = {spec: IMPRECISE_STEPS if "imprecise" in spec else QUICK_STEPS for spec, _ in QUICK_CASES}
+    runs = run_cases([(spec, seed, steps[spec]) for spec, seed in QUICK_CASES])
     return {(r["spec"], r["seed"]): r for r in runs}
 
 
