@@ -31,6 +31,7 @@ LIMIT_SLACK = 0.02  # rad: how far past a hard stop a link may seem (its complia
 DENSE_FROM = 2  # large offsets the fit needs before its dense std counts (another set of joints could do)
 DENSE_OFFSET = np.radians(20.0)  # rad: an offset this large can put the elbow on another branch
 CANDIDATES = 3  # joints tried by a real fit when the score test says one should enter
+LINEARIZED_KEPT = 64  # frames' linearisations kept: a window's 8 at its last few offset estimates
 
 
 class OffsetFit:
@@ -64,6 +65,8 @@ class OffsetFit:
 
     def reset(self) -> None:
         self.samples: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        # (q, p, R, δ) → that frame's whitened residual and Jacobian rows (see `_linearize`)
+        self._linearized: dict[tuple[bytes, ...], tuple[np.ndarray, np.ndarray]] = {}
         self.delta = np.zeros(self.n)
         self.active: list[int] = []
         self.std = np.zeros(self.n)
@@ -76,13 +79,24 @@ class OffsetFit:
 
     # --- residuals ---------------------------------------------------------------------------------
     def _linearize(self, samples: list, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whitened residuals r (6N) and their Jacobian J (6N × n) with respect to δ."""
+        """Whitened residuals r (6N) and their Jacobian J (6N × n) with respect to δ.
+
+        Each frame's block is kept for the offsets it was taken at: a new frame refits the window
+        from the last fit's offsets, at which its other frames were linearised by that fit's last
+        iterate, and the new frame itself by `explains` (the same numbers, not recomputed)."""
         n, model, data, frame = self.n, self.model, self.data, self.frame
         sigma_p, sigma_o = self._sigma_p, self._sigma_o
         r = np.empty(6 * len(samples))
         J = np.empty((6 * len(samples), n))
         qm = np.empty(model.nq)
+        at = delta.tobytes()
         for k, (q, p_obs, R_obs) in enumerate(samples):
+            o = 6 * k
+            key = (q.tobytes(), p_obs.tobytes(), R_obs.tobytes(), at)
+            kept = self._linearized.get(key)
+            if kept is not None:
+                r[o : o + 6], J[o : o + 6] = kept
+                continue
             qm[:] = q
             qm[:n] += delta
             pin.computeJointJacobians(model, data, qm)  # forward kinematics too
@@ -90,11 +104,13 @@ class OffsetFit:
             Jf = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
             R = M.rotation
             R_err = R_obs.T @ R
-            o = 6 * k
             r[o : o + 3] = (M.translation - p_obs) / sigma_p
             r[o + 3 : o + 6] = pin.log3(R_err) / sigma_o
             J[o : o + 3] = R @ Jf[:3, :n] / sigma_p[:, None]
             J[o + 3 : o + 6] = pin.Jlog3(R_err) @ Jf[3:, :n] / sigma_o[:, None]
+            if len(self._linearized) >= LINEARIZED_KEPT:  # the oldest goes
+                del self._linearized[next(iter(self._linearized))]
+            self._linearized[key] = (r[o : o + 6].copy(), J[o : o + 6].copy())
         return r, J
 
     def _gauss_newton(

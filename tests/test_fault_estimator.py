@@ -437,3 +437,41 @@ def test_a_stop_hypothesis_is_tried_afresh_when_a_wrong_fit_leaves_no_room(arm):
     assert (
         abs(math.degrees(fit.delta[5] - truth[5])) < 0.5 and abs(math.degrees(fit.delta[0] - truth[0])) < 1.0
     )
+
+
+class _Forgetful(dict):
+    """A linearisation store that never returns what it holds: every frame recomputed."""
+
+    def get(self, key, default=None):
+        return default
+
+
+def test_the_kept_linearisations_are_the_numbers_a_refit_would_compute(arm):
+    """The fit keeps each frame's linearisation at the offsets it was taken at and reuses it; over a
+    sequence of noisy frames under three offsets, with windows restarting, its estimates are the
+    recomputed ones bit for bit."""
+    from bpm_control.estimation.offset_fit import OffsetFit
+
+    rng = np.random.default_rng(3)
+    truth = np.radians([0, 25, 0, -30, 0, 15, 0])
+    kept, recomputed = OffsetFit(arm, 2e-3, math.radians(1.0)), OffsetFit(arm, 2e-3, math.radians(1.0))
+    recomputed._linearized = _Forgetful()
+    excluded = np.zeros(7, dtype=bool)
+    link = HOME.copy()
+    reused = 0
+    for k in range(40):
+        link[:7] += rng.normal(0.0, 0.03, 7)
+        if k == 20:
+            truth[2] = math.radians(12)  # the fault changes: a new window
+        frame = _pose_frame(arm, link, 0.033 * k)
+        frame.position[:] += rng.normal(0.0, 2e-3, 3)
+        q = link.copy()
+        q[:7] -= truth
+        before = len(kept._linearized)
+        kept.update(q, frame, excluded)
+        recomputed.update(q, frame, excluded)
+        reused += len(kept.samples) - (len(kept._linearized) - before)
+        for name in ("delta", "std", "dense_std"):
+            assert np.array_equal(getattr(kept, name), getattr(recomputed, name)), (k, name)
+        assert kept.cost == recomputed.cost and kept.active == recomputed.active
+    assert reused > 100  # the store was used, not only filled
