@@ -48,6 +48,9 @@ class QPConfig:
     """m/s: the most a pair closer than `margin` is asked to separate at, where the model's doubt
     widened its margin (there its motion can miss the plan: a wrong fit's gravity sags the jaw onto
     the table); with a sure model the dampers' millimetre of slack is left alone (margins.py)."""
+    sampled_uncertainty: float = 0.2
+    """rad: a stale imprecise joint this uncertain or more gets the margins' rows at both ends of
+    its interval too, not only at the model's angle (elastic rows; inf: never)."""
     margin_lookahead: float = 0.0
     """s: the dampers bound the approach speed this long after the next period, q̇ + q̈·(dt + this),
     not at the period's end: a position servo changes its torque only as fast as its reference

@@ -88,18 +88,47 @@ class DistanceMargins:
         self.lookahead = lookahead
 
     def compute(self, step: StepState) -> Inequalities:
-        rows = step.rows
+        return self._rows(step, step.rows, step.plan.u)
+
+    def _rows(self, step: StepState, rows: DistanceRows, u: np.ndarray) -> Inequalities:
         G, h = damper_rows(
             rows,
             step.dq,
-            step.margin + np.abs(rows.jacobian) @ step.plan.u,
+            step.margin + np.abs(rows.jacobian) @ u,
             self.damper_time,
             self.approach_brake,
             step.dt,
             self.separation_speed,
             self.base,
         )
+        pairs = rows.pair_index
         if self.lookahead > 0 and len(h):
             # the same allowed approach on the speed dt + L ahead: only the rows' horizon changes
             G, h = np.vstack([G, -rows.jacobian * (step.dt + self.lookahead)]), np.concatenate([h, h])
-        return Inequalities(G, h)
+            pairs = np.concatenate([pairs, pairs])
+        return Inequalities(G, h, pairs)
+
+
+class SampledMargins(DistanceMargins):
+    """The same dampers on the near pairs of the models with a far-uncertain joint at either end of
+    its interval (`StepState.sampled_rows`): widening by |J_d|·u at the model's angles bounds where
+    a pair may be, not which way it moves, and a joint that far off turns the rows themselves.
+    Elastic: when they cannot hold with the rest, every other row is kept and these are missed
+    least (they would otherwise brake an arm whose model-angle margins hold)."""
+
+    name = "sampled_margins"
+    soft = False
+    elastic = True
+
+    def compute(self, step: StepState) -> Inequalities:
+        blocks = [self._rows(step, rows, u) for rows, u in step.sampled_rows]
+        if not blocks:
+            nv = len(step.dq)
+            return Inequalities(np.zeros((0, nv)), np.zeros(0), np.zeros(0, dtype=int))
+        if len(blocks) == 1:
+            return blocks[0]
+        return Inequalities(
+            np.vstack([b.G for b in blocks]),
+            np.concatenate([b.h for b in blocks]),
+            np.concatenate([b.pair_index for b in blocks]),  # type: ignore[misc]
+        )

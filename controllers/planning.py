@@ -29,6 +29,27 @@ class PlanningModel:
     unproven: np.ndarray
     imprecise: bool = False  # an imprecise joint is believed: the model is off by an error it cannot see
     stop_u: np.ndarray | None = None
+    stale: np.ndarray | None = None  # imprecise joints moved since the last frame (their error unseen)
+
+    def sampled_models(self, beyond: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """For each stale joint whose uncertainty exceeds `beyond` (rad), the model with that joint
+        at either end of its interval, q ± u_j, and the uncertainty left there (u_j halved there).
+        Margins widened by |J_d|·u at the model's angles bound where a pair may be, not which way
+        it moves: a joint that far off turns the rows themselves (a pair that separates in the
+        model approaches in the arm), so its rows are taken at the interval's ends as well. A
+        fitted offset's uncertainty is not sampled: under four offsets the dense std would ask for
+        8 to 14 more distance passes a step."""
+        out: list[tuple[np.ndarray, np.ndarray]] = []
+        if self.stale is None or not self.stale.any():
+            return out
+        for j in np.flatnonzero(self.stale & (self.u > beyond)):
+            left = self.u.copy()
+            left[j] *= 0.5
+            for side in (-1.0, 1.0):
+                q = self.q.copy()
+                q[j] += side * self.u[j]
+                out.append((q, left))
+        return out
 
 
 def blind_model(q: np.ndarray, locked: np.ndarray, residual: float, threshold: float) -> PlanningModel:
@@ -85,4 +106,5 @@ def believed_model(
         unproven=unproven,
         imprecise=bool(belief.imprecision_rad.any()),
         stop_u=stop_u,
+        stale=np.r_[belief.stale, np.zeros(nv - len(belief.stale), dtype=bool)],
     )

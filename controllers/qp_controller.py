@@ -46,7 +46,7 @@ from bpm_control.controllers.fallback import (
 from bpm_control.controllers.hidden_fault import HiddenFaultResponse
 from bpm_control.controllers.joint_modes import GentleJoints, ProbedJoints
 from bpm_control.controllers.limits import JointLimits, TorqueLimits
-from bpm_control.controllers.margins import DistanceMargins
+from bpm_control.controllers.margins import DistanceMargins, SampledMargins
 from bpm_control.controllers.monitors import MismatchMonitor, StallDetector
 from bpm_control.controllers.planning import PlanningModel, believed_model, blind_model
 from bpm_control.controllers.result import ActiveSets, ControlResult, active_sets
@@ -163,6 +163,9 @@ class QPController:
             DistanceMargins(
                 c.damper_time, c.approach_brake, c.separation_speed, c.margin, lookahead=c.margin_lookahead
             ),
+            SampledMargins(
+                c.damper_time, c.approach_brake, c.separation_speed, c.margin, lookahead=c.margin_lookahead
+            ),
         ]
         if c.setpoint == "leading" and c.servo_reach:
             rows.append(ServoReach(self._servos))
@@ -275,6 +278,10 @@ class QPController:
             h = h - observer.update(M, h, dq, plan.locked)
         timings["dynamics"], t = time.perf_counter() - t, time.perf_counter()
         rows = self.arm.distance_rows(plan.q, c.detection_distance + plan.reach)
+        sampled = tuple(
+            (self.arm.distance_rows(q_s, c.detection_distance + plan.reach), u_s)
+            for q_s, u_s in plan.sampled_models(c.sampled_uncertainty)
+        )
         timings["distances"], t = time.perf_counter() - t, time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         reference, start = self._servo_state(measurement.q)
@@ -291,6 +298,7 @@ class QPController:
             dt=self.dt,
             servo_reference=reference,
             setpoint_start=start,
+            sampled_rows=sampled,
         )
         bounds: Bounds | None = None
         for bound_family in self.bound_families:
@@ -385,7 +393,7 @@ class QPController:
                 command.tau,
                 tau_max,
                 plan.locked,
-                rows,
+                margins.pair_index,
                 margins.G,
                 margins.h,
                 slack,
@@ -490,13 +498,13 @@ class QPController:
         soft = p.stacked(soft=True)
         slack, status = np.zeros(len(soft.h)), "ok"
         weight = self.config.recovery_tracking_weight
-        if x is None and p.elastic:
+        if x is None and p.elastic and len(p.stacked(elastic=True).h):
             held, elastic = p.stacked(elastic=False), p.stacked(elastic=True)
             stretched = recovery_solve(
                 self.qp, p.P, p.cost, held.G, held.h, elastic.G, elastic.h, b.lb, b.ub, weight
             )
             if stretched is not None:
-                x, status = stretched[0], "beyond_reach"
+                x, status = stretched[0], "stretched"
         if x is None and len(soft.h):
             hard = p.stacked(soft=False)
             recovered = recovery_solve(

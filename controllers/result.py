@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bpm_control.models.arm import DistanceRows
 from bpm_control.models.plant import Command
 
 if TYPE_CHECKING:
@@ -22,8 +21,9 @@ SLACK_TOLERANCE = 1e-9  # a recovery slack above this means its margin row was v
 class ControlResult:
     """One inner step: the command, whether it is the brake fallback, and the active constraints.
 
-    status: "ok", "beyond_reach" (every safety row held, some position servo's goal beyond what its
-    own reference reaches this period: the least so), "recovery" (margins softened), "brake" (no QP
+    status: "ok", "stretched" (every torque and margin row held, the elastic rows missed least: a
+    position servo's goal beyond what its own reference reaches this period, the margins at a
+    far-uncertain joint's interval ends), "recovery" (margins softened), "brake" (no QP
     solution), "solver_error" (the backend raised: the brake too, with the exception's text in
     `solver_error`) or "bad_measurement".
 
@@ -101,7 +101,7 @@ def active_sets(
     tau: np.ndarray,
     tau_max: np.ndarray,
     locked: np.ndarray,
-    rows: DistanceRows,
+    pair_of_row: np.ndarray | None,
     G_d: np.ndarray,
     h_d: np.ndarray,
     slack: np.ndarray,
@@ -112,9 +112,8 @@ def active_sets(
     pairs = np.zeros(0, dtype=int)
     if len(h_d) and not fallback:
         tight = (h_d - G_d @ x < tol * (1 + np.abs(h_d))) | (slack > SLACK_TOLERANCE)
-        # each near pair has one row per damper horizon (two with the servos' lookahead), in blocks
-        per_row = np.tile(rows.pair_index, len(h_d) // len(rows.pair_index))
-        pairs = np.unique(per_row[tight])
+        if pair_of_row is not None:  # a pair may have several rows (damper horizons, sampled models)
+            pairs = np.unique(pair_of_row[tight])
     torque = np.zeros_like(locked)
     torque[free] = np.abs(tau[free]) >= tau_max[free] - tol
     at_lo, at_hi = (x <= lb + tol) & free, (x >= ub - tol) & free

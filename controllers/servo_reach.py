@@ -13,7 +13,7 @@ i.e. each servo's torque changes by at most k·s·dt a period. r is the controll
 servo's reference (the same ramp the servo runs, from the goals and moving speeds it was sent).
 The rows are elastic: a goal out of reach is sometimes forced on the plan (an imprecise joint's
 encoder jumps with its draw, the arm sags at torque-on, a joint must brake for its stop). The step
-then keeps every other row and asks for the goals least out of reach (status "beyond_reach"); only
+then keeps every other row and asks for the goals least out of reach (status "stretched"); only
 if that fails too do the margins soften (the recovery QP), without these rows.
 """
 

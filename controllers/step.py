@@ -31,6 +31,9 @@ class StepState:
     dt: float
     servo_reference: np.ndarray | None = None  # position servos: where each one's own reference is
     setpoint_start: np.ndarray | None = None  # and the integrated set-point the next one starts from
+    # the near pairs with a far-uncertain joint at either end of its interval, and the uncertainty
+    # each such model leaves (see PlanningModel.sampled_models)
+    sampled_rows: tuple[tuple[DistanceRows, np.ndarray], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -45,10 +48,11 @@ class Bounds:
 
 @dataclass(frozen=True)
 class Inequalities:
-    """G·q̈ ≤ h."""
+    """G·q̈ ≤ h; `pair_index` (the margins') is, per row, the near pair it guards."""
 
     G: np.ndarray
     h: np.ndarray
+    pair_index: np.ndarray | None = None
 
 
 class BoundFamily(Protocol):

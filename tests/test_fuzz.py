@@ -227,6 +227,18 @@ def test_a_servo_wrist_accelerated_toward_the_frame_is_slowed_before_its_damper_
     assert result["self_contacts"] + result["table_contacts"] == 0, result
 
 
+def test_a_pair_the_model_sees_separating_while_a_far_off_joint_closes_it_is_held_apart():
+    """Fuzzer seed 5 case 124 on the torque plant, its first 4,000 steps: joint 3, imprecise and
+    stale, planned at its interval's middle 0.35 rad from its link. The margin widened by |J_d|·u
+    held where the pair might be, but the pair separated in the model while link 2 and link 7
+    closed in the arm, and met at step 3,897. The margins' rows at the joint's interval ends see
+    the approach."""
+    fuzz = _fuzz_module()
+    result = fuzz.run_case(fuzz.make_case(124, 5, 10_000, "dart"), run_steps=4_000)
+    assert result["faults"] == "imprecise:3@21.4:t=18.1+offset:5@39.5+offset:7@-20.4:t=21.53"
+    assert result["self_contacts"] + result["table_contacts"] == 0, result
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "index, faults",
