@@ -158,14 +158,11 @@ class QPController:
             ProbedJoints(),
             GentleJoints(c.unproven_acceleration, c.imprecise_acceleration),
         ]
+        dampers = (c.damper_time, c.approach_brake, c.separation_speed, c.margin)
         rows: list[RowFamily] = [
             TorqueLimits(self._tau_max),
-            DistanceMargins(
-                c.damper_time, c.approach_brake, c.separation_speed, c.margin, lookahead=c.margin_lookahead
-            ),
-            SampledMargins(
-                c.damper_time, c.approach_brake, c.separation_speed, c.margin, lookahead=c.margin_lookahead
-            ),
+            DistanceMargins(*dampers, lookahead=c.margin_lookahead),
+            SampledMargins(*dampers, lookahead=c.margin_lookahead),
         ]
         if c.setpoint == "leading" and c.servo_reach:
             rows.append(ServoReach(self._servos))
@@ -498,8 +495,9 @@ class QPController:
         soft = p.stacked(soft=True)
         slack, status = np.zeros(len(soft.h)), "ok"
         weight = self.config.recovery_tracking_weight
-        if x is None and p.elastic and len(p.stacked(elastic=True).h):
-            held, elastic = p.stacked(elastic=False), p.stacked(elastic=True)
+        elastic = p.stacked(elastic=True) if x is None and p.elastic else None
+        if elastic is not None and len(elastic.h):
+            held = p.stacked(elastic=False)
             stretched = recovery_solve(
                 self.qp, p.P, p.cost, held.G, held.h, elastic.G, elastic.h, b.lb, b.ub, weight
             )

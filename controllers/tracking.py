@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 
 
@@ -18,11 +16,4 @@ def reference_acceleration(
 
 def tracking_objective(q_ref: np.ndarray, regularization: float) -> tuple[np.ndarray, np.ndarray]:
     """(P, c) of ½ xᵀP x + cᵀx for the tracking term."""
-    return _hessian(len(q_ref), float(regularization)).copy(), -q_ref  # a copy: solvers may write to it
-
-
-@lru_cache(maxsize=8)
-def _hessian(n: int, regularization: float) -> np.ndarray:
-    P = np.eye(n) * (1.0 + regularization)
-    P.flags.writeable = False
-    return P
+    return np.eye(len(q_ref)) * (1.0 + regularization), -q_ref
