@@ -35,6 +35,15 @@ class QPConfig:
     a_brake: float | np.ndarray = 10.0
     """rad/s²: the deceleration a joint keeps in reserve before a position limit."""
 
+    tracking_feedback: bool = True
+    """Torque plants: divide each joint's planned change of speed by the gain it showed, and keep the
+    velocity-tracking error it showed over the last periods below its limit (velocity_tracking.py).
+    A joint measured above its own speed limit is braked either way."""
+    tracking_window: int = 20
+    """Control periods the velocity-tracking error and an overspeed are remembered."""
+    tracking_gain_floor: float = 1.5
+    """Measured acceleration gains below this count as 1 (dimensionless)."""
+
     # --- self / table margins (velocity dampers on coal distances) --------------------------------
     margin: float = 0.01
     """m: the base distance every checked pair keeps (widened by the model's uncertainty)."""
@@ -152,6 +161,7 @@ class QPConfig:
             "detection_distance",
             "gripper_force",
             "disturbance_observer_hz",
+            "tracking_gain_floor",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -165,6 +175,12 @@ class QPConfig:
             )
         if not (math.isfinite(self.setpoint_lead) and self.setpoint_lead > 0):
             raise ValueError(f"QP setting setpoint_lead must be finite and > 0, got {self.setpoint_lead!r}")
+        if isinstance(self.tracking_window, bool) or not (
+            isinstance(self.tracking_window, (int, np.integer)) and self.tracking_window >= 1
+        ):
+            raise ValueError(
+                f"QP setting tracking_window must be an integer ≥ 1, got {self.tracking_window!r}"
+            )
         if self.damper_time <= dt:
             raise ValueError(f"damper_time={self.damper_time} must exceed dt={dt} for the margin to hold")
 

@@ -50,7 +50,8 @@ def acceleration_bounds(
 
 class JointLimits:
     """Position limits with braking and the velocity cap, at the model's angles narrowed by its
-    uncertainty on both sides; locked joints held (q̈ = 0)."""
+    uncertainty on both sides; locked joints held (q̈ = 0). The change of speed they allow is
+    divided by the gain each joint showed, so that the joint, not only the plan, reaches v⁺."""
 
     name = "joint_limits"
 
@@ -70,7 +71,8 @@ class JointLimits:
             step.dt,
             plan.locked,
         )
-        return Bounds(lb, ub, v_lo, v_up)
+        gain = step.acceleration_gain
+        return Bounds(lb / gain, ub / gain, v_lo, v_up)
 
 
 class TorqueLimits:

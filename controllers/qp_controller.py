@@ -54,6 +54,7 @@ from bpm_control.controllers.servo_reach import ServoReach
 from bpm_control.controllers.solver import DEFAULT_SOLVER, QPSolver
 from bpm_control.controllers.step import BoundFamily, Bounds, RowFamily, StepProblem, StepState
 from bpm_control.controllers.tracking import reference_acceleration, tracking_objective
+from bpm_control.controllers.velocity_tracking import VelocityTracking
 from bpm_control.estimation.camera import Camera, PoseFrame
 from bpm_control.estimation.encoder_history import EncoderHistory
 from bpm_control.estimation.fault_belief import FaultBelief
@@ -127,6 +128,20 @@ class QPController:
         self._velocity_limit = arm.velocity_limit.copy()  # × speed scale: what the QP plans with
         self._velocity_limit[GRIPPER] *= c.gripper_speed_scale / c.speed_scale
         self._damping = arm.model.damping.copy()
+        # the gain and the residual margin need the plan to be what moves the joint (computed torque);
+        # the jaw's own feedback moves it off its plan on purpose, so it gives no gain evidence
+        feedback = c.tracking_feedback and actuation is Actuation.TORQUE
+        min_change = 0.02 * self._speed_limit
+        min_change[GRIPPER] = np.inf
+        self.velocity_tracking = VelocityTracking(
+            self._speed_limit,
+            min_change,
+            gain_floor=c.tracking_gain_floor if feedback else np.inf,
+            window=c.tracking_window,
+            hold=c.tracking_window,
+            brake_scale=c.hidden_fault_speed_scale,
+            margin=feedback,
+        )
         self._lower, self._upper = arm.lower, arm.upper
         self._lower_triangle = np.tril_indices(nv, -1)
         self._last_command: Command | None = None
@@ -211,6 +226,7 @@ class QPController:
         self._gripper.reset()
         self._observer = None
         self._brake_travel, self._since_brake = None, 0
+        self.velocity_tracking.reset()
         self._setpoint = None
         self._servos_started = False
         self.hidden_response.reset()
@@ -235,6 +251,7 @@ class QPController:
         if not (np.isfinite(measurement.q).all() and np.isfinite(measurement.dq).all()):
             return self._bad_measurement()
         self._last_good_q = measurement.q.copy()
+        self.velocity_tracking.observe(measurement.dq)
         plan = self._planning_model(measurement, frame)
         timings = {"estimator": time.perf_counter() - t0}
         problem = self._assemble(measurement, q_star, plan, timings)
@@ -250,7 +267,9 @@ class QPController:
         command = self._command(x, problem.state, q_star, braking)
         if problem.observer is not None:
             problem.observer.record(command.tau)
-        self._record_command(command, measurement.dq + x * self.dt, braking, measurement.q)
+        v_next = measurement.dq + x * self.dt
+        self._record_command(command, v_next, braking, measurement.q)
+        self.velocity_tracking.planned(measurement.dq, v_next)
         self.last_result = self._result(
             command, x, braking, status, solver_error, problem, plan, slack, timings
         )
@@ -282,6 +301,7 @@ class QPController:
         timings["distances"], t = time.perf_counter() - t, time.perf_counter()
         margin, speed = self.hidden_response.update(plan.hidden, plan.residual)
         reference, start = self._servo_state(measurement.q)
+        gain = self.velocity_tracking.gain
         state = StepState(
             q_measured=measurement.q,
             dq=dq,
@@ -291,8 +311,9 @@ class QPController:
             h=h,
             rows=rows,
             margin=margin,
-            velocity_cap=self._velocity_limit * speed,
+            velocity_cap=self.velocity_tracking.cap(self._velocity_limit * speed),
             dt=self.dt,
+            acceleration_gain=gain,
             servo_reference=reference,
             setpoint_start=start,
             sampled_rows=sampled,
@@ -302,8 +323,9 @@ class QPController:
             bounds = bound_family.compute(state, bounds)
         assert bounds is not None
         # the reference from the encoders (what the target is set in), not from the planning model
-        q_ref = reference_acceleration(
-            measurement.q, dq, q_star, self.kp, self.kd, plan.locked & ~plan.probing
+        q_ref = (
+            reference_acceleration(measurement.q, dq, q_star, self.kp, self.kd, plan.locked & ~plan.probing)
+            / gain
         )
         P, cost = tracking_objective(q_ref, c.regularization)
         problem = StepProblem(state, observer, P, cost, bounds)

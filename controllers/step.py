@@ -16,8 +16,9 @@ from bpm_control.models.arm import DistanceRows
 @dataclass(frozen=True)
 class StepState:
     """What the families see this step: the encoders (q_measured, dq), the target, the planning
-    model, the dynamics at the model's angles, the near pairs, the margin (m) and the velocity cap;
-    on a position-servo plant, each servo's emulated reference and the set-point's start."""
+    model, the dynamics at the model's angles, the near pairs, the margin (m), the velocity cap and
+    the acceleration gain each joint showed (its planned changes of speed are divided by it); on a
+    position-servo plant, each servo's emulated reference and the set-point's start."""
 
     q_measured: np.ndarray
     dq: np.ndarray
@@ -29,6 +30,7 @@ class StepState:
     margin: float
     velocity_cap: np.ndarray
     dt: float
+    acceleration_gain: np.ndarray | float = 1.0
     servo_reference: np.ndarray | None = None  # position servos: where each one's own reference is
     setpoint_start: np.ndarray | None = None  # and the integrated set-point the next one starts from
     # the near pairs with a far-uncertain joint at either end of its interval, and the uncertainty
