@@ -30,19 +30,13 @@ def test_no_contact_reaching_under_three_and_four_offsets(pi0, spec, seed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="four hidden offsets: the fit hops between wrong branches that explain the hand (joints "
-    "chattering between brake and QP steps read as encoder jumps, each restarting the fit on one frame) "
-    "and the QP plans on them: 8 table-contact steps in 20 evaluation episodes",
-)
 def test_a_policy_fine_tuned_under_four_offsets_keeps_the_jaw_off_the_table():
     """The campaign's fine-tuning cell offset:2,3,4,6@45 seed 4: after 10 episodes of fine-tuning, its
     policy's evaluations must keep the jaw off the table and every link off the others. Under a
     wrong four-offset fit the model mispredicts gravity; a pair below the base margin is asked to
     separate (QPConfig.separation_speed), and a Gauss–Newton step never ends worse than it began.
-    The known gap (docs/experiments.md): joints chattering between brake and QP steps are read as
-    encoder jumps, each restarting the fit on one frame."""
+    It had 8 table-contact steps while joints chattering between brake and QP steps were read as
+    encoder jumps (each restarting the fit on one frame)."""
     from bpm_control.campaign.run import run_adaptation
 
     r = run_adaptation(
