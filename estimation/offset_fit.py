@@ -178,8 +178,10 @@ class OffsetFit:
         self.delta = clamp(self.delta, np.minimum(low, 0.0), np.maximum(high, 0.0))
 
     def shift(self, joint: int, change: float) -> None:
-        """Joint `joint`'s offset changed by `change` now (seen elsewhere): earlier frames no longer
-        fit, the window restarts from the next frame."""
+        """Joint `joint`'s offset changed by `change` now (seen elsewhere: an encoder step its link
+        did not make). The window's frames keep their evidence on every joint: each is re-expressed
+        in the new offset (its link, q + δ, unchanged: q_j − change), so a window is not emptied by
+        an imprecise neighbour's every redraw."""
         self.delta[joint] = float(np.angle(np.exp(1j * (self.delta[joint] + change))))
         if self._explained is not None:
             self._explained[1][joint] = self.delta[joint]
@@ -187,7 +189,8 @@ class OffsetFit:
         self.forget_stop(joint)
         if joint not in self.active:
             self.active = sorted([*self.active, joint])
-        self.samples = []
+        for q, _, _ in self.samples:
+            q[joint] -= change
 
     # --- one frame -----------------------------------------------------------------------------------
     def explains(self, q: np.ndarray, frame: PoseFrame) -> bool:

@@ -475,3 +475,24 @@ def test_the_kept_linearisations_are_the_numbers_a_refit_would_compute(arm):
             assert np.array_equal(getattr(kept, name), getattr(recomputed, name)), (k, name)
         assert kept.cost == recomputed.cost and kept.active == recomputed.active
     assert reused > 100  # the store was used, not only filled
+
+
+def test_an_encoder_jump_keeps_the_window_in_the_new_offset(arm):
+    """An imprecise joint's redraw (an encoder step its link did not make) shifts its offset; the
+    window's frames stay, each re-expressed so that its links q + δ are what they were: the other
+    joints' evidence survives a neighbour that redraws every few periods."""
+    from bpm_control.estimation.offset_fit import OffsetFit
+
+    truth = np.radians([0, -15.5, 0, 0, 0, 0, 8.0])
+    fit = OffsetFit(arm, 2e-3, math.radians(1.0))
+    for k in range(8):
+        link = np.array([0.3, -0.6 + 0.04 * k, 1.9, -1.1, 0.2 - 0.03 * k, -0.4, 0.5, 0.0])
+        q = link.copy()
+        q[:7] -= truth
+        fit.update(q, _pose_frame(arm, link, 0.033 * k), np.zeros(7, dtype=bool))
+    links_before = [s[0][:7] + fit.delta for s in fit.samples]
+    fit.shift(6, math.radians(-12.0))
+    assert len(fit.samples) == 8
+    for s, before in zip(fit.samples, links_before, strict=True):
+        assert np.allclose(s[0][:7] + fit.delta, before, atol=1e-12)
+    assert abs(math.degrees(fit.delta[1]) + 15.5) < 0.5

@@ -239,6 +239,21 @@ def test_a_pair_the_model_sees_separating_while_a_far_off_joint_closes_it_is_hel
     assert result["self_contacts"] + result["table_contacts"] == 0, result
 
 
+def test_a_late_offset_survives_an_imprecise_neighbour_redrawing_every_few_periods():
+    """Fuzzer seed 7 case 254 on the torque plant, its first 2,600 steps: joint 2's −15.5° offset
+    came on at 6 s, found by its encoder jump; joints 6 and 7 redrew every 20 ms, and each redraw
+    emptied the fit's window, so joint 2's offset rested on one frame at a time. At 11.2 s a
+    one-frame refit explained the hand with joints 6 and 7 alone, and link 2 met the base at step
+    2,494 (every step "ok"). The window is now kept through a redraw, re-expressed in the new offset."""
+    fuzz = _fuzz_module()
+    result = fuzz.run_case(fuzz.make_case(254, 7, 10_000, "dart"), run_steps=2_600)
+    assert (
+        result["faults"]
+        == "offset:2@-15.5:t=6.05+imprecise:3@6.5:t=15+imprecise:6@12.2:t=7.78+imprecise:7@14.1"
+    )
+    assert result["self_contacts"] + result["table_contacts"] == 0, result
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "index, faults",
