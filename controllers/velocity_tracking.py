@@ -54,27 +54,37 @@ class VelocityTracking:
     def reset(self) -> None:
         n = len(self.speed_limit)
         self._gain = np.ones(n)
+        self._used_gain = np.ones(n)  # what `gain` returns: the gain with those below the floor at 1
         self._errors = np.zeros((self.window, n))  # ring buffer of |q̇' − v⁺|
         self._slot = 0
         self._held = np.zeros(n, dtype=int)  # periods of overspeed brake left per joint
+        self._holding = False
         self._last_dq: np.ndarray | None = None
         self._last_plan: np.ndarray | None = None
 
     def observe(self, dq: np.ndarray) -> None:
         """Take this period's measured velocities as the outcome of the last plan."""
-        self._held = np.maximum(self._held - 1, 0)
-        self._held[np.abs(dq) > self.speed_limit] = self.hold
+        if self._holding:
+            self._held -= 1
+            np.maximum(self._held, 0, out=self._held)
+        over = np.abs(dq) > self.speed_limit
+        if over.any():
+            self._held[over] = self.hold
+        self._holding = bool(self._held.any())
         if self._last_plan is None or self._last_dq is None:
             return
         planned = self._last_plan - self._last_dq
-        done = dq - self._last_dq
-        self._errors[self._slot] = np.abs(dq - self._last_plan)
+        error = self._errors[self._slot]
+        np.subtract(dq, self._last_plan, out=error)
+        np.abs(error, out=error)
         self._slot = (self._slot + 1) % self.window
         evidence = np.abs(planned) >= self.min_change
         if evidence.any():
-            ratio = np.clip(done[evidence] / planned[evidence], 0.0, self.max_gain)
-            g = self._gain[evidence]
-            self._gain[evidence] = g + self.smoothing * (ratio - g)
+            # shown / planned change where there is evidence; elsewhere the gain stays as it is
+            ratio = (dq - self._last_dq) / np.where(evidence, planned, 1.0)
+            np.minimum(np.maximum(ratio, 0.0, out=ratio), self.max_gain, out=ratio)
+            self._gain += self.smoothing * (ratio - self._gain) * evidence
+            self._used_gain = np.where(self._gain >= self.gain_floor, self._gain, 1.0)
 
     def planned(self, dq: np.ndarray, v_next: np.ndarray) -> None:
         """Record this period's measured velocity and the next velocity the step planned."""
@@ -83,7 +93,7 @@ class VelocityTracking:
     @property
     def gain(self) -> np.ndarray:
         """Per joint, ≥ 1: what a planned change of speed is divided by."""
-        return np.where(self._gain >= self.gain_floor, self._gain, 1.0)
+        return self._used_gain
 
     def cap(self, velocity_cap: np.ndarray) -> np.ndarray:
         """The planning cap kept the recent tracking error below each joint's own limit (never
@@ -92,4 +102,6 @@ class VelocityTracking:
         if self.margin:
             room = self.speed_limit - self._errors.max(axis=0)
             capped = np.minimum(velocity_cap, np.maximum(room, 0.25 * velocity_cap))
-        return np.where(self._held > 0, self.brake_scale * capped, capped)
+        if self._holding:
+            capped = np.where(self._held > 0, self.brake_scale * capped, capped)
+        return capped
