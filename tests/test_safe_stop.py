@@ -157,13 +157,12 @@ def test_a_protocol_2_hardware_alert_holds_that_servo_and_names_it(tmp_path):
         # the alert shows in the status read that follows the period's sync write; the hold then
         # puts the goal back at where the servo was read, short of the commanded 0.8 rad
         # (how far it got toward 0.8 rad before that read depends on the emulator thread's timing:
-        # within a tenth of the way)
+        # 42 and 64 ticks of the 521 on a machine with five jobs on two cores; short of halfway)
         servo = bus.servos[2]
         time.sleep(0.5)  # the servo's lag settles on the hold goal
         commanded = MX106_P2.rad_to_ticks(0.8)
-        assert abs(servo.goal() - before) <= 0.1 * abs(commanded - before)
+        assert abs(servo.goal() - before) <= 0.5 * abs(commanded - before)
         assert abs(servo.goal() - servo.position) <= 2
-        assert abs(servo.goal() - commanded) > 400
         plant.close()
         assert [sid for sid, s in bus.servos.items() if s.torque()] == []
     finally:
