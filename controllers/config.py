@@ -42,7 +42,7 @@ class QPConfig:
     tracking_window: int = 20
     """Control periods the velocity-tracking error and an overspeed are remembered."""
     tracking_gain_floor: float = 1.5
-    """Measured acceleration gains below this count as 1 (dimensionless)."""
+    """Measured acceleration gains below this count as 1 (dimensionless, ≥ 1)."""
 
     # --- self / table margins (velocity dampers on coal distances) --------------------------------
     margin: float = 0.01
@@ -161,7 +161,6 @@ class QPConfig:
             "detection_distance",
             "gripper_force",
             "disturbance_observer_hz",
-            "tracking_gain_floor",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -175,6 +174,11 @@ class QPConfig:
             )
         if not (math.isfinite(self.setpoint_lead) and self.setpoint_lead > 0):
             raise ValueError(f"QP setting setpoint_lead must be finite and > 0, got {self.setpoint_lead!r}")
+        if not (math.isfinite(self.tracking_gain_floor) and self.tracking_gain_floor >= 1):
+            # a floor below 1 would let a gain near 0 (a joint that did not follow) divide the bounds
+            raise ValueError(
+                f"QP setting tracking_gain_floor must be finite and ≥ 1, got {self.tracking_gain_floor!r}"
+            )
         if isinstance(self.tracking_window, bool) or not (
             isinstance(self.tracking_window, (int, np.integer)) and self.tracking_window >= 1
         ):

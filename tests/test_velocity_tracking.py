@@ -95,7 +95,8 @@ def test_a_planning_model_seven_times_too_heavy_keeps_the_joint_within_its_speed
     [
         ("tracking_window", 0, "tracking_window must be an integer ≥ 1, got 0"),
         ("tracking_window", 2.5, "tracking_window must be an integer ≥ 1, got 2.5"),
-        ("tracking_gain_floor", -1.0, "tracking_gain_floor must be finite and ≥ 0, got -1.0"),
+        ("tracking_gain_floor", -1.0, "tracking_gain_floor must be finite and ≥ 1, got -1.0"),
+        ("tracking_gain_floor", 0.5, "tracking_gain_floor must be finite and ≥ 1, got 0.5"),
     ],
 )
 def test_a_bad_tracking_setting_is_refused_by_name(setting, value, message):
